@@ -77,7 +77,7 @@ def _three(monkeypatch, *args, **kw):
     monkeypatch.setattr(KW, "run_wall", spy)
     rf = simulate(*args, engine="numba", **kw)
     assert calls, "the fast path was not taken"
-    # the summaries-only variant (two members interleaved per loop) against the full one, exactly
+    # summaries only (no series, no events: the sweep's run) against the full run, exactly
     rs = simulate(*args, engine="numba", **dict(kw, keep_series=False, events=False))
     for k in FLAGS + SUMMARIES:
         np.testing.assert_array_equal(getattr(rs, k), getattr(rf, k), err_msg=f"summaries-only {k}")

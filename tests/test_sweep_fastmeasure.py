@@ -85,8 +85,8 @@ def test_kernel_measures_delay_filter_floor_and_tau_max():
     assert a["stable"].any() and not a["stable"].all()
 
 
-def test_full_and_pair_variants_give_identical_measures():
-    """The measurement in the one-member loop (events on) and in the two-member loop, bit for bit."""
+def test_measures_do_not_depend_on_recording_or_events():
+    """In-kernel measurements with series and events on and off (the sweep's run), bit for bit."""
     setup = virtual_wall_scenario(SPEC)
     pts = _grid()
     args = (setup.device, setup.motor, None, setup.encoder, setup.operator, setup.environment, setup.controller, 0.2)

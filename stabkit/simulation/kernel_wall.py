@@ -22,14 +22,14 @@ Every arithmetic expression is written in the same order as in the general
 kernel, so that the results are the same to the last bit (the tests check
 1e-12 relative and flags/events exactly).
 
-Speed: the state and coefficients of a member are scalars (no per-sample
-array traffic), and there are two variants. Full (:func:`_one`: series,
-``record_every``, events): one member per ``prange`` iteration. Summaries
-only (the sweep case, :func:`_pair`): two members advance in the same loop,
-so that the sample-to-sample dependency chain of one (quantize -> wall ->
-saturation -> propagation, ~60 cycles of latency) overlaps with the other's.
+Speed: the state and coefficients of a member are scalars held in registers
+(no per-sample array traffic), one member per ``prange`` iteration
+(:func:`_one`). About 6e7 samples/s per core on the sweep's shape, against
+4e7 for an earlier variant that advanced two members per loop through
+tuples of their states (measured 2026-12-14: the tuples spill to the stack,
+which costs more than the overlap of the two dependency chains gains).
 
-Both variants can also take, every ``record_every`` samples, the measurements
+The kernel can also take, every ``record_every`` samples, the measurements
 of a released device that the sweep's ``measure_released`` would otherwise
 compute from the recorded series (:func:`_measure`: the Colgate-Schenkel
 storage function, its rise above its running minimum, the least-squares sums
@@ -344,203 +344,12 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
 
 
 @njit(parallel=True, **_JIT)
-def _kernel_full(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
+def _kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
     nb = C.shape[0]
     keep = cfg[7] != 0
     events = cfg[4] > 0
     for i in prange(nb):
         _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm)
-
-
-# ---------------------------------------------------------------- summaries only, two members interleaved
-@njit(inline="always", **_JIT)
-def _coef(i, C):
-    return (C[i, W_P00], C[i, W_P01], C[i, W_P02], C[i, W_P10], C[i, W_P11], C[i, W_P12],
-            C[i, W_A0], C[i, W_A1], C[i, W_A2], C[i, W_A3], C[i, W_A4], C[i, W_A5],
-            C[i, W_B0], C[i, W_B1], C[i, W_B2], C[i, W_B3], C[i, W_B4], C[i, W_B5],
-            C[i, W_N0], C[i, W_N1], C[i, W_D0], C[i, W_D1], C[i, W_THW], C[i, W_TMAX], C[i, W_BV],
-            C[i, W_VISC], C[i, W_HJT])
-
-
-@njit(inline="always", **_JIT)
-def _init(i, C, m, q, noquant, rnd):
-    th = C[i, W_TH0]
-    om = C[i, W_OM0]
-    thw = C[i, W_THW]
-    n0 = C[i, W_N0]
-    d0 = C[i, W_D0]
-    if noquant:
-        thq_prev = th
-    elif rnd:
-        thq_prev = q * np.floor(th / q + 0.5)
-    else:
-        thq_prev = q * np.floor(th / q)
-    x0 = thq_prev - thw
-    if m == 2:
-        ds = (0.0 + d0) + C[i, W_D1]
-        ns = (0.0 + n0) + C[i, W_N1]
-    else:
-        ds = 0.0 + d0
-        ns = 0.0 + n0
-    dc = ns / ds if abs(ds) > 1e-300 else 0.0
-    KE0 = C[i, W_HJT] * (om * om)
-    # th, om, thq_prev, om_hat, x1, y1, E, Wm, Db, Dv, KE, alive, div_at, min_Em, min_E, max_pen, tlo, thi, lerr
-    return (th, om, thq_prev, 0.0, x0, dc * x0, 0.0, 0.0, 0.0, 0.0, KE0, True, np.inf, 0.0, 0.0, 0.0,
-            np.inf, -np.inf, 0.0), KE0
-
-
-@njit(inline="always", **_JIT)
-def _step(k, c, s, KE0, buf, slot, prev, n_steps, d, m, T, q, qinv, a_f, one_af, th_lim, om_lim, side, uni,
-          noquant, rnd, tail_start, domeas, acc, MC, i):
-    """One sample of one member, summaries only (the arithmetic of :func:`_one`)."""
-    (P00, P01, P02, P10, P11, P12, A0, A1, A2, A3, A4, A5, B0, B1, B2, B3, B4, B5, n0, n1, d0, d1, thw, tmax,
-     bv, visc, hJt) = c
-    (th, om, thq_prev, om_hat, x1, y1, E, Wm, Db, Dv, KE, alive, div_at, min_Em, min_E, max_pen, tlo, thi,
-     lerr) = s
-    if noquant:
-        thq = th
-    else:
-        thq = _quantize(th, q, qinv, rnd)
-    dth = thq - thq_prev
-    if k > 0:
-        om_hat = a_f * om_hat + one_af * (dth / T)
-    else:
-        om_hat = 0.0
-    thq_prev = thq
-    x = thq - thw
-    if uni:
-        tau_h = -n0 * x - n1 * om_hat if side * x > 0.0 else 0.0
-    else:
-        if m == 2:
-            y = n0 * x + n1 * x1
-            y = y - d1 * y1
-        else:
-            y = n0 * x
-        if not d0 == 1.0:
-            y = y / d0
-        x1 = x
-        y1 = y
-        tau_h = -y
-    um = tau_h
-    um_s = min(max(um, -tmax), tmax)
-    E = E - um_s * om_hat * T
-    if d == 0:
-        um_a = um
-    else:
-        buf[prev] = um
-        um_a = buf[slot]
-    tm = min(max(um_a, -tmax), tmax)
-    if domeas:
-        _measure(acc, MC, i, k, th, om, tm)
-    res = KE - KE0 - (0.0 + Wm - Db - Dv - 0.0)
-    lerr = max(lerr, abs(res))
-    min_Em = min(min_Em, -Wm)
-    min_E = min(min_E, E)
-    max_pen = max(max_pen, side * (th - thw))
-    if k >= tail_start:
-        tlo = min(tlo, th)
-        thi = max(thi, th)
-    if k < n_steps and alive:
-        n_th = P00 * th + P01 * om + P02 * tm
-        n_om = P10 * th + P11 * om + P12 * tm
-        q0 = (A0 * th + A1 * om + A2 * tm) * th + (A3 * om + A4 * tm) * om + A5 * tm * tm
-        q1 = (B0 * th + B1 * om + B2 * tm) * th + (B3 * om + B4 * tm) * om + B5 * tm * tm
-        ke = hJt * (n_om * n_om)
-        if not (abs(n_th) <= th_lim and abs(n_om) <= om_lim and abs(tm) < np.inf):
-            div_at = (k + 1) * T
-            alive = False
-        else:
-            th = n_th
-            om = n_om
-            Wm = Wm + q1
-            Dv = Dv + bv * q0
-            Db = Db + visc * q0
-            KE = ke
-    return (th, om, thq_prev, om_hat, x1, y1, E, Wm, Db, Dv, KE, alive, div_at, min_Em, min_E, max_pen, tlo, thi,
-            lerr)
-
-
-@njit(inline="always", **_JIT)
-def _store(i, s, KE0, summ, fled):
-    (th, om, thq_prev, om_hat, x1, y1, E, Wm, Db, Dv, KE, alive, div_at, min_Em, min_E, max_pen, tlo, thi,
-     lerr) = s
-    summ[S_ALIVE, i] = 1.0 if alive else 0.0
-    summ[S_DIVAT, i] = div_at
-    summ[S_MINW, i] = 0.0
-    summ[S_MINEM, i] = min_Em
-    summ[S_MINE, i] = min_E
-    summ[S_MAXPEN, i] = max_pen
-    summ[S_TLO, i] = tlo
-    summ[S_THI, i] = thi
-    summ[S_LEDERR, i] = lerr
-    summ[S_KE0, i] = KE0
-    fled[0, i] = 0.0
-    fled[1, i] = Wm
-    fled[2, i] = Db
-    fled[3, i] = Dv
-    fled[4, i] = 0.0
-    fled[5, i] = KE
-    fled[6, i] = 0.0
-
-
-@njit(**_JIT)  # not inlined into the prange loop (numba's parfor array analysis trips over the tuples)
-def _pair(i, j, cfg, fcfg, C, summ, fled, MC, wm):
-    """Members i and j (i == j: one member) in one loop: two independent dependency chains."""
-    n_steps = cfg[0]
-    d = cfg[1]
-    qmode = cfg[2]
-    tail_start = cfg[5]
-    m = cfg[6]
-    uni = cfg[8] != 0
-    T = fcfg[0]
-    q = fcfg[1]
-    a_f = fcfg[2]
-    th_lim = fcfg[3]
-    om_lim = fcfg[4]
-    side = fcfg[5]
-    noquant = qmode == 0
-    rnd = qmode == 1
-    qinv = 1.0 / q if q > 0.0 else 0.0
-    one_af = 1.0 - a_f
-    ca = _coef(i, C)
-    cb = _coef(j, C)
-    sa, KEa = _init(i, C, m, q, noquant, rnd)
-    sb, KEb = _init(j, C, m, q, noquant, rnd)
-    bufa = np.zeros(d + 1)
-    bufb = np.zeros(d + 1)
-    meas = cfg[9] != 0
-    rec_every = cfg[3]
-    acca = _acc0()
-    accb = _acc0()
-    slot = 0
-    rcount = 0
-    for k in range(n_steps + 1):
-        prev = slot
-        slot = slot + 1 if slot < d else 0
-        domeas = meas and rcount == 0
-        rcount = rcount + 1 if rcount < rec_every - 1 else 0
-        sa = _step(k, ca, sa, KEa, bufa, slot, prev, n_steps, d, m, T, q, qinv, a_f, one_af, th_lim, om_lim,
-                   side, uni, noquant, rnd, tail_start, domeas, acca, MC, i)
-        if i != j:
-            sb = _step(k, cb, sb, KEb, bufb, slot, prev, n_steps, d, m, T, q, qinv, a_f, one_af, th_lim, om_lim,
-                       side, uni, noquant, rnd, tail_start, domeas, accb, MC, j)
-    _store(i, sa, KEa, summ, fled)
-    if meas:
-        _store_meas(i, acca, wm)
-    if i != j:
-        _store(j, sb, KEb, summ, fled)
-        if meas:
-            _store_meas(j, accb, wm)
-
-
-@njit(parallel=True, **_JIT)
-def _kernel_pairs(cfg, fcfg, C, summ, fled, MC, wm):
-    nb = C.shape[0]
-    half = (nb + 1) // 2
-    for p in prange(half):
-        i = np.int64(p)
-        j = i + half
-        _pair(i, j if j < nb else i, cfg, fcfg, C, summ, fled, MC, wm)
 
 
 def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_limit, omega_limit, m, n_rec,
@@ -586,8 +395,5 @@ def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_l
     C = np.ascontiguousarray(C, dtype=np.float64)
     MCa = np.ascontiguousarray(MC, dtype=np.float64) if meas else np.zeros((0, N_MC))
     wm = np.empty((N_M, nb)) if meas else np.empty((N_M, 0))
-    if keep or maxev:
-        _kernel_full(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MCa, wm)
-    else:  # the sweep case: recording and events left out, two members per loop
-        _kernel_pairs(cfg, fcfg, C, summ, fled, MCa, wm)
+    _kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MCa, wm)
     return summ, fled, rec, ev_t, ev_c, ev_n, (wm if meas else None)
