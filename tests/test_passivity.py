@@ -8,6 +8,8 @@ spring: 3KT/2), and an energy ledger of the sampled-data port computed here.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import control
 import numpy as np
@@ -24,6 +26,7 @@ from stabkit.analysis.passivity import (
     passive_K_range,
     wall_b_min,
     wall_passivity_expression,
+    wall_polynomials,
 )
 from stabkit.analysis.transfer import wall_tf
 from stabkit.errors import InputError
@@ -200,6 +203,28 @@ def test_wall_expression_equals_trigonometric_ratio(d):
     G = np.exp(-1j * d * th) * (Kv + Bv * (1 - np.exp(-1j * th)) / Tv)
     ref = 0.5 * Tv * np.real((1 - np.exp(-1j * th)) * G) / (1 - np.cos(th))
     np.testing.assert_allclose(f(Kv, Bv, Tv, np.cos(th)), ref, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("d", [0, 1, 2, 4, 7, 12])
+def test_numeric_wall_polynomials_equal_sympy_derivation(d):
+    """The numpy Chebyshev division the numeric functions use, coefficient by coefficient, against sympy."""
+    K, B, T, c = sp.symbols("K B T c", real=True)
+    expr = wall_passivity_expression(d)
+    p_ref = sp.Poly(sp.expand(sp.diff(expr, K) * 2 / T), c).all_coeffs()
+    q_ref = sp.Poly(sp.expand(sp.diff(expr, B) * 2), c).all_coeffs()
+    p, q = wall_polynomials(d)
+    assert p.size == d + 1 and q.size == d + 2
+    np.testing.assert_array_equal(p, np.array([float(x) for x in p_ref]))
+    np.testing.assert_array_equal(q, np.array([float(x) for x in q_ref]))
+
+
+def test_numeric_passivity_path_does_not_import_sympy():
+    """wall_b_min / passive_K_range (what a sweep's predictions call) must not pay sympy's import."""
+    code = ("import sys; from stabkit.analysis.passivity import passive_K_range, wall_b_min; "
+            "passive_K_range(2.5e-3, 1e-4, 2e-4, 2); wall_b_min(10.0, 1e-4, 2e-4, 3); "
+            "print('sympy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
 
 
 @settings(max_examples=60, deadline=None)

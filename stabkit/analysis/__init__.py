@@ -28,6 +28,7 @@ _WHERE = {
     'passive_K_max': 'passivity',
     'passive_K_range': 'passivity',
     'wall_b_min': 'passivity',
+    'wall_polynomials': 'passivity',
     'quantization_bound': 'quantization',
     'min_contact_stiffness': 'regions',
     'nyquist_regions': 'regions',
@@ -49,6 +50,6 @@ def __getattr__(name: str):
 __all__ = [
     "device_bounds", "tf_bounds", "brake_damping", "brake_damping_min", "motor_K_max_with_brake",
     "describing_function", "predict_limit_cycles", "colgate_schenkel", "k_lim", "passive_B_range",
-    "passive_K_max", "passive_K_range", "wall_b_min", "quantization_bound", "min_contact_stiffness",
+    "passive_K_max", "passive_K_range", "wall_b_min", "wall_polynomials", "quantization_bound", "min_contact_stiffness",
     "nyquist_regions", "is_stable", "stability_boundary", "stability_region",
 ]

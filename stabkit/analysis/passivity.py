@@ -14,7 +14,8 @@ for every ``0 < theta = omega T <= pi``.  The right-hand side, maximised over
 ``theta``, is :func:`colgate_schenkel`'s ``b_min``.  For the spring-damper
 wall ``H = K + B (1 - z^{-1}) / T`` and ``d = 0`` it reduces to the paper's
 eq. (1), ``b > K T / 2 + |B|``; :func:`wall_b_min` gives the closed form for
-any delay from a sympy derivation, and :func:`passive_K_max` inverts it.
+any delay (a polynomial in cos theta; its sympy derivation is
+:func:`wall_passivity_expression`), and :func:`passive_K_max` inverts it.
 
 Equality ``b == b_min`` is counted as passive (the port is then lossless at
 the worst frequency; paper sec. 4.2 calls ``k_lim = 2 b / T`` the *maximal*
@@ -29,8 +30,8 @@ import math
 from typing import Optional
 
 import numpy as np
-import sympy as sp
-from scipy.optimize import minimize_scalar
+from numpy.polynomial import chebyshev as _cheb
+from numpy.polynomial import polynomial as _poly
 
 from .._checks import as_float, nonnegative, nonnegative_int, positive
 from ._result import Result
@@ -41,6 +42,7 @@ __all__ = [
     "colgate_schenkel",
     "passivity_function",
     "wall_passivity_expression",
+    "wall_polynomials",
     "wall_b_min",
     "passive_K_range",
     "passive_K_max",
@@ -363,6 +365,8 @@ def _sup(num, den, T, d, theta, values) -> tuple[float, float]:
         hi = theta[i + 1] if i < m - 1 else math.pi
         if hi <= lo:
             continue
+        from scipy.optimize import minimize_scalar  # deferred: scipy.optimize costs ~0.25 s to import
+
         res = minimize_scalar(neg, bounds=(lo, hi), method="bounded", options={"xatol": 1e-13})
         if res.success and -res.fun > best:
             best, best_t = float(-res.fun), float(res.x)
@@ -374,11 +378,8 @@ def _sup(num, den, T, d, theta, values) -> tuple[float, float]:
 # ---------------------------------------------------------------------------
 # Spring-damper wall: closed forms from a sympy derivation
 # ---------------------------------------------------------------------------
-_K, _B, _T, _c = sp.symbols("K B T c", real=True)
-
-
 @functools.lru_cache(maxsize=None)
-def wall_passivity_expression(d: int) -> sp.Expr:
+def wall_passivity_expression(d: int):
     """Colgate-Schenkel ratio of the delayed wall as a polynomial in c = cos(theta).
 
     For ``G = z^{-d} (K + B (1 - z^{-1}) / T)`` the numerator
@@ -392,6 +393,10 @@ def wall_passivity_expression(d: int) -> sp.Expr:
     is a polynomial.  ``d = 0`` gives ``K T/2 - B c`` (max ``K T/2 + |B|``,
     paper eq. 1); ``d = 1`` gives ``(T/2)[K (2c + 1) + (B/T)(2 - 4 c^2)]``.
 
+    The numeric functions of this module use the same polynomials from
+    :func:`wall_polynomials` (exact integer arithmetic in numpy, no sympy);
+    the tests check that both derivations agree.
+
     Parameters
     ----------
     d : int
@@ -400,27 +405,54 @@ def wall_passivity_expression(d: int) -> sp.Expr:
     Returns
     -------
     sympy.Expr
-        Expanded polynomial in the symbols ``K, B, T, c``.
+        Expanded polynomial in the symbols ``K, B, T, c`` (all real).
     """
+    import sympy as sp  # deferred: only the report and the docs need the symbolic form
+
     d = nonnegative_int("delay", d)
-    Tn = lambda k: sp.chebyshevt(k, _c)  # noqa: E731
-    numer = _K * (Tn(d) - Tn(d + 1)) + _B / _T * (Tn(d) - 2 * Tn(d + 1) + Tn(d + 2))
-    quo, rem = sp.div(sp.expand(numer), 1 - _c, _c)
+    K, B, T, c = sp.symbols("K B T c", real=True)
+    Tn = lambda k: sp.chebyshevt(k, c)  # noqa: E731
+    numer = K * (Tn(d) - Tn(d + 1)) + B / T * (Tn(d) - 2 * Tn(d + 1) + Tn(d + 2))
+    quo, rem = sp.div(sp.expand(numer), 1 - c, c)
     if sp.simplify(rem) != 0:  # pragma: no cover - guaranteed by theta -> 0 behaviour
         raise AssertionError("numerator not divisible by 1 - c")
-    return sp.expand(_T / 2 * quo)
+    return sp.expand(T / 2 * quo)
 
 
 @functools.lru_cache(maxsize=None)
-def _wall_polys(d: int):
-    """Lambdified coefficients (descending in c) of p_d and q_d, and of the ratio."""
-    expr = wall_passivity_expression(d)
-    p = sp.expand(sp.diff(expr, _K) * 2 / _T)  # ratio = (T/2) (K p + (B/T) q)
-    q = sp.expand(sp.diff(expr, _B) * 2)
-    p_coef = np.array([float(x) for x in sp.Poly(p, _c).all_coeffs()])
-    q_coef = np.array([float(x) for x in sp.Poly(q, _c).all_coeffs()])
-    ratio = sp.lambdify((_K, _B, _T), sp.Poly(expr, _c).all_coeffs(), "numpy")
-    return p_coef, q_coef, ratio
+def wall_polynomials(d: int) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients of p_d and q_d of :func:`wall_passivity_expression`, descending in c.
+
+    Computed numerically: Chebyshev polynomials ``T_n`` in the power basis
+    and division by ``1 - c``, all in integers that floats hold exactly for
+    the delays of practice (coefficients of ``T_n`` stay below 2^53 up to
+    n ~ 40).
+
+    Parameters
+    ----------
+    d : int
+        Samples of delay.
+
+    Returns
+    -------
+    p, q : ndarray
+        ``p`` of degree d, ``q`` of degree d + 1 (read-only).
+    """
+    d = nonnegative_int("delay", d)
+    Tn = [_cheb.cheb2poly([0.0] * n + [1.0]) for n in range(d + 3)]  # ascending powers of c
+
+    def over_one_minus_c(numer: np.ndarray) -> np.ndarray:
+        quo, rem = _poly.polydiv(numer, np.array([1.0, -1.0]))
+        if np.any(np.abs(rem) > 1e-9 * max(1.0, float(np.max(np.abs(numer))))):  # pragma: no cover
+            raise AssertionError("numerator not divisible by 1 - c")
+        return np.round(quo)[::-1]  # integers; descending
+
+    p = over_one_minus_c(_poly.polysub(Tn[d], Tn[d + 1]))
+    q = over_one_minus_c(_poly.polyadd(_poly.polysub(Tn[d], 2.0 * Tn[d + 1]), Tn[d + 2]))
+    p, q = _pad(p, d + 1), _pad(q, d + 2)
+    p.setflags(write=False)
+    q.setflags(write=False)
+    return p, q
 
 
 def _real_roots_in(coef: np.ndarray, lo: float = -1.0, hi: float = 1.0) -> np.ndarray:
@@ -489,8 +521,8 @@ def wall_b_min(K: float, B: float, T: float, delay: int = 0) -> float:
     d = nonnegative_int("delay", delay)
     if K < 0:
         return math.inf
-    _, _, ratio = _wall_polys(d)
-    coef = np.array(ratio(K, B, T), dtype=float)
+    p, q = wall_polynomials(d)
+    coef = 0.5 * T * K * _pad(p, q.size) + 0.5 * B * q  # (T/2) [K p + (B/T) q]
     return _poly_max(coef)[0]
 
 
@@ -569,7 +601,7 @@ def passive_K_range(b: float, B: float, T: float, delay: int = 0) -> tuple[float
     B = as_float("B", B)
     T = positive("T", T)
     d = nonnegative_int("delay", delay)
-    p, q, _ = _wall_polys(d)
+    p, q = wall_polynomials(d)
     A = 0.5 * T * p
     n = max(p.size, q.size)
     R = np.polysub(_pad(np.array([b]), n), 0.5 * B * _pad(q, n))
@@ -616,7 +648,7 @@ def passive_B_range(b: float, K: float, T: float, delay: int = 0) -> tuple[float
     d = nonnegative_int("delay", delay)
     if K < 0:
         return math.nan, math.nan
-    p, q, _ = _wall_polys(d)
+    p, q = wall_polynomials(d)
     n = max(p.size, q.size)
     A = 0.5 * _pad(q, n)
     R = np.polysub(_pad(np.array([b]), n), 0.5 * K * T * _pad(p, n))
