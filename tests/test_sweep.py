@@ -163,6 +163,19 @@ def test_chunked_local_pool_and_in_process_identical():
     assert all(v.shape == (36,) for v in a.points.values())  # summaries only
 
 
+def test_failing_prediction_stops_the_running_workers():
+    """Predictions run while the pool simulates; if they fail, no worker process may outlive the sweep."""
+    import multiprocessing as mp
+
+    def broken(points):
+        raise ZeroDivisionError("prediction failed")
+
+    setup = dataclasses.replace(virtual_wall_scenario(SPEC), predict=broken)
+    with pytest.raises(ZeroDivisionError):
+        run_sweep(SPEC, setup, ["K=1:150:8"], duration=0.5, n_workers=2, chunk_size=2)
+    assert mp.active_children() == []
+
+
 def test_dask_local_cluster_same_as_local():
     distributed = pytest.importorskip("distributed")
     params = ["K=1:150:6", "B=0:0.01:3"]

@@ -81,7 +81,9 @@ class SweepResult(Result):
     scenario_steps_per_s : float
         Simulated point-samples per second of wall time (points x n_steps / time).
     wall_time : float
-        Wall time of the simulation phase [s].
+        Wall time of the simulation phase [s], from the first chunk's
+        submission to the last result (the predictions run in the parent
+        meanwhile).
     executor : str
         ``"in-process"``, ``"local"`` or the scheduler address.
     n_workers : int
@@ -120,17 +122,15 @@ class SweepResult(Result):
 
     def rows(self) -> list:
         """One dict per point (grid order), plain Python values (nan -> None)."""
-        cols = [(c, np.asarray(self.points[c])) for c in self.columns]
-        out = []
-        for i in range(self.n_points):
-            row = {}
-            for c, a in cols:
-                v = a[i].item()
-                if isinstance(v, float) and not math.isfinite(v):
-                    v = None
-                row[c] = v
-            out.append(row)
-        return out
+        cols = []
+        for c in self.columns:
+            a = np.asarray(self.points[c])
+            v = a.tolist()  # Python scalars in one call (not one .item() per cell)
+            if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+                for j in np.flatnonzero(~np.isfinite(a)).tolist():
+                    v[j] = None
+            cols.append(v)
+        return [dict(zip(self.columns, vals)) for vals in zip(*cols)]
 
     def to_json_dict(self) -> dict:
         """The ``stabkit sweep --json`` object."""
@@ -359,12 +359,16 @@ def _bar(total: int, progress: bool, desc: str):
                 dynamic_ncols=True)
 
 
-def _run_in_process(setup, chunks, duration, bar, options) -> Iterable[tuple[int, dict]]:
-    for i, pts in enumerate(chunks):
-        out = run_chunk(setup, pts, duration, options)
-        _raise_chunk_error(out)
-        bar.update(len(next(iter(pts.values()))))
-        yield i, out
+def _run_in_process(setup, chunks, duration, bar, options):
+    """Chunks one after the other in this process (lazily: nothing runs before the first ``next``)."""
+    def drain() -> Iterable[tuple[int, dict]]:
+        for i, pts in enumerate(chunks):
+            out = run_chunk(setup, pts, duration, options)
+            _raise_chunk_error(out)
+            bar.update(len(next(iter(pts.values()))))
+            yield i, out
+
+    return drain(), lambda: None
 
 
 def _threads_running() -> bool:
@@ -408,7 +412,8 @@ def _init_worker(threads: int) -> None:
         pass
 
 
-def _run_local(blob, chunks, duration, n_workers, bar, method, options) -> Iterable[tuple[int, dict]]:
+def _run_local(blob, chunks, duration, n_workers, bar, method, options):
+    """Submit every chunk to a process pool now; return (results in completion order, stop)."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -417,15 +422,27 @@ def _run_local(blob, chunks, duration, n_workers, bar, method, options) -> Itera
         ctx.set_forkserver_preload(["stabkit.sweep.run"])
     threads = max(1, (os.cpu_count() or 1) // n_workers)
     ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,))
+
+    def stop() -> None:
+        ex.shutdown(wait=True, cancel_futures=True)
+
     try:
         futs = {ex.submit(run_chunk, blob, pts, duration, options): i for i, pts in enumerate(chunks)}
-        for f in as_completed(futs):
-            out = f.result()
-            _raise_chunk_error(out)
-            bar.update(len(next(iter(chunks[futs[f]].values()))))
-            yield futs[f], out
-    finally:
-        ex.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        stop()
+        raise
+
+    def drain() -> Iterable[tuple[int, dict]]:
+        try:
+            for f in as_completed(futs):
+                out = f.result()
+                _raise_chunk_error(out)
+                bar.update(len(next(iter(chunks[futs[f]].values()))))
+                yield futs[f], out
+        finally:
+            stop()
+
+    return drain(), stop
 
 
 def _connect(address: str, timeout: float):
@@ -449,20 +466,28 @@ def _connect(address: str, timeout: float):
     return client
 
 
-def _run_dask(client, blob, chunks, duration, bar, options) -> Iterable[tuple[int, dict]]:
+def _run_dask(client, blob, chunks, duration, bar, options):
+    """Submit every chunk to the cluster now; return (results in completion order, stop)."""
     from distributed import as_completed
 
     futs = [client.submit(run_chunk, blob, pts, duration, options, pure=False) for pts in chunks]
     index = {f.key: i for i, f in enumerate(futs)}
-    try:
-        for f in as_completed(futs, loop=client.loop):
-            i = index[f.key]
-            out = f.result()
-            _raise_chunk_error(out)
-            bar.update(len(next(iter(chunks[i].values()))))
-            yield i, out
-    finally:
+
+    def stop() -> None:
         client.cancel(futs)
+
+    def drain() -> Iterable[tuple[int, dict]]:
+        try:
+            for f in as_completed(futs, loop=client.loop):
+                i = index[f.key]
+                out = f.result()
+                _raise_chunk_error(out)
+                bar.update(len(next(iter(chunks[i].values()))))
+                yield i, out
+        finally:
+            stop()
+
+    return drain(), stop
 
 
 # ---------------------------------------------------------------------------
@@ -561,18 +586,22 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     cols: dict[str, np.ndarray] = {}
     method = _start_method()  # decided before the progress bar starts its monitor thread
     bar = _bar(n, progress, f"sweep {setup.name}")
+    pts = grid.points()
+    it, stop = None, lambda: None
     t0 = time.perf_counter()
     try:
         if client is not None:
             executor = scheduler
             used = len(client.scheduler_info().get("workers", {}))
-            it = _run_dask(client, blob, chunks, duration, bar, options)
+            it, stop = _run_dask(client, blob, chunks, duration, bar, options)
         elif local <= 1:
             executor, used = "in-process", 1
-            it = _run_in_process(setup, chunks, duration, bar, options)
+            it, stop = _run_in_process(setup, chunks, duration, bar, options)
         else:
             executor, used = "local", local
-            it = _run_local(blob, chunks, duration, local, bar, method, options)
+            it, stop = _run_local(blob, chunks, duration, local, bar, method, options)
+        # the analysis runs here while the workers simulate (in-process: before the chunks)
+        pred = setup.predict(pts)
         for i, out in it:
             lo = i * chunk
             for k, v in out.items():
@@ -582,13 +611,14 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
                         cols[k].fill(np.nan)
                 cols[k][lo:lo + v.size] = v
     finally:
+        if it is not None:
+            it.close()
+        stop()
         bar.close()
         if client is not None:
             client.close()
     wall = time.perf_counter() - t0
 
-    pts = grid.points()
-    pred = setup.predict(pts)
     for key in ("stable", "passive"):
         if key not in cols:
             raise SimulationError(f"scenario {setup.name!r}: measure() returned no {key!r}")

@@ -239,12 +239,13 @@ def _wall_predictor(device: Device, b_extra: float):
     plant, d samples of delay). Both are linear analyses: motor saturation,
     quantization and friction are not in them.
     """
-    from ..analysis.passivity import passive_K_range
-    from ..analysis.stability import stability_boundary
-
     T, d = device.T, device.delay
 
     def predict(points: Mapping[str, np.ndarray]) -> dict:
+        # imported here: the sweep starts its workers first and predicts while they run
+        from ..analysis.passivity import passive_K_range
+        from ..analysis.stability import stability_boundary
+
         n = len(next(iter(points.values())))
         get = lambda k, default: np.broadcast_to(np.asarray(points.get(k, default), float), (n,))  # noqa: E731
         K = get("K", math.nan)
