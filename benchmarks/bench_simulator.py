@@ -13,6 +13,10 @@ K = 20 N m/rad at 0, released from theta0 = 0.01 rad, omega0 = 0.
 * python-control: ``input_output_response`` of a discrete nonlinear iosys of
   the same sampled loop (exact ZOH update matrix), few steps (it is slow).
 * plain Python: a per-step scalar loop.
+* hand-written compiled loop: the sweep's linear wall (spring-damper on the
+  quantized position, saturated motor, exact ZOH) as a bare ``numba.njit``
+  loop over 1000 of the sweep's (K, B) points, 5 s each, on one core (the
+  issue's baseline: the sweep's target is half of two such cores).
 
 Sweep (run in a fresh Python process, so that start-up is honest): a
 100 x 100 grid of (K, B) (K 0..100 N m/rad, B -0.01..0.05 N m s/rad) x 5 s of
@@ -23,7 +27,17 @@ first-call JIT start-up, setup, kernel, SimResult. Then the full hybrid loop
 (energy + stiffness bounding, 2 N m brake with Karnopp stick-slip, default
 8 sub-steps) on the same grid and duration, and the ratio hybrid / linear.
 
-Run: ``python benchmarks/bench_simulator.py`` (``--quick`` for a 1 s sweep).
+Product path: ``stabkit sweep --scenario virtual-wall --param K=0:100:100
+--param B=-0.01:0.05:100 --duration 5 --json`` timed around the whole command
+(a fresh process: interpreter start, imports, spec, worker pool, numba cache
+load in each worker, the in-kernel measurements, the analytic predictions,
+the JSON on stdout); the wall sweep's target of 5e7 scenario-steps/s applies
+to this number.
+
+In-process timings are the best of ``REPEAT`` = 3 runs; the two fresh-process
+sweeps run once.
+
+Run: ``python benchmarks/bench_simulator.py`` (``--quick`` for a 1 s sweep; ``--help`` for sizes).
 """
 from __future__ import annotations
 
@@ -49,6 +63,21 @@ A = np.array([[0.0, 1.0, 0.0], [0.0, -b / J, 1.0 / J], [0.0, 0.0, 0.0]])
 PHI = scipy.linalg.expm(A * T)  # ZOH: [theta, omega, tau] held torque
 
 
+#: each in-process timing is the best of this many runs (the machine is shared: the minimum is
+#: the least disturbed run, as timeit does)
+REPEAT = 3
+
+
+def _best(fn) -> float:
+    """Shortest wall time of REPEAT calls of fn() [s]."""
+    best = math.inf
+    for _ in range(REPEAT):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def _torque(theta):
     thq = Q * math.floor(theta / Q + 0.5)
     tau = -K * thq if thq > 0 else 0.0
@@ -66,9 +95,7 @@ def bench_stabkit(engine, n_members=1000, n_steps=5000):
     t0 = time.perf_counter()
     _run_stabkit(engine, 2, 10)  # start-up: JIT compile or cache load (numba)
     t_start = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    _run_stabkit(engine, n_members, n_steps)
-    dt = time.perf_counter() - t0
+    dt = _best(lambda: _run_stabkit(engine, n_members, n_steps))
     return n_members * n_steps / dt, t_start
 
 
@@ -90,22 +117,69 @@ def bench_python_control(n_steps=1000):
 
     sys_ = control.nlsys(upd, lambda t, x, u, params: x[:1], states=2, inputs=1, outputs=1, dt=T)
     tt = np.arange(n_steps) * T
-    t0 = time.perf_counter()
-    control.input_output_response(sys_, tt, np.zeros(n_steps), X0=[TH0, 0.0])
-    dt = time.perf_counter() - t0
+    dt = _best(lambda: control.input_output_response(sys_, tt, np.zeros(n_steps), X0=[TH0, 0.0]))
     return n_steps / dt
 
 
 def bench_plain(n_steps=20000):
-    th, om = TH0, 0.0
     p = PHI.tolist()
+
+    def loop():
+        th, om = TH0, 0.0
+        for _ in range(n_steps):
+            tau = _torque(th)
+            th, om = (p[0][0] * th + p[0][1] * om + p[0][2] * tau,
+                      p[1][0] * th + p[1][1] * om + p[1][2] * tau)
+
+    return n_steps / _best(loop)
+
+
+def bench_compiled_loop(n_K=10, n_B=100, duration=5.0):
+    """A hand-written numba loop of the sweep's dynamics, one core: the baseline of the sweep target.
+
+    The linear wall of the sweep (spring-damper wall ``K x + B (x_k - x_{k-1})/T``
+    on the quantized position, saturated motor, exact ZOH of the device),
+    released from 0.01 rad, for an ``n_K x n_B`` subset of the sweep's (K, B)
+    grid, ``duration`` each, members one after the other on one core. No
+    measurements, no ledger, no divergence checks: the bare dynamics.
+    """
+    from numba import njit
+
+    @njit(cache=False)
+    def loop(Ks, Bs, n, q, tau_max, T, th0, p00, p01, p02, p10, p11, p12):
+        qi = 1.0 / q
+        acc = 0.0
+        for i in range(Ks.size):
+            k, bb = Ks[i], Bs[i]
+            th, om = th0, 0.0
+            x_prev = q * np.floor(th * qi + 0.5)
+            for _ in range(n):
+                x = q * np.floor(th * qi + 0.5)
+                tau = -(k * x + bb * (x - x_prev) / T)
+                x_prev = x
+                tau = min(max(tau, -tau_max), tau_max)
+                th, om = p00 * th + p01 * om + p02 * tau, p10 * th + p11 * om + p12 * tau
+            acc += th
+        return acc
+
+    Kg, Bg = np.meshgrid(np.linspace(0.0, 100.0, n_K), np.linspace(-0.01, 0.05, n_B), indexing="ij")
+    Ks, Bs = Kg.ravel(), Bg.ravel()
+    n = int(round(duration / T))
+    args = (Q, TAU, T, 0.01, PHI[0, 0], PHI[0, 1], PHI[0, 2], PHI[1, 0], PHI[1, 1], PHI[1, 2])
+    loop(Ks[:2], Bs[:2], 10, *args)  # compile
+    return Ks.size * n / _best(lambda: loop(Ks, Bs, n, *args))
+
+
+def bench_cli_sweep(duration=5.0, n=100):
+    """``stabkit sweep`` end to end in a fresh process: (scenario-steps/s, wall s, its own steps/s, workers)."""
+    argv = [sys.executable, "-m", "stabkit", "sweep", "--scenario", "virtual-wall", "--param", f"K=0:100:{n}",
+            "--param", f"B=-0.01:0.05:{n}", "--no-progress", "--json", "--duration", str(duration)]
     t0 = time.perf_counter()
-    for _ in range(n_steps):
-        tau = _torque(th)
-        th, om = (p[0][0] * th + p[0][1] * om + p[0][2] * tau,
-                  p[1][0] * th + p[1][1] * om + p[1][2] * tau)
-    dt = time.perf_counter() - t0
-    return n_steps / dt
+    out = subprocess.run(argv, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - t0
+    res = json.loads(out.stdout)
+    steps = res["n_points"] * res["n_steps"]
+    return steps / wall, wall, res["scenario_steps_per_s"], res["n_workers"]
 
 
 # the sweep runs in a child process (fresh interpreter: start-up included)
@@ -151,33 +225,48 @@ def bench_sweep(duration=5.0, n=100):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    duration = 1.0 if "--quick" in argv else 5.0
-    sw = bench_sweep(duration)  # first, in a fresh process (the cache state is what it is)
-    jit, jit_start = bench_stabkit("numba")
-    npy, _ = bench_stabkit("numpy", n_members=1000, n_steps=1000)
-    rows = [("stabkit simulate (numba, batch 1000)", jit),
-            ("stabkit simulate (numpy, batch 1000)", npy),
-            ("python-control input_output_response", bench_python_control()),
-            ("plain Python per-step loop", bench_plain())]
-    rows.append(("  (numba, general kernel, batch 1000)", bench_general_kernel()[0]))
-    ref = rows[2][1]
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="1 s sweeps instead of 5 s")
+    ap.add_argument("--grid", type=int, default=100, help="sweep points per axis (default 100)")
+    ap.add_argument("--duration", type=float, default=None, help="sweep seconds per point (default 5, --quick 1)")
+    ap.add_argument("--members", type=int, default=1000, help="batch size of the in-process rows (default 1000)")
+    ap.add_argument("--steps", type=int, default=5000, help="samples of the in-process rows (default 5000)")
+    args = ap.parse_args(sys.argv[1:] if argv is None else argv)
+    duration = args.duration if args.duration is not None else (1.0 if args.quick else 5.0)
+    n, nm, ns = args.grid, args.members, args.steps
+    sw = bench_sweep(duration, n)  # first, in a fresh process (the cache state is what it is)
+    cli_sps, cli_wall, cli_pool, cli_workers = bench_cli_sweep(duration, n)
+    jit, jit_start = bench_stabkit("numba", nm, ns)
+    npy, _ = bench_stabkit("numpy", n_members=nm, n_steps=max(ns // 5, 1))
+    rows = [(f"stabkit simulate (numba, batch {nm})", jit),
+            (f"stabkit simulate (numpy, batch {nm})", npy),
+            ("python-control input_output_response", bench_python_control(min(1000, ns))),
+            ("plain Python per-step loop", bench_plain(4 * ns)),
+            ("hand-written compiled loop (numba, 1 core)", bench_compiled_loop(n_K=max(n // 10, 1), n_B=n,
+                                                                           duration=duration)),
+            (f"  (numba, general kernel, batch {nm})", bench_general_kernel(nm, ns)[0])]
+    ref, compiled = rows[2][1], rows[4][1]
     print(f"{'implementation':42s} {'steps/s':>14s} {'x python-control':>18s}")
     for name, sps in rows:
         print(f"{name:42s} {sps:14.4g} {sps / ref:18.1f}")
     print(f"numba / numpy: {jit / npy:.1f}x   numba / plain loop: {jit / rows[3][1]:.1f}x   "
           f"(numba start-up in this process: {jit_start:.2f} s, excluded above)")
-    print(f"dedicated wall kernel / general kernel: {jit / rows[4][1]:.2f}x")
+    print(f"dedicated wall kernel / general kernel: {jit / rows[5][1]:.2f}x")
     steps = sw["steps"]
-    print(f"sweep: 100x100 (K, B) grid x {duration:g} s at T = 2e-4 s = {steps:.3g} scenario-steps, "
+    print(f"sweep: {n}x{n} (K, B) grid x {duration:g} s at T = 2e-4 s = {steps:.3g} scenario-steps, "
           "summaries only")
     print(f"  linear wall (quantized, saturated, motor only): kernel+setup {sw['t_lin']:.2f} s "
           f"= {steps / sw['t_lin']:.3g} steps/s; end to end {sw['t_e2e']:.2f} s = {steps / sw['t_e2e']:.3g} steps/s "
           f"(imports {sw['t_import']:.2f} s, first-call JIT start-up {sw['t_jit']:.2f} s); "
-          f"{sw['n_stable']} stable, {sw['n_passive']} passive")
+          f"{sw['n_stable']} of {n * n} did not diverge")
+    print(f"  stabkit sweep CLI (measurements + predictions + JSON, {cli_workers} workers): end to end "
+          f"{cli_wall:.2f} s = {cli_sps:.3g} steps/s (target 5e7; pool phase alone {cli_pool:.3g}) "
+          f"= {cli_sps / (2 * compiled):.2f} x two cores of the hand-written compiled loop")
     print(f"  hybrid loop (energy+stiffness bounding, brake stick-slip, {sw['substeps']} sub-steps): "
           f"{sw['t_hyb']:.2f} s = {steps / sw['t_hyb']:.3g} steps/s; hybrid / linear = "
-          f"{sw['t_hyb'] / sw['t_lin']:.2f}; {sw['n_stable_h']} stable, {sw['n_passive_h']} passive")
+          f"{sw['t_hyb'] / sw['t_lin']:.2f}; {sw['n_stable_h']} of {n * n} did not diverge")
 
 
 if __name__ == "__main__":
