@@ -44,13 +44,22 @@ encoder count, ``U(q)`` (positions within a count are indistinguishable to
 the wall), **and** the run is stable in the sense above (a strictly passive
 released loop must come to rest).
 
-This is a *necessary* condition of passivity checked on one motion: a free
-response only contains the loop's own frequencies, so it cannot reveal
+This alone is a *necessary* condition of passivity checked on one motion: a
+free response only contains the loop's own frequencies, so it cannot reveal
 energy generation at frequencies it does not excite. With ``B > 0`` the
 Colgate-Schenkel worst case is at the Nyquist frequency (``b >= K T/2 + B``)
-while a slow free oscillation sees ``b + B >= K T/2``: expect
-``passive=True, predicted_passive=False`` there. That disagreement is
-physics, not a bug, and is what a sweep is for.
+while a slow free oscillation sees ``b + B >= K T/2``. So the measurement
+adds imposed motions (:mod:`stabkit.sweep.probe`): periodic motions from 2
+to 32 samples per period, at 1/4, 1/2 and 1 times the release distance,
+linear between samples (the worst case of Colgate & Schenkel's proof), and
+the work the operator does on the port over whole periods, with the
+device's own quantizer, delay and saturation. *passive* = the free response
+criterion above **and** no probe motion extracts energy. Still necessary
+only (finitely many motions), but it reaches Nyquist: on the unquantized,
+unsaturated wall it reproduces paper eq. (1) up to the probe's lowest
+frequency (tested); with the encoder it also sees the energy of
+quantization (Abbott & Okamura 2005) near the boundary, and with a
+saturated motor large motions see a bounded torque.
 
 *displayed_K* -- the stiffness the motion displayed: least-squares fit of the
 motor torque at the sample instants to ``-K_d x - B_d omega`` (only K_d is
@@ -71,6 +80,7 @@ from ..models.controllers import MotorOnly
 from ..models.environment import SpringDamperWall
 from ..models.operator import NoOperator
 from ..simulation.simulate import BATCH_PARAMS
+from .probe import probe_wall_work
 
 __all__ = ["ScenarioSetup", "ScenarioBuilder", "SCENARIOS", "get_scenario", "virtual_wall_scenario",
            "measure_released"]
@@ -166,7 +176,11 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
     dict of 1-D arrays
         ``stable``, ``passive`` (bool), ``displayed_K`` [N m/rad],
         ``tail_ptp`` [rad], ``energy_rise`` [J] (max rise of H above its
-        running minimum), ``diverged`` (bool).
+        running minimum), ``passive_free`` (the free-response criterion
+        alone), ``probe_margin`` (worst operator work / dissipation over the
+        imposed motions, < 0: energy extracted) and ``probe_period`` (its
+        samples per period) from :func:`stabkit.sweep.probe.probe_wall_work`,
+        ``diverged`` (bool).
     """
     p = result.params
     n = np.size(result.stable)
@@ -214,7 +228,16 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
         r2 = np.sum(ww * tt, axis=1)
     Uq = _spring_potential(np.full(n, q), flat["K"], tmax[:, 0])
     tol = Uq + 1e-9 * np.abs(H0) + 1e-15
-    passive = settled & (rise <= tol)
+    passive_free = settled & (rise <= tol)
+    # the free response cannot reach Nyquist: imposed motions (probe.py) add the worst cases it misses
+    zero = np.zeros(n)
+    brake_on = setup.brake is not None
+    pr = probe_wall_work({"K": flat["K"], "B": flat["B"], "tau_max": flat["tau_max"], "theta_w": flat["theta_w"],
+                          "b": flat["b"] + (flat.get("viscous", zero) if brake_on else zero),
+                          "coulomb": flat.get("coulomb", zero) + (flat.get("residual", zero) if brake_on else zero)},
+                         result.T, setup.device.delay, q, str(setup.sim_options.get("quantizer", "round")),
+                         amplitude_ref=x0)
+    passive = passive_free & pr["probe_passive"]
 
     # displayed stiffness: solve the normal equations
     det = a11 * a22 - a12 * a12
@@ -223,7 +246,8 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
                   np.where(a11 > 0, r1 / np.where(a11 > 0, a11, 1.0), np.nan))
     Kd = np.where(alive, Kd, np.nan)
     return {"stable": settled, "passive": passive, "displayed_K": Kd, "tail_ptp": tail,
-            "energy_rise": rise, "diverged": ~alive}
+            "energy_rise": rise, "passive_free": passive_free, "probe_margin": pr["probe_margin"],
+            "probe_period": pr["probe_period"], "diverged": ~alive}
 
 
 # ---------------------------------------------------------------------------
