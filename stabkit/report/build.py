@@ -136,10 +136,13 @@ def zwidth_section(study: Study) -> Section:
         a = kb.agreement
         note = (f"Simulated points: the isolated device released into the wall (1 s each); simulation and exact "
                 f"stability analysis agree on {100 * a['stable']:.1f} % of the points "
-                f"({a['stable_analysis_only']} stable only by analysis, {a['stable_sim_only']} only by simulation).")
+                f"({a['stable_analysis_only']} stable only by analysis, {a['stable_sim_only']} only by simulation); "
+                f"measured passivity (free response and imposed periodic motions up to the Nyquist frequency) "
+                f"and Colgate–Schenkel agree on {100 * a['passive']:.1f} % ({a['passive_analysis_only']} passive "
+                f"only by analysis, {a['passive_sim_only']} only by simulation).")
     figs.append(F.kb_plane_figure(kb.region, kb.passive_B, kb.passive_K, kb.points,
                                   "The (K, B) plane: Colgate–Schenkel passivity boundary, exact stability boundary "
-                                  "and simulated stable / unstable walls. " + note))
+                                  "and simulated walls (filled: stable and passive). " + note))
     return Section("zwidth", "Z-width and the (K, B) plane", note, figures=figs)
 
 

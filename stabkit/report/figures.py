@@ -44,7 +44,13 @@ def kb_plane_figure(region: Any, passive_B: np.ndarray, passive_K: np.ndarray,
     ax.plot(passive_B, passive_K, color="#33a02c", lw=2, ls="--", label="passivity boundary (Colgate-Schenkel)")
     if points is not None and len(points["K"]):
         st = np.asarray(points["stable"], bool)
-        ax.plot(points["B"][st], points["K"][st], "o", ms=4, mfc="none", color="#1b7f3b", label="simulated: stable")
+        ps = np.asarray(points.get("passive", np.zeros_like(st)), bool) & st
+        if ps.any():
+            ax.plot(points["B"][ps], points["K"][ps], "o", ms=4, color="#1b7f3b",
+                    label="simulated: stable and passive")
+        sn = st & ~ps
+        ax.plot(points["B"][sn], points["K"][sn], "o", ms=4, mfc="none", color="#1b7f3b",
+                label="simulated: stable" + (", not passive" if "passive" in points else ""))
         ax.plot(points["B"][~st], points["K"][~st], "x", ms=5, color="#b3261e", label="simulated: unstable")
     ax.set_xlabel("virtual damping B [N m s/rad]")
     ax.set_ylabel("virtual stiffness K [N m/rad]")

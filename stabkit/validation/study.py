@@ -128,6 +128,6 @@ def _kb_map(spec: Spec, K_max: float) -> KBMap:
         sw = run_sweep(spec, "virtual-wall", [f"K={0.05 * k_hi:.6g}:{k_hi:.6g}:14", f"B={B[0]:.6g}:{B[-1]:.6g}:10"],
                        duration=1.0, n_workers=1)
         points = {"K": np.asarray(sw.points["K"]), "B": np.asarray(sw.points["B"]),
-                  "stable": np.asarray(sw.points["stable"], bool)}
+                  "stable": np.asarray(sw.points["stable"], bool), "passive": np.asarray(sw.points["passive"], bool)}
         agreement = dict(sw.agreement)
     return KBMap(region, B, Kp, points, agreement)
