@@ -54,9 +54,10 @@ def kb_plane_figure(region: Any, passive_B: np.ndarray, passive_K: np.ndarray,
         ax.plot(points["B"][~st], points["K"][~st], "x", ms=5, color="#b3261e", label="simulated: unstable")
     ax.set_xlabel("virtual damping B [N m s/rad]")
     ax.set_ylabel("virtual stiffness K [N m/rad]")
-    ax.set_ylim(bottom=0)
+    top = ax.get_ylim()[1]
+    ax.set_ylim(0, 1.5 * top)  # headroom: the legend sits above the data, not on it
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=8, loc="upper left", ncols=2)
     ax.set_title(f"(K, B) plane, delay d = {region.delay}")
     return Figure("fig-kb", figure_to_svg(fig, title=caption), caption)
 
