@@ -174,6 +174,12 @@ def test_failing_prediction_stops_the_running_workers():
     with pytest.raises(ZeroDivisionError):
         run_sweep(SPEC, setup, ["K=1:150:8"], duration=0.5, n_workers=2, chunk_size=2)
     assert mp.active_children() == []
+    # chunks of several seconds each: the error is not held up until they finish (the pool is terminated)
+    t0 = time.monotonic()
+    with pytest.raises(ZeroDivisionError):
+        run_sweep(SPEC, setup, ["K=1:150:2000"], duration=500.0, n_workers=2, chunk_size=1000)
+    assert mp.active_children() == []
+    assert time.monotonic() - t0 < 20  # finishing the two chunks (5e9 samples) would take ~40 s
 
 
 def test_dask_local_cluster_same_as_local():

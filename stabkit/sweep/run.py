@@ -368,7 +368,7 @@ def _run_in_process(setup, chunks, duration, bar, options):
             bar.update(len(next(iter(pts.values()))))
             yield i, out
 
-    return drain(), lambda: None
+    return drain(), lambda abort=False: None
 
 
 def _threads_running() -> bool:
@@ -423,24 +423,27 @@ def _run_local(blob, chunks, duration, n_workers, bar, method, options):
     threads = max(1, (os.cpu_count() or 1) // n_workers)
     ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,))
 
-    def stop() -> None:
-        ex.shutdown(wait=True, cancel_futures=True)
+    def stop(abort: bool = False) -> None:
+        """Shut the pool down; ``abort`` (an error, Ctrl-C): terminate the running chunks, do not wait."""
+        procs = list((getattr(ex, "_processes", None) or {}).values()) if abort else []
+        ex.shutdown(wait=not abort, cancel_futures=True)
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(timeout=10)
 
     try:
         futs = {ex.submit(run_chunk, blob, pts, duration, options): i for i, pts in enumerate(chunks)}
     except BaseException:
-        stop()
+        stop(abort=True)
         raise
 
     def drain() -> Iterable[tuple[int, dict]]:
-        try:
-            for f in as_completed(futs):
-                out = f.result()
-                _raise_chunk_error(out)
-                bar.update(len(next(iter(chunks[futs[f]].values()))))
-                yield futs[f], out
-        finally:
-            stop()
+        for f in as_completed(futs):
+            out = f.result()
+            _raise_chunk_error(out)
+            bar.update(len(next(iter(chunks[futs[f]].values()))))
+            yield futs[f], out
 
     return drain(), stop
 
@@ -473,19 +476,16 @@ def _run_dask(client, blob, chunks, duration, bar, options):
     futs = [client.submit(run_chunk, blob, pts, duration, options, pure=False) for pts in chunks]
     index = {f.key: i for i, f in enumerate(futs)}
 
-    def stop() -> None:
+    def stop(abort: bool = False) -> None:
         client.cancel(futs)
 
     def drain() -> Iterable[tuple[int, dict]]:
-        try:
-            for f in as_completed(futs, loop=client.loop):
-                i = index[f.key]
-                out = f.result()
-                _raise_chunk_error(out)
-                bar.update(len(next(iter(chunks[i].values()))))
-                yield i, out
-        finally:
-            stop()
+        for f in as_completed(futs, loop=client.loop):
+            i = index[f.key]
+            out = f.result()
+            _raise_chunk_error(out)
+            bar.update(len(next(iter(chunks[i].values()))))
+            yield i, out
 
     return drain(), stop
 
@@ -587,7 +587,8 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     method = _start_method()  # decided before the progress bar starts its monitor thread
     bar = _bar(n, progress, f"sweep {setup.name}")
     pts = grid.points()
-    it, stop = None, lambda: None
+    it, stop = None, lambda abort=False: None
+    aborted = True  # until the last chunk is in
     t0 = time.perf_counter()
     try:
         if client is not None:
@@ -610,10 +611,11 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
                     if v.dtype.kind == "f":
                         cols[k].fill(np.nan)
                 cols[k][lo:lo + v.size] = v
+        aborted = False
     finally:
         if it is not None:
             it.close()
-        stop()
+        stop(abort=aborted)
         bar.close()
         if client is not None:
             client.close()
