@@ -50,7 +50,8 @@ energy generation at frequencies it does not excite. With ``B > 0`` the
 Colgate-Schenkel worst case is at the Nyquist frequency (``b >= K T/2 + B``)
 while a slow free oscillation sees ``b + B >= K T/2``. So the measurement
 adds imposed motions (:mod:`stabkit.sweep.probe`): periodic motions from 2
-to 32 samples per period, at 1/4, 1/2 and 1 times the release distance,
+to 32 samples per period, at amplitudes from the release distance, the
+motor's saturation knee and the encoder's counts (never below 2 counts),
 linear between samples (the worst case of Colgate & Schenkel's proof), and
 the work the operator does on the port over whole periods, with the
 device's own quantizer, delay and saturation. *passive* = the free response
@@ -178,8 +179,9 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
         ``tail_ptp`` [rad], ``energy_rise`` [J] (max rise of H above its
         running minimum), ``passive_free`` (the free-response criterion
         alone), ``probe_margin`` (worst operator work / dissipation over the
-        imposed motions, < 0: energy extracted) and ``probe_period`` (its
-        samples per period) from :func:`stabkit.sweep.probe.probe_wall_work`,
+        imposed motions, < 0: energy extracted), ``probe_period`` (its
+        samples per period) and ``probe_amplitude`` [rad] from
+        :func:`stabkit.sweep.probe.probe_wall_work`,
         ``diverged`` (bool).
     """
     p = result.params
@@ -234,7 +236,8 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
     brake_on = setup.brake is not None
     pr = probe_wall_work({"K": flat["K"], "B": flat["B"], "tau_max": flat["tau_max"], "theta_w": flat["theta_w"],
                           "b": flat["b"] + (flat.get("viscous", zero) if brake_on else zero),
-                          "coulomb": flat.get("coulomb", zero) + (flat.get("residual", zero) if brake_on else zero)},
+                          "coulomb": flat.get("coulomb", zero) + (flat.get("residual", zero) if brake_on else zero),
+                          "current_lag": flat.get("current_lag", zero)},
                          result.T, setup.device.delay, q, str(setup.sim_options.get("quantizer", "round")),
                          amplitude_ref=x0)
     passive = passive_free & pr["probe_passive"]
@@ -247,7 +250,7 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
     Kd = np.where(alive, Kd, np.nan)
     return {"stable": settled, "passive": passive, "displayed_K": Kd, "tail_ptp": tail,
             "energy_rise": rise, "passive_free": passive_free, "probe_margin": pr["probe_margin"],
-            "probe_period": pr["probe_period"], "diverged": ~alive}
+            "probe_period": pr["probe_period"], "probe_amplitude": pr["probe_amplitude"], "diverged": ~alive}
 
 
 # ---------------------------------------------------------------------------
@@ -286,7 +289,7 @@ def _wall_predictor(device: Device, b_extra: float):
             Kg = K[m]
             lo, hi = passive_K_range(float(bg), float(Bg), T, d)
             ps[m] = (Kg >= lo) & (Kg <= hi * (1 + 1e-9)) if math.isfinite(hi) else False
-            ivals = stability_boundary(float(Jg), float(bg), T, float(Bg), d).stable_intervals
+            ivals = stability_boundary(float(Jg), float(bg), T, float(Bg), d, closed_form=False).stable_intervals
             inside = np.zeros(Kg.shape, bool)
             for a, c in ivals:
                 inside |= (Kg > a) & (Kg < c)
