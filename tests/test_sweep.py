@@ -290,3 +290,26 @@ def test_swept_values_that_rule_out_the_wall_kernel_fall_back_to_series():
     for c in ("stable", "passive", "tail_ptp"):
         np.testing.assert_array_equal(fast.points[c], slow.points[c])
     np.testing.assert_allclose(fast.points["displayed_K"], slow.points["displayed_K"], rtol=1e-9)
+
+
+def test_predictions_do_not_pay_for_sympy():
+    """The sweep predicts while its workers run; the numeric paths must not import sympy (~1 s of CPU)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np; from stabkit.spec import load_spec; from stabkit.sweep import get_scenario; "
+            "s = get_scenario(load_spec(None), 'virtual-wall'); "
+            "p = s.predict({'K': np.linspace(1, 60, 7), 'B': np.linspace(-0.002, 0.004, 7)}); "
+            "print('sympy' in sys.modules, int(p['predicted_stable'].sum()))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] == "False" and int(out[1]) > 0
+
+
+def test_compact_json_fast_path_matches_the_cleaning_path():
+    from stabkit.cli.common import _clean, dump_json
+
+    r = run_sweep(SPEC, linear_setup(), ["K=1:2000:5", "B=-0.01:0.01:3"], duration=0.2, n_workers=1)
+    obj = r.to_json_dict()
+    assert any(v is None for row in obj["points"] for v in row.values())  # displayed_K of diverged points
+    assert dump_json(obj, compact=True) == json.dumps(_clean(obj), separators=(",", ":"))
+    assert dump_json({"x": np.float64(np.inf)}, compact=True) == '{"x":null}'

@@ -558,7 +558,7 @@ class StabilityResult(Result):
 
 
 def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int = 0,
-                       operator: Any = None) -> StabilityResult:
+                       operator: Any = None, *, closed_form: bool = True) -> StabilityResult:
     """Largest virtual stiffness K the sampled loop renders stably.
 
     Parameters
@@ -575,6 +575,11 @@ def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int 
         Computational delay d [samples], >= 0.
     operator : object, mapping, (m_h, b_h, k_h) or None
         Linear passive operator in contact (hand mass, damping, stiffness).
+    closed_form : bool
+        Also evaluate the sympy Jury closed form (d <= 1) into
+        ``K_max_closed_form`` (a cross-check; its first use costs about a
+        second of sympy). False: ``K_max_closed_form = nan`` (e.g. for the
+        hundreds of calls of a sweep's predictions).
 
     Returns
     -------
@@ -613,7 +618,7 @@ def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int 
         verified = not any(_rho(A, C, K) < 1 - STABLE_TOL for K in
                            [k for k, _ in cands] + [1.0])
         stabilizable, near0 = False, False
-    if d <= 1:
+    if d <= 1 and closed_form:
         cf = closed_form_interval(J, b, T, B, d, op)
         K_cf = cf[0][1] if cf else 0.0
     else:

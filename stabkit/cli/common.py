@@ -75,7 +75,10 @@ def spec_with_overrides(args: argparse.Namespace) -> Spec:
 def dump_json(obj: Any, compact: bool = False) -> str:
     """JSON with inf/nan written as null (JSON has neither); ``compact`` for large outputs."""
     if compact:
-        return json.dumps(_clean(obj), separators=(",", ":"))
+        try:  # already plain Python with None for non-finite values (e.g. SweepResult rows): no walk
+            return json.dumps(obj, separators=(",", ":"), allow_nan=False)
+        except (TypeError, ValueError):
+            return json.dumps(_clean(obj), separators=(",", ":"))
     return json.dumps(_clean(obj), indent=2, sort_keys=False)
 
 
