@@ -262,10 +262,12 @@ def main(argv=None):
           f"(imports {sw['t_import']:.2f} s, first-call JIT start-up {sw['t_jit']:.2f} s); "
           f"{sw['n_stable']} of {n * n} did not diverge")
     print(f"  stabkit sweep CLI (measurements + predictions + JSON, {cli_workers} workers): end to end "
-          f"{cli_wall:.2f} s = {cli_sps:.3g} steps/s (target 5e7; pool phase alone {cli_pool:.3g}) "
-          f"= {cli_sps / (2 * compiled):.2f} x two cores of the hand-written compiled loop")
+          f"{cli_wall:.2f} s = {cli_sps:.3g} steps/s (target 5e7 on 100x100 x 5 s; pool phase alone {cli_pool:.3g}) "
+          f"= {cli_sps / (2 * compiled):.2f} x two cores of the hand-written compiled loop, "
+          f"{cli_sps / ref:.0f} x python-control, {cli_sps / rows[3][1]:.0f} x the plain Python loop")
     print(f"  hybrid loop (energy+stiffness bounding, brake stick-slip, {sw['substeps']} sub-steps): "
-          f"{sw['t_hyb']:.2f} s = {steps / sw['t_hyb']:.3g} steps/s; hybrid / linear = "
+          f"{sw['t_hyb']:.2f} s = {steps / sw['t_hyb']:.3g} steps/s = {steps / sw['t_hyb'] / ref:.0f} x python-control; "
+          f"hybrid / linear = "
           f"{sw['t_hyb'] / sw['t_lin']:.2f}; {sw['n_stable_h']} of {n * n} did not diverge")
 
 
