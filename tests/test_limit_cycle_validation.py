@@ -17,7 +17,7 @@ import pytest
 
 from stabkit.analysis.limit_cycles import (predict_limit_cycles, wall_coulomb_loop, wall_quantization_loop,
                                            wall_saturation_loop)
-from stabkit.analysis.transfer import unit_circle_response, wall_tf
+from stabkit.analysis.transfer import wall_tf
 from stabkit.errors import InputError
 from stabkit.models.actuators import Device, Encoder, Motor
 from stabkit.spec.loader import load_spec

@@ -6,7 +6,7 @@ import pytest
 
 from stabkit.analysis.transfer import delayed, wall_tf
 from stabkit.errors import InputError, SimulationError
-from stabkit.models.actuators import Brake, Device, Encoder, Motor
+from stabkit.models.actuators import Device, Motor
 from stabkit.models.controllers import MotorOnly
 from stabkit.models.environment import LTIEnvironment, SpringDamperWall
 from stabkit.models.operator import ImpedanceOperator, NoOperator, SampledTrajectory, TorqueOperator

@@ -98,7 +98,7 @@ def test_motor_edge_against_time_domain_projection(theta0, delay):
     t = TT / w
     k = np.floor(t / T)
     tau_m = -np.clip(K * theta0 * np.sin(w * (k - delay) * T), -TAU_M, TAU_M)
-    th, thd, thdd = theta0 * np.sin(w * t), theta0 * w * np.cos(w * t), -theta0 * w**2 * np.sin(w * t)
+    thd, thdd = theta0 * w * np.cos(w * t), -theta0 * w**2 * np.sin(w * t)
     Z = first_harmonic(J * thdd + b * thd - tau_m, theta0)
     Z0 = first_harmonic(J * thdd + b * thd, theta0)
     r = zwidth(dev, MOTOR, None, theta0=theta0, omega=[w])

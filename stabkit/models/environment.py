@@ -15,9 +15,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Callable
 
-import numpy as np
-
-from .._checks import as_float, nonnegative, positive
+from .._checks import as_float, nonnegative
 from ..analysis.transfer import as_tf
 from ..errors import InputError
 
