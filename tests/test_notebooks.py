@@ -8,7 +8,7 @@ from nbclient import NotebookClient
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-@pytest.mark.parametrize("name", ["quickstart.ipynb", "zwidth.ipynb"])
+@pytest.mark.parametrize("name", ["quickstart.ipynb", "zwidth.ipynb", "sweep.ipynb"])
 def test_notebook_runs(name, tmp_path):
     nb = nbformat.read(EXAMPLES / name, as_version=4)
     client = NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
@@ -19,3 +19,7 @@ def test_notebook_runs(name, tmp_path):
     html = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
             if "text/html" in o.get("data", {})]
     assert html
+    # figures display inline (the notebooks do not force a non-interactive backend)
+    images = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+              if "image/png" in o.get("data", {})]
+    assert images

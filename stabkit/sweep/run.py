@@ -187,6 +187,25 @@ class SweepResult(Result):
         ]
         return "\n".join(lines)
 
+    def _repr_html_(self) -> str:
+        """Jupyter: the grid, the agreement of simulation and analysis, the throughput."""
+        import html
+
+        e = html.escape
+        axes = " &times; ".join(f"{e(k)}[{len(v)}] {v[0]:.4g}..{v[-1]:.4g}" for k, v in self.axes.items())
+        a = self.agreement
+        rows = "".join(
+            f"<tr><th style='text-align:left'>{k}</th><td>{int(np.sum(self.points[k]))}</td>"
+            f"<td>{int(np.sum(self.points[f'predicted_{k}']))}</td><td>{100 * a[k]:.1f} %</td>"
+            f"<td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
+            for k in ("stable", "passive"))
+        return (f"<table class='stabkit-result'><caption>sweep {e(self.scenario)}: {self.n_points} points ({axes}), "
+                f"{self.duration:g} s each</caption>"
+                "<tr><th></th><th>measured</th><th>predicted</th><th>agreement</th><th>simulation only</th>"
+                f"<th>analysis only</th></tr>{rows}</table>"
+                f"<p>{self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
+                f"worker(s) ({e(str(self.executor))})</p>")
+
     def plot(self, ax=None, kind: str = "stable"):
         """Map of agreement for a 2-D grid: analysis vs simulation of ``kind`` (stable/passive).
 
