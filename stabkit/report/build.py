@@ -141,7 +141,8 @@ def zwidth_section(study: Study) -> Section:
                 f"and Colgate–Schenkel agree on {100 * a['passive']:.1f} % ({a['passive_analysis_only']} passive "
                 f"only by analysis, {a['passive_sim_only']} only by simulation).")
     figs.append(F.kb_plane_figure(kb.region, kb.passive_B, kb.passive_K, kb.points,
-                                  "The (K, B) plane: Colgate–Schenkel passivity boundary, exact stability boundary "
+                                  "The (K, B) plane, the Z-width in Colgate & Brown's (1994) sense (the walls a device renders "
+                                  "passively): Colgate–Schenkel passivity boundary, exact stability boundary "
                                   "and simulated walls (filled: stable and passive). " + note))
     return Section("zwidth", "Z-width and the (K, B) plane", note, figures=figs)
 
