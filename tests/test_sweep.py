@@ -182,6 +182,66 @@ def test_failing_prediction_stops_the_running_workers():
     assert time.monotonic() - t0 < 20  # finishing the two chunks (5e9 samples) would take ~40 s
 
 
+def test_repeated_sweeps_in_an_unguarded_script():
+    """No thread outlives a sweep (tqdm's monitor is off), so every sweep of a plain script (here from
+    stdin, with no ``if __name__ == "__main__"`` guard) may fork; forkserver would re-run the script."""
+    import subprocess
+    import sys
+
+    script = ("import threading\nfrom stabkit.spec import load_spec\nfrom stabkit.sweep import run_sweep\n"
+              "for i in range(3):\n"
+              "    r = run_sweep(load_spec(None), 'virtual-wall', ['K=1:100:600'], duration=0.02, n_workers=2, "
+              "chunk_size=100, progress=True)\n"
+              "    print(r.executor, r.n_points, threading.active_count())\n")
+    out = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["local", "600", "1"] * 3
+
+
+def test_dead_worker_is_one_clear_error():
+    """A worker that dies (out of memory, a segfault) is reported as such, not as a BrokenProcessPool trace."""
+    from stabkit.errors import SimulationError
+
+    base = virtual_wall_scenario(SPEC)
+
+    def dying(res, points, setup):
+        import os
+
+        os._exit(3)
+
+    with pytest.raises(SimulationError, match="worker process died"):
+        run_sweep(SPEC, dataclasses.replace(base, measure=dying), ["K=1:150:8"], duration=0.05, n_workers=2,
+                  chunk_size=2)
+
+
+def test_sigterm_stops_the_cli_and_its_workers():
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    psutil = pytest.importorskip("psutil")
+    p = subprocess.Popen([sys.executable, "-m", "stabkit", "sweep", "--scenario", "virtual-wall", "--param",
+                          "K=1:150:2000", "--duration", "300", "--no-progress", "--workers", "2"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        proc = psutil.Process(p.pid)
+        t0 = time.monotonic()
+        while len(proc.children(recursive=True)) < 2 and time.monotonic() - t0 < 60:
+            time.sleep(0.1)
+        kids = proc.children(recursive=True)
+        assert len(kids) >= 2
+        time.sleep(0.5)
+        os.kill(p.pid, signal.SIGTERM)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 143 and out == "" and err.strip() == "error: terminated"
+    _, alive = psutil.wait_procs(kids, timeout=10)
+    assert alive == []
+
+
 def test_dask_local_cluster_same_as_local():
     distributed = pytest.importorskip("distributed")
     params = ["K=1:150:6", "B=0:0.01:3"]
@@ -214,6 +274,34 @@ def test_unreachable_scheduler_fails_fast(capsys):
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "scheduler" in err
 
 
+def test_silent_peer_is_not_a_scheduler_and_fails_fast():
+    """A server that accepts the connection but never speaks dask (e.g. the dashboard's port by mistake)."""
+    with socket.socket() as srv:
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(4)  # connections complete in the backlog; nothing is ever sent back
+        addr = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+        t0 = time.monotonic()
+        with pytest.raises(InputError) as ei:
+            run_sweep(SPEC, "virtual-wall", ["K=1:2:2"], duration=0.01, scheduler=addr, connect_timeout=1.5)
+        assert time.monotonic() - t0 < 8 and ei.value.field == "--scheduler"
+        assert "8786" in str(ei.value)
+
+        # the same from inside a running event loop (as in Jupyter)
+        import asyncio
+
+        async def inside_a_loop():
+            with pytest.raises(InputError, match="8786"):
+                run_sweep(SPEC, "virtual-wall", ["K=1:2:2"], duration=0.01, scheduler=addr, connect_timeout=1.0)
+
+        import threading
+
+        box = []
+        th = threading.Thread(target=lambda: box.append(asyncio.run(inside_a_loop()) or "ok"))  # a thread of its own:
+        th.start()  # the test process may already run a loop in the main thread
+        th.join(60)
+        assert box == ["ok"]
+
+
 # ------------------------------------------------------------------ CLI
 def test_cli_json(capsys):
     code, out, err = cli(["sweep", "--scenario", "virtual-wall", "--param", "K=1:100:3", "--param", "B=0:0.004:2",
@@ -241,6 +329,47 @@ def test_cli_csv(tmp_path, capsys):
     code, out, err = cli(["sweep", "--scenario", "virtual-wall", "--param", "K=1:30:2", "--duration", "0.05",
                           "--workers", "1", "--csv", str(bad), "--no-progress"], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and not bad.exists()
+
+
+def test_cli_csv_path_checked_before_the_run(tmp_path, capsys, monkeypatch):
+    import stabkit.sweep as SW
+
+    def must_not_run(*a, **k):
+        raise AssertionError("the sweep ran before the --csv path was checked")
+
+    monkeypatch.setattr(SW, "run_sweep", must_not_run)
+    for target, needle in ((tmp_path / "nodir" / "x.csv", "cannot write"), (tmp_path, "is a directory"), ("", "file name")):
+        code, out, err = cli(["sweep", "--scenario", "virtual-wall", "--param", "K=1:30:2", "--csv", str(target)],
+                             capsys)
+        assert code == 2 and out == "" and needle in err and len(err.strip().splitlines()) == 1, (target, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no probe file left behind
+
+
+def test_csv_through_a_symlink_and_interrupted_write(tmp_path, monkeypatch):
+    r = run_sweep(SPEC, "virtual-wall", ["K=1:30:3"], duration=0.05, n_workers=1)
+    real = tmp_path / "real.csv"
+    real.write_text("old\n")
+    link = tmp_path / "link.csv"
+    link.symlink_to(real)
+    r.write_csv(str(link))
+    assert link.is_symlink() and real.read_text().splitlines()[0].startswith("K,")
+    # Ctrl-C in the middle of writing: the old file stays, no temp file remains
+    import csv
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(csv, "writer", interrupted)
+    before = real.read_text()
+    with pytest.raises(KeyboardInterrupt):
+        r.write_csv(str(real))
+    assert real.read_text() == before and sorted(p.name for p in tmp_path.iterdir()) == ["link.csv", "real.csv"]
+
+
+def test_workers_with_a_scheduler_is_refused(capsys):
+    code, out, err = cli(["sweep", "--scenario", "virtual-wall", "--param", "K=1:30:2", "--workers", "2",
+                          "--scheduler", "tcp://127.0.0.1:8786"], capsys)
+    assert code == 2 and "--workers" in err and out == ""
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -42,10 +42,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..sweep import run_sweep
+    from ..sweep.run import check_output_path
 
     spec = spec_with_overrides(args)
     if not args.param:
         raise InputError("--param", "give at least one NAME=START:STOP:NUM")
+    if args.csv is not None:
+        check_output_path(args.csv)  # before the run, not after it
+    if args.scheduler is not None and args.workers is not None:
+        raise InputError("--workers", "sets local processes; with --scheduler the cluster's workers run the sweep "
+                         "(start them with 'dask worker ... --nthreads 1')")
     if args.connect_timeout is not None and not args.connect_timeout > 0:
         raise InputError("--connect-timeout", f"must be > 0, got {args.connect_timeout:g}")
     result = run_sweep(spec, args.scenario, args.param, duration=args.duration, scheduler=args.scheduler,

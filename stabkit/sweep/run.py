@@ -5,7 +5,9 @@ in grid order; each chunk is one batched :func:`stabkit.simulation.simulate`
 call followed by the scenario's ``measure`` on the worker, which returns only
 per-point summaries (any recorded series die with the chunk). Chunks run
 
-* locally on a process pool (``forkserver``), one process per core by default;
+* locally on a process pool, one process per core by default (``fork`` when
+  this process runs no other thread, else ``forkserver``: :func:`_start_method`;
+  workers die with the parent);
 * on an existing dask.distributed cluster (``scheduler="tcp://HOST:PORT"``),
   one task per chunk, results gathered in grid order.
 
@@ -34,7 +36,7 @@ from ..simulation.simulate import BATCH_PARAMS, estimate_memory, simulate
 from .grid import Axis, Grid, make_grid
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
-__all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "WORKER_BUDGET"]
+__all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "check_output_path", "WORKER_BUDGET"]
 
 #: memory one worker may use for a chunk's batched run [bytes] (sets the chunk size)
 WORKER_BUDGET = 384 * 2**20
@@ -153,9 +155,14 @@ class SweepResult(Result):
         }
 
     def write_csv(self, path: str) -> None:
-        """Write one row per point (header = :attr:`columns`) atomically (temp file + rename)."""
+        """Write one row per point (header = :attr:`columns`) atomically (temp file + rename).
+
+        A symlink is followed (its target is replaced); on any failure or
+        interruption the temp file is removed and ``path`` is left as it was.
+        """
         import csv
 
+        path = check_output_path(path)
         tmp = f"{path}.tmp-{os.getpid()}"
         try:
             with open(tmp, "w", newline="") as fh:
@@ -165,12 +172,14 @@ class SweepResult(Result):
                 for i in range(self.n_points):
                     w.writerow([_csv_value(a[i]) for a in cols])
             os.replace(tmp, path)
-        except OSError as exc:
+        except BaseException as exc:
             try:
                 os.unlink(tmp)
             except OSError:
                 pass
-            raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
+            if isinstance(exc, OSError):
+                raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
+            raise
 
     def as_text(self) -> str:
         """A short human summary."""
@@ -230,6 +239,32 @@ class SweepResult(Result):
         ax.set_ylabel(n0)
         ax.set_title(f"{self.scenario}: {kind} (blue both, orange sim only, red analysis only)", fontsize="small")
         return ax
+
+
+def check_output_path(path: str) -> str:
+    """The file a result will be written to (symlinks resolved), checked writable now.
+
+    Called before a sweep starts, so that a typo in ``--csv`` is reported in
+    seconds, not after the run. Creates and removes a temp file next to it.
+
+    Raises
+    ------
+    InputError
+        Empty path, a directory, a missing or unwritable folder.
+    """
+    if not isinstance(path, str) or not path.strip():
+        raise InputError("--csv", f"expected a file name, got {path!r}")
+    real = os.path.realpath(path)
+    if os.path.isdir(real):
+        raise InputError("--csv", f"{path!r} is a directory; expected a file name")
+    probe = f"{real}.tmp-{os.getpid()}"
+    try:
+        with open(probe, "w"):
+            pass
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
+    return real
 
 
 def _csv_value(v):
@@ -372,10 +407,18 @@ def _raise_chunk_error(out: dict) -> None:
 # executors
 # ---------------------------------------------------------------------------
 def _bar(total: int, progress: bool, desc: str):
+    """Progress bar on stderr (off when stderr is not a terminal), without tqdm's monitor thread.
+
+    The monitor thread would outlive the bar, and a process with a thread
+    must not fork (:func:`_start_method`).
+    """
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="pt", desc=desc, file=sys.stderr, disable=not progress, leave=False,
-                dynamic_ncols=True)
+    class _Bar(tqdm):
+        monitor_interval = 0
+
+    return _Bar(total=total, unit="pt", desc=desc, file=sys.stderr, disable=None if progress else True,
+                leave=False, dynamic_ncols=True)
 
 
 def _run_in_process(setup, chunks, duration, bar, options):
@@ -421,7 +464,18 @@ def _start_method() -> str:
 
 
 def _init_worker(threads: int) -> None:
-    """Pool initializer: cores / processes threads for numba's parallel kernel (no oversubscription)."""
+    """Pool initializer: cores / processes threads for numba's parallel kernel (no oversubscription);
+    on Linux the worker also gets SIGTERM when the parent dies (kill -9 included), so none is orphaned."""
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker must die on SIGTERM, not unwind like the CLI
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+        except Exception:  # pragma: no cover - no libc prctl: only the orphan protection is lost
+            pass
     os.environ["NUMBA_NUM_THREADS"] = str(threads)
     try:
         import numba
@@ -443,13 +497,32 @@ def _run_local(blob, chunks, duration, n_workers, bar, method, options):
     ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,))
 
     def stop(abort: bool = False) -> None:
-        """Shut the pool down; ``abort`` (an error, Ctrl-C): terminate the running chunks, do not wait."""
-        procs = list((getattr(ex, "_processes", None) or {}).values()) if abort else []
-        ex.shutdown(wait=not abort, cancel_futures=True)
+        """Shut the pool down; ``abort`` (an error, Ctrl-C): terminate the running chunks, do not wait.
+
+        A worker killed while it writes a result leaves a partial message in the
+        result pipe, on which the pool's manager thread would block forever (and
+        with it the interpreter's exit): if the thread does not finish by
+        itself, the pipe is fed filler bytes until its read completes (the
+        message then fails to unpickle, and the thread ends as for a broken
+        pool). (Private attributes of CPython's ``ProcessPoolExecutor``,
+        3.9-3.13; absent ones are skipped.)
+        """
+        if not abort:
+            ex.shutdown(wait=True, cancel_futures=True)
+            return
+        procs = list((getattr(ex, "_processes", None) or {}).values())
+        manager = getattr(ex, "_executor_manager_thread", None)
+        results = getattr(ex, "_result_queue", None)  # shutdown() drops these references
+        ex.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             p.terminate()
         for p in procs:
             p.join(timeout=10)
+        if manager is not None and manager.is_alive():
+            manager.join(timeout=2)
+            writer = getattr(results, "_writer", None)
+            if manager.is_alive() and writer is not None:
+                _unblock_reader(writer, manager)
 
     try:
         futs = {ex.submit(run_chunk, blob, pts, duration, options): i for i, pts in enumerate(chunks)}
@@ -458,13 +531,40 @@ def _run_local(blob, chunks, duration, n_workers, bar, method, options):
         raise
 
     def drain() -> Iterable[tuple[int, dict]]:
+        from concurrent.futures.process import BrokenProcessPool
+
         for f in as_completed(futs):
-            out = f.result()
+            try:
+                out = f.result()
+            except BrokenProcessPool:
+                raise SimulationError("a sweep worker process died (out of memory, or killed); no result for its "
+                                      "chunk") from None
             _raise_chunk_error(out)
             bar.update(len(next(iter(chunks[futs[f]].values()))))
             yield futs[f], out
 
     return drain(), stop
+
+
+def _unblock_reader(writer, thread, limit: float = 10.0) -> None:
+    """Write zeros into a pipe (non-blocking) until ``thread``, blocked reading it, ends or ``limit`` s pass."""
+    try:
+        fd = writer.fileno()
+        os.set_blocking(fd, False)
+    except (OSError, ValueError):
+        return
+    import select
+
+    filler = bytes(1 << 16)
+    deadline = time.monotonic() + limit
+    while thread.is_alive() and time.monotonic() < deadline:
+        try:
+            os.write(fd, filler)
+        except BlockingIOError:
+            select.select([], [fd], [], 0.05)  # until the reader has taken some
+        except OSError:
+            return
+    thread.join(timeout=1.0)
 
 
 def _connect(address: str, timeout: float):
@@ -474,18 +574,62 @@ def _connect(address: str, timeout: float):
         from distributed import Client
     except ImportError:  # pragma: no cover
         raise InputError("--scheduler", "needs dask.distributed (pip install 'dask[distributed]')") from None
+    address = address.strip()
     t0 = time.monotonic()
+    _probe_scheduler(address, timeout)
     try:
-        client = Client(address.strip(), timeout=f"{timeout}s", set_as_default=False)
+        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
     except Exception as exc:  # OSError / TimeoutError / CommClosedError, by transport
         raise InputError("--scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
                          f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
     try:
         client.wait_for_workers(1, timeout=max(timeout - (time.monotonic() - t0), 1.0))
-    except Exception:
+    except BaseException:
         client.close()
         raise InputError("--scheduler", f"the dask scheduler at {address} has no workers") from None
     return client
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """One dask handshake with a hard deadline (the Client's own timeout does not cover every peer).
+
+    Something that accepts the connection but does not speak dask's protocol
+    (the dashboard's HTTP port 8787 instead of 8786, any other server) would
+    otherwise keep ``Client()`` waiting with no limit.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=timeout)
+        await comm.close()
+
+    failure: list = []
+
+    def attempt() -> None:  # own thread and event loop: the caller may be inside one (Jupyter)
+        try:
+            asyncio.run(asyncio.wait_for(handshake(), timeout))
+        except BaseException as exc:  # TimeoutError, OSError, garbage read as a frame length (MemoryError), ...
+            failure.append(exc)
+
+    import threading
+
+    th = threading.Thread(target=attempt, name="stabkit-scheduler-probe", daemon=True)
+    th.start()
+    th.join(timeout + 2.0)
+    if th.is_alive():
+        failure.append(TimeoutError())
+    try:
+        if failure:
+            raise failure[0]
+    except Exception as exc:
+        if isinstance(exc, (asyncio.TimeoutError, TimeoutError)):
+            raise InputError("--scheduler", f"no dask scheduler answered at {address} within {timeout:g} s; is it "
+                             "the scheduler's port (8786 by default, not the dashboard's 8787)?") from None
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise InputError("--scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
+                         f"({type(exc).__name__}: {first})") from None
 
 
 def _run_dask(client, blob, chunks, duration, bar, options):
@@ -591,8 +735,13 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     need = estimate_sweep_memory(n, per_member, chunk, local, n_columns=len(grid.axes) + 10)
     limit = 0.8 * _available_memory() if max_memory is None else float(max_memory)
     if need > limit:
-        raise InputError("--param", f"the grid of {n} points x {n_steps} samples needs about {need / 2**30:.3g} GiB, "
-                         f"more than the {limit / 2**30:.3g} GiB available; use fewer points or a shorter --duration")
+        parent = estimate_sweep_memory(n, per_member, chunk, 0, n_columns=len(grid.axes) + 10)
+        if local > 1 and need - parent > parent:
+            cure = f"use fewer --workers (each holds a chunk of {chunk} points) or fewer points"
+        else:
+            cure = "use fewer points" + (" or a shorter --duration" if per_member > SIM_PER_MEMBER else "")
+        raise InputError("--param", f"the grid of {n} points x {n_steps} samples on {max(local, 1)} local worker(s) "
+                         f"needs about {need / 2**30:.3g} GiB, more than the {limit / 2**30:.3g} GiB available; {cure}")
     if scheduler is None and WORKER_BASE + per_member > limit:  # pragma: no cover - covered by the above
         raise InputError("--duration", "a single point does not fit in memory")
 
@@ -600,16 +749,17 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
 
     blob = cloudpickle.dumps(setup)
     chunks = [grid.points(i * chunk, (i + 1) * chunk) for i in range(n_chunks)]
-    client = _connect(scheduler, connect_timeout) if scheduler is not None else None
-
     cols: dict[str, np.ndarray] = {}
-    method = _start_method()  # decided before the progress bar starts its monitor thread
-    bar = _bar(n, progress, f"sweep {setup.name}")
+    keys: Optional[set] = None
+    method = _start_method()  # decided before any thread of ours (a dask client's) starts
     pts = grid.points()
     it, stop = None, lambda abort=False: None
+    client = bar = None
     aborted = True  # until the last chunk is in
-    t0 = time.perf_counter()
     try:
+        client = _connect(scheduler, connect_timeout) if scheduler is not None else None
+        bar = _bar(n, progress, f"sweep {setup.name}")
+        t0 = time.perf_counter()
         if client is not None:
             executor = scheduler
             used = len(client.scheduler_info().get("workers", {}))
@@ -623,19 +773,23 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
         # the analysis runs here while the workers simulate (in-process: before the chunks)
         pred = setup.predict(pts)
         for i, out in it:
+            if keys is None:
+                keys = set(out)
+            elif set(out) != keys:
+                raise SimulationError(f"scenario {setup.name!r}: measure() returned the columns {sorted(out)} for one "
+                                      f"chunk and {sorted(keys)} for another")
             lo = i * chunk
             for k, v in out.items():
                 if k not in cols:
-                    cols[k] = np.empty(n, dtype=v.dtype) if v.dtype != bool else np.zeros(n, bool)
-                    if v.dtype.kind == "f":
-                        cols[k].fill(np.nan)
+                    cols[k] = np.full(n, np.nan, dtype=v.dtype) if v.dtype.kind in "fc" else np.zeros(n, v.dtype)
                 cols[k][lo:lo + v.size] = v
         aborted = False
     finally:
         if it is not None:
             it.close()
         stop(abort=aborted)
-        bar.close()
+        if bar is not None:
+            bar.close()
         if client is not None:
             client.close()
     wall = time.perf_counter() - t0
