@@ -274,6 +274,13 @@ def test_unreachable_scheduler_fails_fast(capsys):
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "scheduler" in err
 
 
+def test_ipv6_scheduler_address_is_accepted_and_probed():
+    with pytest.raises(InputError) as ei:
+        run_sweep(SPEC, "virtual-wall", ["K=1:2:2"], duration=0.01, scheduler=f"tcp://[::1]:{_free_port()}",
+                  connect_timeout=1.0)
+    assert "expected an address" not in str(ei.value) and "[::1]" in str(ei.value)
+
+
 def test_silent_peer_is_not_a_scheduler_and_fails_fast():
     """A server that accepts the connection but never speaks dask (e.g. the dashboard's port by mistake)."""
     with socket.socket() as srv:
@@ -380,6 +387,7 @@ def test_workers_with_a_scheduler_is_refused(capsys):
     (["--param", "K=1:2:3", "--param", "K=1:2:3"], "twice"),
     (["--param", "K=1:2:3", "--duration", "-1"], "--duration"),
     (["--param", "K=1:2:3", "--scheduler", "not an address"], "tcp://HOST:PORT"),
+    (["--param", "K=1:2:3", "--scheduler", "tcp://127.0.0.1:99999"], "1..65535"),
     (["--param", "K=1:200:100000", "--param", "B=0:0.01:100000"], "GiB"),
 ])
 def test_cli_bad_input_one_line_exit_2(argv, needle, capsys):

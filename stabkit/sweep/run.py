@@ -48,7 +48,7 @@ PARENT_PER_POINT = 1200
 SIM_PER_MEMBER = 6 * 1024
 MIN_CHUNK, MAX_CHUNK = 256, 2048
 
-_ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx|inproc)://)?[^\s/:]+:\d{1,5}$")
+_ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx|inproc)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d{1,5})$")
 
 
 # ---------------------------------------------------------------------------
@@ -568,8 +568,10 @@ def _unblock_reader(writer, thread, limit: float = 10.0) -> None:
 
 
 def _connect(address: str, timeout: float):
-    if not isinstance(address, str) or not _ADDRESS.match(address.strip()):
-        raise InputError("--scheduler", f"expected an address like tcp://HOST:PORT, got {address!r}")
+    m = _ADDRESS.match(address.strip()) if isinstance(address, str) else None
+    if m is None or not 1 <= int(m.group(2)) <= 65535:
+        raise InputError("--scheduler", f"expected an address like tcp://HOST:PORT (IPv6: tcp://[::1]:PORT; "
+                         f"PORT 1..65535), got {address!r}")
     try:
         from distributed import Client
     except ImportError:  # pragma: no cover
