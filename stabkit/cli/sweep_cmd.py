@@ -42,7 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..sweep import run_sweep
-    from ..sweep.run import check_output_path
+    from ..sweep.result import check_output_path
 
     spec = spec_with_overrides(args)
     if not args.param:

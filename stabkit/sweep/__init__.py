@@ -8,7 +8,8 @@ per-point summaries: measured ``stable``/``passive`` and the analysis'
 for what "measured" means). CLI: ``stabkit sweep``.
 """
 from .grid import Axis, Grid, make_grid, parse_param
-from .run import SweepResult, estimate_sweep_memory, plan_chunks, run_sweep, run_chunk
+from .result import SweepResult
+from .run import estimate_sweep_memory, plan_chunks, run_chunk, run_sweep
 from .scenario import SCENARIOS, ScenarioSetup, get_scenario, measure_released, virtual_wall_scenario
 
 __all__ = ["Axis", "Grid", "make_grid", "parse_param", "SweepResult", "run_sweep", "run_chunk",

@@ -6,7 +6,8 @@ call followed by the scenario's ``measure`` on the worker, which returns only
 per-point summaries (any recorded series die with the chunk). Chunks run
 
 * locally on a process pool, one process per core by default (``fork`` when
-  this process runs no other thread, else ``forkserver``: :func:`_start_method`;
+  this process runs no other thread, else ``forkserver``:
+  :func:`stabkit.sweep.executors.start_method`;
   workers die with the parent);
 * on an existing dask.distributed cluster (``scheduler="tcp://HOST:PORT"``),
   one task per chunk, results gathered in grid order.
@@ -20,20 +21,18 @@ Before anything runs, the memory the sweep needs is estimated
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
-import re
-import sys
 import time
-from typing import Any, Iterable, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from ..analysis._result import Result
 from ..errors import InputError, SimulationError, StabkitError
 from ..simulation.simulate import BATCH_PARAMS, estimate_memory, simulate
+from . import executors as X
 from .grid import Axis, Grid, make_grid
+from .result import SweepResult, check_output_path
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
 __all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "check_output_path", "WORKER_BUDGET"]
@@ -47,233 +46,6 @@ PARENT_PER_POINT = 1200
 #: fixed per-member working state of the simulator (propagators, state, summaries) [bytes]
 SIM_PER_MEMBER = 6 * 1024
 MIN_CHUNK, MAX_CHUNK = 256, 2048
-
-_ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx|inproc)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d{1,5})$")
-
-
-# ---------------------------------------------------------------------------
-# result
-# ---------------------------------------------------------------------------
-@dataclasses.dataclass(frozen=True)
-class SweepResult(Result):
-    """Per-point summaries of a sweep, in grid order, with the analytic predictions.
-
-    Attributes
-    ----------
-    scenario : str
-    axes : dict
-        name -> 1-D array of the axis values (first axis slowest).
-    shape : tuple
-        Grid shape ``(len(axis0), len(axis1), ...)``.
-    duration : float
-        Simulated time per point [s].
-    n_steps : int
-        Controller samples per point.
-    points : dict
-        Column name -> 1-D array of length ``n_points`` (grid order): the
-        swept parameters, ``stable``, ``passive`` (measured),
-        ``predicted_stable``, ``predicted_passive`` (analysis), then the
-        scenario's extra measurements (e.g. ``displayed_K``).
-    columns : tuple
-        Column order of ``points``.
-    agreement : dict
-        ``stable`` / ``passive``: fraction of points where simulation and
-        analysis agree; ``*_sim_only`` / ``*_analysis_only``: number of points
-        that only the simulation / only the analysis calls stable (passive).
-    scenario_steps_per_s : float
-        Simulated point-samples per second of wall time (points x n_steps / time).
-    wall_time : float
-        Wall time of the simulation phase [s], from the first chunk's
-        submission to the last result (the predictions run in the parent
-        meanwhile).
-    executor : str
-        ``"in-process"``, ``"local"`` or the scheduler address.
-    n_workers : int
-        Processes (local) or dask workers used.
-    chunk_size : int
-        Points per batched simulation.
-    n_chunks : int
-    memory_estimate : int
-        Estimated peak memory of the run [bytes] (parent + local workers).
-    """
-
-    scenario: str
-    axes: dict
-    shape: tuple
-    duration: float
-    n_steps: int
-    n_points: int
-    points: dict
-    columns: tuple
-    agreement: dict
-    scenario_steps_per_s: float
-    wall_time: float
-    executor: str
-    n_workers: int
-    chunk_size: int
-    n_chunks: int
-    memory_estimate: int
-
-    _units = {"duration": "s", "scenario_steps_per_s": "1/s", "wall_time": "s", "memory_estimate": "bytes"}
-
-    def grid(self, column: str) -> np.ndarray:
-        """``points[column]`` reshaped to the grid shape."""
-        if column not in self.points:
-            raise InputError("column", f"unknown column {column!r}; expected one of {list(self.columns)}")
-        return np.asarray(self.points[column]).reshape(self.shape)
-
-    def rows(self) -> list:
-        """One dict per point (grid order), plain Python values (nan -> None)."""
-        cols = []
-        for c in self.columns:
-            a = np.asarray(self.points[c])
-            v = a.tolist()  # Python scalars in one call (not one .item() per cell)
-            if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
-                for j in np.flatnonzero(~np.isfinite(a)).tolist():
-                    v[j] = None
-            cols.append(v)
-        return [dict(zip(self.columns, vals)) for vals in zip(*cols)]
-
-    def to_json_dict(self) -> dict:
-        """The ``stabkit sweep --json`` object."""
-        return {
-            "scenario": self.scenario,
-            "axes": {k: [float(x) for x in v] for k, v in self.axes.items()},
-            "shape": list(self.shape),
-            "duration": self.duration,
-            "n_steps": self.n_steps,
-            "n_points": self.n_points,
-            "columns": list(self.columns),
-            "points": self.rows(),
-            "agreement": dict(self.agreement),
-            "scenario_steps_per_s": self.scenario_steps_per_s,
-            "wall_time": self.wall_time,
-            "executor": self.executor,
-            "n_workers": self.n_workers,
-            "chunk_size": self.chunk_size,
-            "memory_estimate": self.memory_estimate,
-        }
-
-    def write_csv(self, path: str) -> None:
-        """Write one row per point (header = :attr:`columns`) atomically (temp file + rename).
-
-        A symlink is followed (its target is replaced); on any failure or
-        interruption the temp file is removed and ``path`` is left as it was.
-        """
-        import csv
-
-        path = check_output_path(path)
-        tmp = f"{path}.tmp-{os.getpid()}"
-        try:
-            with open(tmp, "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(self.columns)
-                cols = [np.asarray(self.points[c]) for c in self.columns]
-                for i in range(self.n_points):
-                    w.writerow([_csv_value(a[i]) for a in cols])
-            os.replace(tmp, path)
-        except BaseException as exc:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            if isinstance(exc, OSError):
-                raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
-            raise
-
-    def as_text(self) -> str:
-        """A short human summary."""
-        a = self.agreement
-        lines = [
-            f"sweep {self.scenario}: {self.n_points} points ({' x '.join(f'{k}[{len(v)}]' for k, v in self.axes.items())}), "
-            f"{self.duration:g} s each ({self.n_steps} samples)",
-            f"  measured stable    {int(np.sum(self.points['stable']))}, predicted {int(np.sum(self.points['predicted_stable']))}, "
-            f"agreement {a['stable']:.1%} (sim only {a['stable_sim_only']}, analysis only {a['stable_analysis_only']})",
-            f"  measured passive   {int(np.sum(self.points['passive']))}, predicted {int(np.sum(self.points['predicted_passive']))}, "
-            f"agreement {a['passive']:.1%} (sim only {a['passive_sim_only']}, analysis only {a['passive_analysis_only']})",
-            f"  {self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
-            f"worker(s) ({self.executor}), {self.n_chunks} chunk(s) of <= {self.chunk_size}",
-        ]
-        return "\n".join(lines)
-
-    def _repr_html_(self) -> str:
-        """Jupyter: the grid, the agreement of simulation and analysis, the throughput."""
-        import html
-
-        e = html.escape
-        axes = " &times; ".join(f"{e(k)}[{len(v)}] {v[0]:.4g}..{v[-1]:.4g}" for k, v in self.axes.items())
-        a = self.agreement
-        rows = "".join(
-            f"<tr><th style='text-align:left'>{k}</th><td>{int(np.sum(self.points[k]))}</td>"
-            f"<td>{int(np.sum(self.points[f'predicted_{k}']))}</td><td>{100 * a[k]:.1f} %</td>"
-            f"<td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
-            for k in ("stable", "passive"))
-        return (f"<table class='stabkit-result'><caption>sweep {e(self.scenario)}: {self.n_points} points ({axes}), "
-                f"{self.duration:g} s each</caption>"
-                "<tr><th></th><th>measured</th><th>predicted</th><th>agreement</th><th>simulation only</th>"
-                f"<th>analysis only</th></tr>{rows}</table>"
-                f"<p>{self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
-                f"worker(s) ({e(str(self.executor))})</p>")
-
-    def plot(self, ax=None, kind: str = "stable"):
-        """Map of agreement for a 2-D grid: analysis vs simulation of ``kind`` (stable/passive).
-
-        Colours: both true, simulation only, analysis only, both false.
-        """
-        import matplotlib.pyplot as plt
-        from matplotlib.colors import ListedColormap
-
-        if kind not in ("stable", "passive"):
-            raise InputError("kind", f"expected 'stable' or 'passive', got {kind!r}")
-        if len(self.shape) != 2:
-            raise InputError("plot", f"needs a 2-D grid, this one has {len(self.shape)} axes")
-        if ax is None:
-            _, ax = plt.subplots(figsize=(6, 4.5))
-        sim = self.grid(kind).astype(int)
-        ana = self.grid(f"predicted_{kind}").astype(int)
-        code = 2 * sim + ana  # 0 neither, 1 analysis only, 2 sim only, 3 both
-        (n0, v0), (n1, v1) = self.axes.items()
-        cmap = ListedColormap(["#dddddd", "#d62728", "#ff7f0e", "#1f77b4"])
-        ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
-        ax.set_xlabel(n1)
-        ax.set_ylabel(n0)
-        ax.set_title(f"{self.scenario}: {kind} (blue both, orange sim only, red analysis only)", fontsize="small")
-        return ax
-
-
-def check_output_path(path: str) -> str:
-    """The file a result will be written to (symlinks resolved), checked writable now.
-
-    Called before a sweep starts, so that a typo in ``--csv`` is reported in
-    seconds, not after the run. Creates and removes a temp file next to it.
-
-    Raises
-    ------
-    InputError
-        Empty path, a directory, a missing or unwritable folder.
-    """
-    if not isinstance(path, str) or not path.strip():
-        raise InputError("--csv", f"expected a file name, got {path!r}")
-    real = os.path.realpath(path)
-    if os.path.isdir(real):
-        raise InputError("--csv", f"{path!r} is a directory; expected a file name")
-    probe = f"{real}.tmp-{os.getpid()}"
-    try:
-        with open(probe, "w"):
-            pass
-        os.unlink(probe)
-    except OSError as exc:
-        raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
-    return real
-
-
-def _csv_value(v):
-    v = v.item() if hasattr(v, "item") else v
-    if isinstance(v, bool):
-        return int(v)
-    if isinstance(v, float) and not math.isfinite(v):
-        return ""
-    return repr(v) if isinstance(v, float) else v
 
 
 # ---------------------------------------------------------------------------
@@ -398,263 +170,6 @@ def run_chunk(setup: Any, points: Mapping[str, np.ndarray], duration: float,
         return {"__error__": f"{type(exc).__name__}: {exc}"}
 
 
-def _raise_chunk_error(out: dict) -> None:
-    if "__error__" in out:
-        raise SimulationError(f"a sweep chunk failed: {out['__error__']}")
-
-
-# ---------------------------------------------------------------------------
-# executors
-# ---------------------------------------------------------------------------
-def _bar(total: int, progress: bool, desc: str):
-    """Progress bar on stderr (off when stderr is not a terminal), without tqdm's monitor thread.
-
-    The monitor thread would outlive the bar, and a process with a thread
-    must not fork (:func:`_start_method`).
-    """
-    from tqdm import tqdm
-
-    class _Bar(tqdm):
-        monitor_interval = 0
-
-    return _Bar(total=total, unit="pt", desc=desc, file=sys.stderr, disable=None if progress else True,
-                leave=False, dynamic_ncols=True)
-
-
-def _run_in_process(setup, chunks, duration, bar, options):
-    """Chunks one after the other in this process (lazily: nothing runs before the first ``next``)."""
-    def drain() -> Iterable[tuple[int, dict]]:
-        for i, pts in enumerate(chunks):
-            out = run_chunk(setup, pts, duration, options)
-            _raise_chunk_error(out)
-            bar.update(len(next(iter(pts.values()))))
-            yield i, out
-
-    return drain(), lambda abort=False: None
-
-
-def _threads_running() -> bool:
-    import threading
-
-    if threading.active_count() > 1:
-        return True
-    nb = sys.modules.get("numba")
-    if nb is not None:  # numba's parallel thread pool, once launched, is not fork-safe
-        try:
-            nb.threading_layer()
-            return True
-        except (ValueError, AttributeError):
-            pass
-    return False
-
-
-def _start_method() -> str:
-    """``fork`` while this process runs no other thread (fast, no re-import of ``__main__``), else ``forkserver``.
-
-    Forking a multi-threaded process (a dask Client, numba's thread pool)
-    can deadlock the child; ``forkserver`` is safe but, like ``spawn``,
-    re-imports a script's main module: guard it with
-    ``if __name__ == "__main__":``.
-    """
-    import multiprocessing as mp
-
-    if not _threads_running() and "fork" in mp.get_all_start_methods():
-        return "fork"
-    return "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-
-
-def _init_worker(threads: int) -> None:
-    """Pool initializer: cores / processes threads for numba's parallel kernel (no oversubscription);
-    on Linux the worker also gets SIGTERM when the parent dies (kill -9 included), so none is orphaned."""
-    import signal
-
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker must die on SIGTERM, not unwind like the CLI
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-        except Exception:  # pragma: no cover - no libc prctl: only the orphan protection is lost
-            pass
-    os.environ["NUMBA_NUM_THREADS"] = str(threads)
-    try:
-        import numba
-
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-    except Exception:  # numba absent or its pool already sized: harmless
-        pass
-
-
-def _run_local(blob, chunks, duration, n_workers, bar, method, options):
-    """Submit every chunk to a process pool now; return (results in completion order, stop)."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    ctx = mp.get_context(method)
-    if method == "forkserver":
-        ctx.set_forkserver_preload(["stabkit.sweep.run"])
-    threads = max(1, (os.cpu_count() or 1) // n_workers)
-    ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,))
-
-    def stop(abort: bool = False) -> None:
-        """Shut the pool down; ``abort`` (an error, Ctrl-C): terminate the running chunks, do not wait.
-
-        A worker killed while it writes a result leaves a partial message in the
-        result pipe, on which the pool's manager thread would block forever (and
-        with it the interpreter's exit): if the thread does not finish by
-        itself, the pipe is fed filler bytes until its read completes (the
-        message then fails to unpickle, and the thread ends as for a broken
-        pool). (Private attributes of CPython's ``ProcessPoolExecutor``,
-        3.9-3.13; absent ones are skipped.)
-        """
-        if not abort:
-            ex.shutdown(wait=True, cancel_futures=True)
-            return
-        procs = list((getattr(ex, "_processes", None) or {}).values())
-        manager = getattr(ex, "_executor_manager_thread", None)
-        results = getattr(ex, "_result_queue", None)  # shutdown() drops these references
-        ex.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            p.join(timeout=10)
-        if manager is not None and manager.is_alive():
-            manager.join(timeout=2)
-            writer = getattr(results, "_writer", None)
-            if manager.is_alive() and writer is not None:
-                _unblock_reader(writer, manager)
-
-    try:
-        futs = {ex.submit(run_chunk, blob, pts, duration, options): i for i, pts in enumerate(chunks)}
-    except BaseException:
-        stop(abort=True)
-        raise
-
-    def drain() -> Iterable[tuple[int, dict]]:
-        from concurrent.futures.process import BrokenProcessPool
-
-        for f in as_completed(futs):
-            try:
-                out = f.result()
-            except BrokenProcessPool:
-                raise SimulationError("a sweep worker process died (out of memory, or killed); no result for its "
-                                      "chunk") from None
-            _raise_chunk_error(out)
-            bar.update(len(next(iter(chunks[futs[f]].values()))))
-            yield futs[f], out
-
-    return drain(), stop
-
-
-def _unblock_reader(writer, thread, limit: float = 10.0) -> None:
-    """Write zeros into a pipe (non-blocking) until ``thread``, blocked reading it, ends or ``limit`` s pass."""
-    try:
-        fd = writer.fileno()
-        os.set_blocking(fd, False)
-    except (OSError, ValueError):
-        return
-    import select
-
-    filler = bytes(1 << 16)
-    deadline = time.monotonic() + limit
-    while thread.is_alive() and time.monotonic() < deadline:
-        try:
-            os.write(fd, filler)
-        except BlockingIOError:
-            select.select([], [fd], [], 0.05)  # until the reader has taken some
-        except OSError:
-            return
-    thread.join(timeout=1.0)
-
-
-def _connect(address: str, timeout: float):
-    m = _ADDRESS.match(address.strip()) if isinstance(address, str) else None
-    if m is None or not 1 <= int(m.group(2)) <= 65535:
-        raise InputError("--scheduler", f"expected an address like tcp://HOST:PORT (IPv6: tcp://[::1]:PORT; "
-                         f"PORT 1..65535), got {address!r}")
-    try:
-        from distributed import Client
-    except ImportError:  # pragma: no cover
-        raise InputError("--scheduler", "needs dask.distributed (pip install 'dask[distributed]')") from None
-    address = address.strip()
-    t0 = time.monotonic()
-    _probe_scheduler(address, timeout)
-    try:
-        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
-    except Exception as exc:  # OSError / TimeoutError / CommClosedError, by transport
-        raise InputError("--scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
-                         f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
-    try:
-        client.wait_for_workers(1, timeout=max(timeout - (time.monotonic() - t0), 1.0))
-    except BaseException:
-        client.close()
-        raise InputError("--scheduler", f"the dask scheduler at {address} has no workers") from None
-    return client
-
-
-def _probe_scheduler(address: str, timeout: float) -> None:
-    """One dask handshake with a hard deadline (the Client's own timeout does not cover every peer).
-
-    Something that accepts the connection but does not speak dask's protocol
-    (the dashboard's HTTP port 8787 instead of 8786, any other server) would
-    otherwise keep ``Client()`` waiting with no limit.
-    """
-    import asyncio
-
-    from distributed.comm import connect
-
-    async def handshake() -> None:
-        comm = await connect(address, timeout=timeout)
-        await comm.close()
-
-    failure: list = []
-
-    def attempt() -> None:  # own thread and event loop: the caller may be inside one (Jupyter)
-        try:
-            asyncio.run(asyncio.wait_for(handshake(), timeout))
-        except BaseException as exc:  # TimeoutError, OSError, garbage read as a frame length (MemoryError), ...
-            failure.append(exc)
-
-    import threading
-
-    th = threading.Thread(target=attempt, name="stabkit-scheduler-probe", daemon=True)
-    th.start()
-    th.join(timeout + 2.0)
-    if th.is_alive():
-        failure.append(TimeoutError())
-    try:
-        if failure:
-            raise failure[0]
-    except Exception as exc:
-        if isinstance(exc, (asyncio.TimeoutError, TimeoutError)):
-            raise InputError("--scheduler", f"no dask scheduler answered at {address} within {timeout:g} s; is it "
-                             "the scheduler's port (8786 by default, not the dashboard's 8787)?") from None
-        first = str(exc).splitlines()[0] if str(exc) else ""
-        raise InputError("--scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
-                         f"({type(exc).__name__}: {first})") from None
-
-
-def _run_dask(client, blob, chunks, duration, bar, options):
-    """Submit every chunk to the cluster now; return (results in completion order, stop)."""
-    from distributed import as_completed
-
-    futs = [client.submit(run_chunk, blob, pts, duration, options, pure=False) for pts in chunks]
-    index = {f.key: i for i, f in enumerate(futs)}
-
-    def stop(abort: bool = False) -> None:
-        client.cancel(futs)
-
-    def drain() -> Iterable[tuple[int, dict]]:
-        for f in as_completed(futs, loop=client.loop):
-            i = index[f.key]
-            out = f.result()
-            _raise_chunk_error(out)
-            bar.update(len(next(iter(chunks[i].values()))))
-            yield i, out
-
-    return drain(), stop
-
-
 # ---------------------------------------------------------------------------
 # the engine
 # ---------------------------------------------------------------------------
@@ -753,25 +268,25 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     chunks = [grid.points(i * chunk, (i + 1) * chunk) for i in range(n_chunks)]
     cols: dict[str, np.ndarray] = {}
     keys: Optional[set] = None
-    method = _start_method()  # decided before any thread of ours (a dask client's) starts
+    method = X.start_method()  # decided before any thread of ours (a dask client's) starts
     pts = grid.points()
     it, stop = None, lambda abort=False: None
     client = bar = None
     aborted = True  # until the last chunk is in
     try:
-        client = _connect(scheduler, connect_timeout) if scheduler is not None else None
-        bar = _bar(n, progress, f"sweep {setup.name}")
+        client = X.connect(scheduler, connect_timeout) if scheduler is not None else None
+        bar = X.progress_bar(n, progress, f"sweep {setup.name}")
         t0 = time.perf_counter()
         if client is not None:
             executor = scheduler
             used = len(client.scheduler_info().get("workers", {}))
-            it, stop = _run_dask(client, blob, chunks, duration, bar, options)
+            it, stop = X.run_dask(run_chunk, client, blob, chunks, duration, bar, options)
         elif local <= 1:
             executor, used = "in-process", 1
-            it, stop = _run_in_process(setup, chunks, duration, bar, options)
+            it, stop = X.run_in_process(run_chunk, setup, chunks, duration, bar, options)
         else:
             executor, used = "local", local
-            it, stop = _run_local(blob, chunks, duration, local, bar, method, options)
+            it, stop = X.run_local(run_chunk, blob, chunks, duration, local, bar, method, options)
         # the analysis runs here while the workers simulate (in-process: before the chunks)
         pred = setup.predict(pts)
         for i, out in it:

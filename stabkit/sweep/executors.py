@@ -1,0 +1,278 @@
+"""Where a sweep's chunks run: in this process, on a local process pool, or on a dask cluster.
+
+Each executor takes the chunk function (``fn(setup_or_blob, points, duration,
+options) -> dict``, :func:`stabkit.sweep.run.run_chunk`), submits every chunk
+at once and returns ``(results, stop)``: an iterator of ``(chunk index,
+summaries)`` in completion order and ``stop(abort=False)``, which shuts the
+executor down (``abort``: at once, terminating running chunks).
+"""
+from __future__ import annotations
+
+import os
+import re
+import sys
+import time
+from typing import Iterable
+
+from ..errors import InputError, SimulationError
+
+__all__ = ["connect", "start_method", "progress_bar", "run_in_process", "run_local", "run_dask"]
+
+_ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx|inproc)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d{1,5})$")
+
+
+def _raise_chunk_error(out: dict) -> None:
+    if "__error__" in out:
+        raise SimulationError(f"a sweep chunk failed: {out['__error__']}")
+
+
+# ---------------------------------------------------------------------------
+# executors
+# ---------------------------------------------------------------------------
+def progress_bar(total: int, progress: bool, desc: str):
+    """Progress bar on stderr (off when stderr is not a terminal), without tqdm's monitor thread.
+
+    The monitor thread would outlive the bar, and a process with a thread
+    must not fork (:func:`start_method`).
+    """
+    from tqdm import tqdm
+
+    class _Bar(tqdm):
+        monitor_interval = 0
+
+    return _Bar(total=total, unit="pt", desc=desc, file=sys.stderr, disable=None if progress else True,
+                leave=False, dynamic_ncols=True)
+
+
+def run_in_process(fn, setup, chunks, duration, bar, options):
+    """Chunks one after the other in this process (lazily: nothing runs before the first ``next``)."""
+    def drain() -> Iterable[tuple[int, dict]]:
+        for i, pts in enumerate(chunks):
+            out = fn(setup, pts, duration, options)
+            _raise_chunk_error(out)
+            bar.update(len(next(iter(pts.values()))))
+            yield i, out
+
+    return drain(), lambda abort=False: None
+
+
+def _threads_running() -> bool:
+    import threading
+
+    if threading.active_count() > 1:
+        return True
+    nb = sys.modules.get("numba")
+    if nb is not None:  # numba's parallel thread pool, once launched, is not fork-safe
+        try:
+            nb.threading_layer()
+            return True
+        except (ValueError, AttributeError):
+            pass
+    return False
+
+
+def start_method() -> str:
+    """``fork`` while this process runs no other thread (fast, no re-import of ``__main__``), else ``forkserver``.
+
+    Forking a multi-threaded process (a dask Client, numba's thread pool)
+    can deadlock the child; ``forkserver`` is safe but, like ``spawn``,
+    re-imports a script's main module: guard it with
+    ``if __name__ == "__main__":``.
+    """
+    import multiprocessing as mp
+
+    if not _threads_running() and "fork" in mp.get_all_start_methods():
+        return "fork"
+    return "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+
+
+def _init_worker(threads: int) -> None:
+    """Pool initializer: cores / processes threads for numba's parallel kernel (no oversubscription);
+    on Linux the worker also gets SIGTERM when the parent dies (kill -9 included), so none is orphaned."""
+    import signal
+
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker must die on SIGTERM, not unwind like the CLI
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+        except Exception:  # pragma: no cover - no libc prctl: only the orphan protection is lost
+            pass
+    os.environ["NUMBA_NUM_THREADS"] = str(threads)
+    try:
+        import numba
+
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    except Exception:  # numba absent or its pool already sized: harmless
+        pass
+
+
+def run_local(fn, blob, chunks, duration, n_workers, bar, method, options):
+    """Submit every chunk to a process pool now; return (results in completion order, stop)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = mp.get_context(method)
+    if method == "forkserver":
+        ctx.set_forkserver_preload(["stabkit.sweep.run"])
+    threads = max(1, (os.cpu_count() or 1) // n_workers)
+    ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,))
+
+    def stop(abort: bool = False) -> None:
+        """Shut the pool down; ``abort`` (an error, Ctrl-C): terminate the running chunks, do not wait.
+
+        A worker killed while it writes a result leaves a partial message in the
+        result pipe, on which the pool's manager thread would block forever (and
+        with it the interpreter's exit): if the thread does not finish by
+        itself, the pipe is fed filler bytes until its read completes (the
+        message then fails to unpickle, and the thread ends as for a broken
+        pool). (Private attributes of CPython's ``ProcessPoolExecutor``,
+        3.9-3.13; absent ones are skipped.)
+        """
+        if not abort:
+            ex.shutdown(wait=True, cancel_futures=True)
+            return
+        procs = list((getattr(ex, "_processes", None) or {}).values())
+        manager = getattr(ex, "_executor_manager_thread", None)
+        results = getattr(ex, "_result_queue", None)  # shutdown() drops these references
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(timeout=10)
+        if manager is not None and manager.is_alive():
+            manager.join(timeout=2)
+            writer = getattr(results, "_writer", None)
+            if manager.is_alive() and writer is not None:
+                _unblock_reader(writer, manager)
+
+    try:
+        futs = {ex.submit(fn, blob, pts, duration, options): i for i, pts in enumerate(chunks)}
+    except BaseException:
+        stop(abort=True)
+        raise
+
+    def drain() -> Iterable[tuple[int, dict]]:
+        from concurrent.futures.process import BrokenProcessPool
+
+        for f in as_completed(futs):
+            try:
+                out = f.result()
+            except BrokenProcessPool:
+                raise SimulationError("a sweep worker process died (out of memory, or killed); no result for its "
+                                      "chunk") from None
+            _raise_chunk_error(out)
+            bar.update(len(next(iter(chunks[futs[f]].values()))))
+            yield futs[f], out
+
+    return drain(), stop
+
+
+def _unblock_reader(writer, thread, limit: float = 10.0) -> None:
+    """Write zeros into a pipe (non-blocking) until ``thread``, blocked reading it, ends or ``limit`` s pass."""
+    try:
+        fd = writer.fileno()
+        os.set_blocking(fd, False)
+    except (OSError, ValueError):
+        return
+    import select
+
+    filler = bytes(1 << 16)
+    deadline = time.monotonic() + limit
+    while thread.is_alive() and time.monotonic() < deadline:
+        try:
+            os.write(fd, filler)
+        except BlockingIOError:
+            select.select([], [fd], [], 0.05)  # until the reader has taken some
+        except OSError:
+            return
+    thread.join(timeout=1.0)
+
+
+def connect(address: str, timeout: float):
+    m = _ADDRESS.match(address.strip()) if isinstance(address, str) else None
+    if m is None or not 1 <= int(m.group(2)) <= 65535:
+        raise InputError("--scheduler", f"expected an address like tcp://HOST:PORT (IPv6: tcp://[::1]:PORT; "
+                         f"PORT 1..65535), got {address!r}")
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover
+        raise InputError("--scheduler", "needs dask.distributed (pip install 'dask[distributed]')") from None
+    address = address.strip()
+    t0 = time.monotonic()
+    _probe_scheduler(address, timeout)
+    try:
+        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
+    except Exception as exc:  # OSError / TimeoutError / CommClosedError, by transport
+        raise InputError("--scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
+                         f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
+    try:
+        client.wait_for_workers(1, timeout=max(timeout - (time.monotonic() - t0), 1.0))
+    except BaseException:
+        client.close()
+        raise InputError("--scheduler", f"the dask scheduler at {address} has no workers") from None
+    return client
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """One dask handshake with a hard deadline (the Client's own timeout does not cover every peer).
+
+    Something that accepts the connection but does not speak dask's protocol
+    (the dashboard's HTTP port 8787 instead of 8786, any other server) would
+    otherwise keep ``Client()`` waiting with no limit.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=timeout)
+        await comm.close()
+
+    failure: list = []
+
+    def attempt() -> None:  # own thread and event loop: the caller may be inside one (Jupyter)
+        try:
+            asyncio.run(asyncio.wait_for(handshake(), timeout))
+        except BaseException as exc:  # TimeoutError, OSError, garbage read as a frame length (MemoryError), ...
+            failure.append(exc)
+
+    import threading
+
+    th = threading.Thread(target=attempt, name="stabkit-scheduler-probe", daemon=True)
+    th.start()
+    th.join(timeout + 2.0)
+    if th.is_alive():
+        failure.append(TimeoutError())
+    try:
+        if failure:
+            raise failure[0]
+    except Exception as exc:
+        if isinstance(exc, (asyncio.TimeoutError, TimeoutError)):
+            raise InputError("--scheduler", f"no dask scheduler answered at {address} within {timeout:g} s; is it "
+                             "the scheduler's port (8786 by default, not the dashboard's 8787)?") from None
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise InputError("--scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
+                         f"({type(exc).__name__}: {first})") from None
+
+
+def run_dask(fn, client, blob, chunks, duration, bar, options):
+    """Submit every chunk to the cluster now; return (results in completion order, stop)."""
+    from distributed import as_completed
+
+    futs = [client.submit(fn, blob, pts, duration, options, pure=False) for pts in chunks]
+    index = {f.key: i for i, f in enumerate(futs)}
+
+    def stop(abort: bool = False) -> None:
+        client.cancel(futs)
+
+    def drain() -> Iterable[tuple[int, dict]]:
+        for f in as_completed(futs, loop=client.loop):
+            i = index[f.key]
+            out = f.result()
+            _raise_chunk_error(out)
+            bar.update(len(next(iter(chunks[i].values()))))
+            yield i, out
+
+    return drain(), stop

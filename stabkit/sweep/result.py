@@ -1,0 +1,238 @@
+"""The result of a sweep: per-point summaries in grid order, their JSON, CSV, HTML and plot."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+
+import numpy as np
+
+from ..analysis._result import Result
+from ..errors import InputError
+
+__all__ = ["SweepResult", "check_output_path"]
+
+
+# ---------------------------------------------------------------------------
+# result
+# ---------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class SweepResult(Result):
+    """Per-point summaries of a sweep, in grid order, with the analytic predictions.
+
+    Attributes
+    ----------
+    scenario : str
+    axes : dict
+        name -> 1-D array of the axis values (first axis slowest).
+    shape : tuple
+        Grid shape ``(len(axis0), len(axis1), ...)``.
+    duration : float
+        Simulated time per point [s].
+    n_steps : int
+        Controller samples per point.
+    points : dict
+        Column name -> 1-D array of length ``n_points`` (grid order): the
+        swept parameters, ``stable``, ``passive`` (measured),
+        ``predicted_stable``, ``predicted_passive`` (analysis), then the
+        scenario's extra measurements (e.g. ``displayed_K``).
+    columns : tuple
+        Column order of ``points``.
+    agreement : dict
+        ``stable`` / ``passive``: fraction of points where simulation and
+        analysis agree; ``*_sim_only`` / ``*_analysis_only``: number of points
+        that only the simulation / only the analysis calls stable (passive).
+    scenario_steps_per_s : float
+        Simulated point-samples per second of wall time (points x n_steps / time).
+    wall_time : float
+        Wall time of the simulation phase [s], from the first chunk's
+        submission to the last result (the predictions run in the parent
+        meanwhile).
+    executor : str
+        ``"in-process"``, ``"local"`` or the scheduler address.
+    n_workers : int
+        Processes (local) or dask workers used.
+    chunk_size : int
+        Points per batched simulation.
+    n_chunks : int
+    memory_estimate : int
+        Estimated peak memory of the run [bytes] (parent + local workers).
+    """
+
+    scenario: str
+    axes: dict
+    shape: tuple
+    duration: float
+    n_steps: int
+    n_points: int
+    points: dict
+    columns: tuple
+    agreement: dict
+    scenario_steps_per_s: float
+    wall_time: float
+    executor: str
+    n_workers: int
+    chunk_size: int
+    n_chunks: int
+    memory_estimate: int
+
+    _units = {"duration": "s", "scenario_steps_per_s": "1/s", "wall_time": "s", "memory_estimate": "bytes"}
+
+    def grid(self, column: str) -> np.ndarray:
+        """``points[column]`` reshaped to the grid shape."""
+        if column not in self.points:
+            raise InputError("column", f"unknown column {column!r}; expected one of {list(self.columns)}")
+        return np.asarray(self.points[column]).reshape(self.shape)
+
+    def rows(self) -> list:
+        """One dict per point (grid order), plain Python values (nan -> None)."""
+        cols = []
+        for c in self.columns:
+            a = np.asarray(self.points[c])
+            v = a.tolist()  # Python scalars in one call (not one .item() per cell)
+            if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+                for j in np.flatnonzero(~np.isfinite(a)).tolist():
+                    v[j] = None
+            cols.append(v)
+        return [dict(zip(self.columns, vals)) for vals in zip(*cols)]
+
+    def to_json_dict(self) -> dict:
+        """The ``stabkit sweep --json`` object."""
+        return {
+            "scenario": self.scenario,
+            "axes": {k: [float(x) for x in v] for k, v in self.axes.items()},
+            "shape": list(self.shape),
+            "duration": self.duration,
+            "n_steps": self.n_steps,
+            "n_points": self.n_points,
+            "columns": list(self.columns),
+            "points": self.rows(),
+            "agreement": dict(self.agreement),
+            "scenario_steps_per_s": self.scenario_steps_per_s,
+            "wall_time": self.wall_time,
+            "executor": self.executor,
+            "n_workers": self.n_workers,
+            "chunk_size": self.chunk_size,
+            "memory_estimate": self.memory_estimate,
+        }
+
+    def write_csv(self, path: str) -> None:
+        """Write one row per point (header = :attr:`columns`) atomically (temp file + rename).
+
+        A symlink is followed (its target is replaced); on any failure or
+        interruption the temp file is removed and ``path`` is left as it was.
+        """
+        import csv
+
+        path = check_output_path(path)
+        tmp = f"{path}.tmp-{os.getpid()}"
+        try:
+            with open(tmp, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(self.columns)
+                cols = [np.asarray(self.points[c]) for c in self.columns]
+                for i in range(self.n_points):
+                    w.writerow([_csv_value(a[i]) for a in cols])
+            os.replace(tmp, path)
+        except BaseException as exc:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            if isinstance(exc, OSError):
+                raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
+            raise
+
+    def as_text(self) -> str:
+        """A short human summary."""
+        a = self.agreement
+        lines = [
+            f"sweep {self.scenario}: {self.n_points} points ({' x '.join(f'{k}[{len(v)}]' for k, v in self.axes.items())}), "
+            f"{self.duration:g} s each ({self.n_steps} samples)",
+            f"  measured stable    {int(np.sum(self.points['stable']))}, predicted {int(np.sum(self.points['predicted_stable']))}, "
+            f"agreement {a['stable']:.1%} (sim only {a['stable_sim_only']}, analysis only {a['stable_analysis_only']})",
+            f"  measured passive   {int(np.sum(self.points['passive']))}, predicted {int(np.sum(self.points['predicted_passive']))}, "
+            f"agreement {a['passive']:.1%} (sim only {a['passive_sim_only']}, analysis only {a['passive_analysis_only']})",
+            f"  {self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
+            f"worker(s) ({self.executor}), {self.n_chunks} chunk(s) of <= {self.chunk_size}",
+        ]
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the grid, the agreement of simulation and analysis, the throughput."""
+        import html
+
+        e = html.escape
+        axes = " &times; ".join(f"{e(k)}[{len(v)}] {v[0]:.4g}..{v[-1]:.4g}" for k, v in self.axes.items())
+        a = self.agreement
+        rows = "".join(
+            f"<tr><th style='text-align:left'>{k}</th><td>{int(np.sum(self.points[k]))}</td>"
+            f"<td>{int(np.sum(self.points[f'predicted_{k}']))}</td><td>{100 * a[k]:.1f} %</td>"
+            f"<td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
+            for k in ("stable", "passive"))
+        return (f"<table class='stabkit-result'><caption>sweep {e(self.scenario)}: {self.n_points} points ({axes}), "
+                f"{self.duration:g} s each</caption>"
+                "<tr><th></th><th>measured</th><th>predicted</th><th>agreement</th><th>simulation only</th>"
+                f"<th>analysis only</th></tr>{rows}</table>"
+                f"<p>{self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
+                f"worker(s) ({e(str(self.executor))})</p>")
+
+    def plot(self, ax=None, kind: str = "stable"):
+        """Map of agreement for a 2-D grid: analysis vs simulation of ``kind`` (stable/passive).
+
+        Colours: both true, simulation only, analysis only, both false.
+        """
+        import matplotlib.pyplot as plt
+        from matplotlib.colors import ListedColormap
+
+        if kind not in ("stable", "passive"):
+            raise InputError("kind", f"expected 'stable' or 'passive', got {kind!r}")
+        if len(self.shape) != 2:
+            raise InputError("plot", f"needs a 2-D grid, this one has {len(self.shape)} axes")
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 4.5))
+        sim = self.grid(kind).astype(int)
+        ana = self.grid(f"predicted_{kind}").astype(int)
+        code = 2 * sim + ana  # 0 neither, 1 analysis only, 2 sim only, 3 both
+        (n0, v0), (n1, v1) = self.axes.items()
+        cmap = ListedColormap(["#dddddd", "#d62728", "#ff7f0e", "#1f77b4"])
+        ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
+        ax.set_xlabel(n1)
+        ax.set_ylabel(n0)
+        ax.set_title(f"{self.scenario}: {kind} (blue both, orange sim only, red analysis only)", fontsize="small")
+        return ax
+
+
+def check_output_path(path: str) -> str:
+    """The file a result will be written to (symlinks resolved), checked writable now.
+
+    Called before a sweep starts, so that a typo in ``--csv`` is reported in
+    seconds, not after the run. Creates and removes a temp file next to it.
+
+    Raises
+    ------
+    InputError
+        Empty path, a directory, a missing or unwritable folder.
+    """
+    if not isinstance(path, str) or not path.strip():
+        raise InputError("--csv", f"expected a file name, got {path!r}")
+    real = os.path.realpath(path)
+    if os.path.isdir(real):
+        raise InputError("--csv", f"{path!r} is a directory; expected a file name")
+    probe = f"{real}.tmp-{os.getpid()}"
+    try:
+        with open(probe, "w"):
+            pass
+        os.unlink(probe)
+    except OSError as exc:
+        raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
+    return real
+
+
+def _csv_value(v):
+    v = v.item() if hasattr(v, "item") else v
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        return ""
+    return repr(v) if isinstance(v, float) else v
