@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from stabkit.models.actuators import Brake, Device, Encoder, Motor
 from stabkit.models.controllers import BrakeOnly, MotorOnly, PowerSharing
@@ -89,3 +90,39 @@ def test_brake_is_passive_and_sticks_at_reversal():
     assert np.any(res.series["omega"] == 0.0)  # it stuck somewhere
     names = [e[1] for e in res.events[0]]
     assert "contact" in names and "brake_on" in names
+
+
+def test_light_device_ledger_in_every_engine():
+    """J tiny against b T (|eig| T = b T / J up to 5e4): the numba kernel's whole-sample shortcut must not
+    build Van Loan weights over a full T (they overflow); the ledger closes against the kinetic energy
+    released by the device, KE0 = J omega0^2 / 2, which the brake and b dissipate (no operator, no source
+    but the motor's sampled work)."""
+    from stabkit.models.environment import SpringDamperWall
+
+    for J in (1e-6, 1e-8):
+        runs = {}
+        for eng in ("numpy", "numba"):
+            r = simulate(Device(J=J, b=2.5e-3, T=2e-4), Motor(0.3), Brake(2.0), None, NoOperator(omega0=1.0),
+                         SpringDamperWall(K=10.0), PowerSharing(), duration=4e-3, engine=eng)
+            led = r.final_ledger
+            ke0 = 0.5 * J * 1.0
+            assert np.isfinite(r.ledger_error) and r.ledger_error < 1e-9 * max(ke0, abs(led["W_motor"])) + 1e-15
+            # energy balance written out: KE = KE0 + W_motor - D_brake - D_viscous - D_coulomb
+            bal = ke0 + led["W_motor"] - led["D_brake"] - led["D_viscous"] - led["D_coulomb"]
+            assert abs(led["KE"] - bal) <= 1e-9 * max(ke0, abs(led["W_motor"])) + 1e-15, (J, eng)
+            runs[eng] = led
+        for k in ("W_motor", "D_brake", "D_viscous", "KE"):
+            assert runs["numba"][k] == pytest.approx(runs["numpy"][k], rel=1e-6, abs=1e-15), (J, k)
+
+
+def test_divergence_limits_and_substep_cap_are_checked():
+    from stabkit.errors import InputError
+
+    dev = Device(J=1e-4, b=2.5e-3, T=2e-4)
+    for kw in ({"theta_limit": -1.0}, {"omega_limit": float("nan")}, {"theta_limit": "big"}):
+        with pytest.raises(InputError) as ei:
+            simulate(dev, Motor(0.3), duration=0.01, **kw)
+        assert ei.value.field in kw
+    simulate(dev, Motor(0.3), duration=0.001, theta_limit=float("inf"))  # inf: no limit
+    with pytest.raises(InputError, match="sub-steps"):  # b T / J = 5e4 > cap with friction's 0.5 per sub-step
+        simulate(Device(J=1e-11, b=2.5e-3, T=2e-4), Motor(0.3), Brake(2.0), duration=0.001)

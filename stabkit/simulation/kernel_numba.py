@@ -618,7 +618,8 @@ def _member(i, cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num,
             tau_z = 0.0
         # ---- bookkeeping at kT ----
         res = KE - KE0 - (W_op + W_m - D_b - D_v - D_c)
-        led_err = max(led_err, abs(res))
+        if not abs(res) <= led_err:  # a NaN residual stays visible (max() would drop it)
+            led_err = abs(res)
         min_W = min(min_W, W_op)
         min_Em = min(min_Em, -W_m)
         min_E = min(min_E, E)

@@ -51,6 +51,9 @@ from .result import LEDGER, SERIES, SimResult
 __all__ = ["simulate", "estimate_memory", "BATCH_PARAMS"]
 
 # name -> (constraint, description)
+#: most sub-steps per sample (stiff or nearly massless devices beyond it are refused, not run for hours)
+MAX_SUBSTEPS = 10_000
+
 BATCH_PARAMS = {
     "J": ("positive", "device inertia [kg m^2]"),
     "b": ("nonnegative", "device viscous damping [N m s/rad]"),
@@ -195,7 +198,7 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         :func:`stabkit.sweep.scenario.measure_released` otherwise takes from
         the series: the Colgate-Schenkel storage function
         ``H = J_t omega^2/2 + U_sat(theta - theta_w) + |B| T omega^2/2``
-        (paper eq. 1; Colgate & Schenkel 1997), its first value and largest
+        (Colgate & Schenkel 1997), its first value and largest
         rise above its running minimum, and the sums of the least-squares fit
         ``-tau_m = K_d x + B_d omega``; they land in
         :attr:`SimResult.wall_measures`. Needs the run to take the dedicated
@@ -225,6 +228,14 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         raise InputError("engine", f"expected 'auto', 'numba' or 'numpy', got {engine!r}")
     duration = positive("duration", duration)
     record_every = positive_int("record_every", record_every)
+    for name, lim in (("theta_limit", theta_limit), ("omega_limit", omega_limit)):
+        try:
+            ok = float(lim) > 0  # NaN compares false; inf allowed (no limit)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError(name, f"expected a number > 0 (inf: no limit), got {lim!r}")
+    theta_limit, omega_limit = float(theta_limit), float(omega_limit)
     if not isinstance(wall_measures, (bool, np.bool_)):
         raise InputError("wall_measures", f"expected True or False, got {wall_measures!r}")
     wall_measures = bool(wall_measures)
@@ -321,6 +332,10 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
     # |eig(M)| h is large, e.g. for a stiff hand: bound it in every case.
     rho = L.spectral_step(M, T)
     N = max(N, int(math.ceil(rho / (0.5 if friction else 1.0))))
+    if N > MAX_SUBSTEPS:
+        raise InputError("substeps", f"the device needs {N} sub-steps per sample (|eig| T = {rho:.3g}: inertia "
+                         f"J + m_h tiny against b, b_h, k_h or T), more than {MAX_SUBSTEPS}; use a larger J, "
+                         "a shorter T or a softer hand")
     h = T / N
     # unique parameter sets share propagators
     key = np.stack([Jt, bt, p["k_h"], a_m], axis=1)
@@ -645,7 +660,9 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
     # th, om, tau_m rows of Phi and the tau_m row of the stuck propagator (full layout)
     PH = np.ascontiguousarray(np.concatenate([Phi_u[:, :3, :], Phis_u[:, 2:3, :]], axis=1), dtype=f64)
     QW = KN.pack_quadratic(W_u)
-    fast = (not has_op) and N > 1
+    # whole-sample propagation (sub-steps only where friction needs them): only while Van Loan's
+    # weights over a full T stay accurate, the same bound as for the sub-steps (|eig| T <= 1)
+    fast = (not has_op) and N > 1 and L.spectral_step(Mu, T) <= 1.0
     nu = Phi_u.shape[0]
     if fast:
         PhiT_u, WT_u = L.propagators(Mu, T)
