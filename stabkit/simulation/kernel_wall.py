@@ -64,7 +64,7 @@ def _measure(acc, MC, i, k, th, om, tm):
 
     Same expressions, in the same order, as :func:`stabkit.sweep.scenario.measure_released`
     evaluates on the recorded series: ``H = J_t omega^2/2 + U_sat(x) + |B| T omega^2/2``
-    (the Colgate-Schenkel storage function, paper eq. 1; Colgate & Schenkel 1997),
+    (the Colgate-Schenkel storage function; Colgate & Schenkel 1997),
     its running minimum and largest rise above it, and the sums of the 2x2 normal
     equations of ``-tau_m = K_d x + B_d omega``.
     """
@@ -241,7 +241,8 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
             um_a = buf[slot]
         tm = min(max(um_a, -tmax), tmax)
         res = KE - KE0 - (0.0 + Wm - Db - Dv - 0.0)
-        lerr = max(lerr, abs(res))
+        if not abs(res) <= lerr:  # a NaN residual stays visible, as in the general kernel
+            lerr = abs(res)
         min_Em = min(min_Em, -Wm)
         min_E = min(min_E, E)
         max_pen = max(max_pen, side * (th - thw))
