@@ -76,17 +76,25 @@ def test_probe_work_equals_the_simulators_ledger(K, B, d, counts, lag, residual,
 
 
 def test_one_period_is_the_periodic_steady_state():
-    """Floor quantizer with the wall on a count boundary: the probe's one-period margin is the
-    work per period of a long, exactly periodic motion (tiled samples)."""
+    """Floor quantizer with the wall on a count boundary (where cos at k and k + P differ in the last bit):
+    the probe's margin equals the work of a long, exactly periodic motion summed sample by sample here."""
     q = Encoder(counts_per_rev=2000).resolution
-    K, B, d, A = 5.0, 0.002, 2, 0.0025
-    r = probe_wall_work({"K": np.array([K]), "B": B, "b": b, "tau_max": 0.302, "theta_w": 0.0}, T, d, q, "floor",
-                        amplitude_ref=A / 0.25)
-    P = int(r["probe_period"][0])
-    one = 0.0 + r["probe_amplitude"][0] * np.cos(2 * np.pi * np.arange(P) / P)
-    x = np.tile(one, 12)[None, P - d - 1:]  # starts at k = -d-1 of the 2nd period, ends with 11 periods + 1
-    W, D = imposed_motion_work(x[:, :d + 2 + 10 * P], K, B, b, 0.302, 0.0, T, d, q, "floor")
-    assert r["probe_margin"][0] == pytest.approx(W[0] / D[0], rel=1e-12, abs=1e-12)
+    K, B, d, tau_max = 5.0, 0.002, 2, 0.302
+    r = probe_wall_work({"K": np.array([K]), "B": B, "b": b, "tau_max": tau_max, "theta_w": 0.0}, T, d, q,
+                        "floor", amplitude_ref=0.01)
+    P, A = int(r["probe_period"][0]), float(r["probe_amplitude"][0])
+    one = [A * np.cos(2 * np.pi * j / P) for j in range(P)]  # one period, reused exactly
+    x = lambda k: one[k % P]  # noqa: E731
+    xq = lambda k: q * np.floor(x(k) / q)  # noqa: E731
+    W = D = 0.0
+    for k in range(10 * P):  # ten periods, the delay line and backward difference from the same motion
+        j = k - d
+        tau = min(max(-K * xq(j) - B * (xq(j) - xq(j - 1)) / T, -tau_max), tau_max)
+        dx = x(k + 1) - x(k)
+        D += b * dx * dx / T
+        W += b * dx * dx / T - tau * dx
+    assert r["probe_margin"][0] == pytest.approx(W / D, rel=1e-9, abs=1e-12)
+    assert r["probe_margin"][0] < 0  # this motion does extract energy: the check is not vacuous
 
 
 def test_amplitude_scales_do_not_depend_on_the_release_distance_alone():
