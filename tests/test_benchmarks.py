@@ -30,6 +30,9 @@ def test_bench_simulator_prints_every_row_with_ratios():
     for needle in ("linear wall", "stabkit sweep CLI", "hybrid loop", "hybrid / linear"):
         assert needle in out, (needle, out)
     assert re.search(r"stabkit sweep CLI .* end to end [\d.]+ s = [\d.e+]+ steps/s", out)
+    # the sweeps did the work they claim: 6 x 6 points x round(0.02 s / 2e-4 s) samples
+    m = re.search(r"sweep: 6x6 \(K, B\) grid x 0.02 s at T = 2e-4 s = ([\d.e+]+) scenario-steps", out)
+    assert m and float(m.group(1)) == 36 * 100
 
 
 def test_bench_sweep_reports_memory_and_throughput():
@@ -37,5 +40,6 @@ def test_bench_sweep_reports_memory_and_throughput():
                           "--workers", "2"], capture_output=True, text=True, check=True, timeout=600).stdout
     rep = json.loads(out)
     assert rep["points"] == 900 and rep["workers"] == 2 and rep["n_chunks"] >= 2
+    assert rep["n_steps"] == 100 and rep["grid"] == "30 x 30"
     assert rep["peak_rss_tree_sum_MiB"] > rep["peak_rss_parent_MiB"] > 0  # the workers were counted
     assert rep["scenario_steps_per_s"] > 0 and 0 <= rep["agreement"]["stable"] <= 1

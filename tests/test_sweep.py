@@ -220,7 +220,7 @@ def test_sigterm_stops_the_cli_and_its_workers():
     import subprocess
     import sys
 
-    psutil = pytest.importorskip("psutil")
+    import psutil  # a core dependency
     p = subprocess.Popen([sys.executable, "-m", "stabkit", "sweep", "--scenario", "virtual-wall", "--param",
                           "K=1:150:2000", "--duration", "300", "--no-progress", "--workers", "2"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -243,7 +243,7 @@ def test_sigterm_stops_the_cli_and_its_workers():
 
 
 def test_dask_local_cluster_same_as_local():
-    distributed = pytest.importorskip("distributed")
+    import distributed  # in the [test] extra that CI installs: a missing one must fail, not skip
     params = ["K=1:150:6", "B=0:0.01:3"]
     local = run_sweep(SPEC, "virtual-wall", params, duration=0.2, n_workers=1, chunk_size=4)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
