@@ -16,11 +16,21 @@ MOTOR, BRAKE, ENC = Motor(0.302), Brake(2.0), Encoder(2000)
 Q = ENC.resolution
 
 
+def port_passive(res):
+    """Passivity of the interface judged here, not by ``SimResult.passive``: the energy the interface
+    absorbed up to every instant, D_brake + D_viscous + D_coulomb - W_motor (paper eq. 5), never below
+    zero beyond rounding; per member."""
+    L = res.ledger
+    port = L["D_brake"] + L["D_viscous"] + L["D_coulomb"] - L["W_motor"]
+    scale = np.max(L["D_brake"] + L["D_viscous"] + L["D_coulomb"] + np.abs(L["W_motor"]), axis=-1)
+    return np.min(port, axis=-1) >= -(1e-9 * scale + 1e-12)
+
+
 def test_power_sharing_with_passive_wall_keeps_operator_passive():
     op = ImpedanceOperator(PushRelease(0.0, 0.3, 0.02, 0.15, 0.05, 0.15), m_h=1e-4, b_h=0.1, k_h=30.0)
     res = simulate(DEV, MOTOR, BRAKE, ENC, op, UnilateralWall(K=20.0, B=0.0, theta_w=0.1), PowerSharing(),
                    0.4, substeps=2, batch={"K": [5.0, 20.0]})
-    assert np.all(res.passive)
+    assert np.all(port_passive(res))
     assert np.all(res.max_penetration > 0.05)
     # the brake took part (motor saturated in the dissipative phase for the stiffer wall)
     assert res.final_ledger["D_brake"][1] > 1e-3
@@ -51,7 +61,7 @@ def test_energy_bounding_observer_bounded_by_one_sample(active_spring_runs):
     assert ps.min_observer < -20 * bound_ps  # power sharing alone: clearly negative
     # the operator gains net energy with power sharing, not with energy bounding
     # (the spring creates about (k2 - k1) x^2 / 2 minus what the saturated motor cannot return)
-    assert ps.final_ledger["W_operator"] < -0.03 and not bool(ps.passive)
+    assert ps.final_ledger["W_operator"] < -0.03 and not bool(port_passive(ps))
     assert eb.final_ledger["W_operator"] > -0.1 * abs(ps.final_ledger["W_operator"])
     assert eb.final_ledger["D_brake"] > 0.01  # the brake dissipated the created energy
     names = [e[1] for e in eb.events[0]]
@@ -67,7 +77,7 @@ def test_stiffness_bounding_limits_motor_incremental_stiffness():
         dtm = np.abs(np.diff(r.series["tau_m"]))
         dth = np.abs(np.diff(r.series["theta_q"]))
         out[c.name] = np.max(dtm - k_lim * dth)
-        assert bool(r.passive)
+        assert bool(port_passive(r))
         assert r.max_penetration > 0.02
     assert out["stiffness_bounding"] <= 1e-12
     assert out["power_sharing"] > 0.05  # the motor alone would render 85 N m/rad steps
@@ -92,7 +102,7 @@ def test_baselines_hannaford_ryu_and_kim_ryu_on_motor_only():
     mo = simulate(DEV, MOTOR, None, ENC, op, high_stiffness_wall(), MotorOnly(), 0.4)
     pc = simulate(DEV, MOTOR, None, ENC, op, high_stiffness_wall(), PassivityController(), 0.4)
     # motor alone gives energy back to the operator (ledger); the PC does not and settles
-    assert not bool(mo.passive) and bool(pc.passive)
+    assert not bool(port_passive(mo)) and bool(port_passive(pc))
     assert pc.tail_ptp < Q < mo.tail_ptp
     kr = simulate(DEV, MOTOR, None, ENC, op, high_stiffness_wall(), KimRyuEnergyBounding(), 0.4)
     # structural property of the EBA: the reservoir never goes negative and a torque
@@ -154,4 +164,4 @@ def test_energy_stiffness_bounding_release_reset_with_positive_observer(engine):
     assert np.any(out_after)
     assert np.all(s["tau_m"][~inside] == 0.0)
     assert r.min_observer >= 0.0 and s["E"][-1] > 0
-    assert bool(r.passive)
+    assert bool(port_passive(r))

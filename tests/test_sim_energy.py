@@ -85,7 +85,10 @@ def test_brake_is_passive_and_sticks_at_reversal():
     op = ImpedanceOperator(PushRelease(0.0, 0.4, 0.01, 0.1, 0.05, 0.1), m_h=2e-4, b_h=0.02, k_h=10.0)
     res = simulate(dev, None, Brake(2.0), Encoder(2000), op, UnilateralWall(K=50.0, theta_w=0.1),
                    BrakeOnly(), 0.3, substeps=4)
-    assert bool(res.passive)
+    # passive judged here (paper eq. 3): the operator never got back more than the device's initial energy
+    L = res.ledger
+    gap = L["W_operator"] - (L["KE"] - L["KE"][0])
+    assert np.min(gap) >= -1e-9 * np.max(np.abs(L["W_operator"])) - 1e-15
     assert np.all(np.diff(res.ledger["D_brake"]) >= 0)
     assert np.any(res.series["omega"] == 0.0)  # it stuck somewhere
     names = [e[1] for e in res.events[0]]
