@@ -336,3 +336,25 @@ def test_energy_sign_changes_at_K_max(d, B):
     E_above = port_energy(1.05 * Kmax, B, T, d, b, th, N)
     E_below = port_energy(0.95 * Kmax, B, T, d, b, th, N)
     assert E_above < 0 < E_below, (E_above, E_below, th)
+
+
+@pytest.mark.parametrize("d", [36, 40, 60, 100])
+def test_long_delays_keep_their_precision(d):
+    """Power-basis coefficients of p_d, q_d grow like 2^d; the bounds must not. References written here:
+    B = 0 gives b_min = (2d + 1) K T / 2, i.e. K_max = 2 b / ((2d + 1) T); for B != 0 a dense sweep of the
+    Colgate-Schenkel ratio (T/2) Re{(1 - e^{-j t}) e^{-j d t} H} / (1 - cos t)."""
+    b, T = 2.5e-3, 2e-4
+    assert passive_K_max(b, 0.0, T, d) == pytest.approx(2 * b / ((2 * d + 1) * T), rel=1e-9)
+    def ratio(th, K, B):
+        # (1 - e^{-jt}) / (1 - cos t) = j e^{-jt/2} / sin(t/2): no cancellation as t -> 0, where the
+        # supremum may sit (e.g. (2d + 1) K T/2 - B for B > 0)
+        z1 = np.exp(-1j * th)
+        H = K + B * (1 - z1) / T
+        return 0.5 * T * np.real(1j * np.exp(-1j * th / 2) * z1**d * H) / np.sin(th / 2)
+
+    th = np.concatenate([np.geomspace(1e-9, 1e-4, 2001), np.linspace(1e-4, np.pi, 400001)])
+    step = np.pi / 400000
+    for K, B in ((1.0, 1e-3), (3.0, -4e-4)):
+        t0 = th[np.argmax(ratio(th, K, B))]  # coarse sweep, then a fine one around its best point
+        fine = np.clip(np.linspace(t0 - 2 * step, t0 + 2 * step, 200001), 1e-9, np.pi)
+        assert wall_b_min(K, B, T, d) == pytest.approx(np.max(ratio(fine, K, B)), rel=1e-9)

@@ -455,32 +455,50 @@ def wall_polynomials(d: int) -> tuple[np.ndarray, np.ndarray]:
     return p, q
 
 
-def _real_roots_in(coef: np.ndarray, lo: float = -1.0, hi: float = 1.0) -> np.ndarray:
-    """Real parts of (nearly) real roots of a polynomial, inside [lo, hi]."""
-    coef = np.asarray(coef, float)
-    big = np.max(np.abs(coef)) if coef.size else 0.0
+@functools.lru_cache(maxsize=None)
+def _wall_cheb(d: int) -> tuple[np.ndarray, np.ndarray]:
+    """p_d and q_d in the Chebyshev basis (ascending): ``p_d = T_0 + 2 sum_{k=1..d} T_k``, ``q_d = -2 T_{d+1}``.
+
+    The same polynomials as :func:`wall_polynomials`, whose power-basis
+    coefficients grow like 2^d: evaluated and solved in that basis they lose
+    all precision from d ~ 35. In the Chebyshev basis the coefficients are
+    O(1) and root finding on [-1, 1] stays well conditioned for any delay.
+    (From ``cos(d t) - cos((d+1) t) = (1 - cos t)(1 + 2 sum_{k<=d} cos k t)``
+    less a telescoping remainder; checked against :func:`wall_polynomials`
+    in the tests.)
+    """
+    p = np.zeros(d + 2)
+    p[0] = 1.0
+    p[1:d + 1] = 2.0
+    q = np.zeros(d + 2)
+    q[d + 1] = -2.0
+    return p, q
+
+
+def _real_roots_in(P: _cheb.Chebyshev, lo: float = -1.0, hi: float = 1.0) -> np.ndarray:
+    """Real parts of (nearly) real roots of a Chebyshev series, inside [lo, hi]."""
+    c = np.asarray(P.coef, float)
+    big = np.max(np.abs(c)) if c.size else 0.0
     if not big > 0:
         return np.zeros(0)
-    # leading coefficients negligible next to the others only carry roots of
-    # huge modulus (far outside [-1, 1]); dropping them keeps np.roots finite
-    nz = np.nonzero(np.abs(coef) > 1e-13 * big)[0]
-    coef = coef[nz[0]:]
-    if coef.size <= 1:
+    nz = np.nonzero(np.abs(c) > 1e-13 * big)[0]  # negligible top terms only carry spurious roots
+    c = c[:nz[-1] + 1]
+    if c.size <= 1:
         return np.zeros(0)
-    r = np.roots(coef)
+    r = _cheb.chebroots(c)
     r = r[np.isfinite(r)]
     r = r[np.abs(r.imag) <= 1e-6 * np.maximum(1.0, np.abs(r))].real
-    return r[(r >= lo) & (r <= hi)]
+    return np.clip(r[(r >= lo - 1e-12) & (r <= hi + 1e-12)], lo, hi)
 
 
-def _poly_max(coef: np.ndarray) -> tuple[float, float]:
+def _poly_max(P: _cheb.Chebyshev) -> tuple[float, float]:
     """Maximum of a polynomial on [-1, 1] and where: endpoints and stationary points.
 
     Extra candidate points can only be harmless (they lie in [-1, 1]), so
     nearly-real roots of the derivative are kept generously.
     """
-    cand = np.concatenate([[-1.0, 1.0], _real_roots_in(np.polyder(coef))])
-    vals = np.polyval(coef, cand)
+    cand = np.concatenate([[-1.0, 1.0], _real_roots_in(P.deriv())])
+    vals = P(cand)
     i = int(np.argmax(vals))
     return float(vals[i]), float(cand[i])
 
@@ -521,28 +539,24 @@ def wall_b_min(K: float, B: float, T: float, delay: int = 0) -> float:
     d = nonnegative_int("delay", delay)
     if K < 0:
         return math.inf
-    p, q = wall_polynomials(d)
-    coef = 0.5 * T * K * _pad(p, q.size) + 0.5 * B * q  # (T/2) [K p + (B/T) q]
-    return _poly_max(coef)[0]
+    p, q = _wall_cheb(d)
+    return _poly_max(_cheb.Chebyshev(0.5 * T * K * p + 0.5 * B * q))[0]  # (T/2) [K p + (B/T) q]
 
 
-def _linear_interval(A: np.ndarray, R: np.ndarray) -> Optional[tuple[float, float]]:
+def _linear_interval(A: _cheb.Chebyshev, R: _cheb.Chebyshev) -> Optional[tuple[float, float]]:
     """Interval {x : x A(c) <= R(c) for all c in [-1, 1]} (None if empty).
 
     Upper end: inf of R/A where A > 0; lower end: sup of R/A where A < 0.
     Both are reached at c = +-1, at stationary points of R/A (roots of
     R'A - R A') or as limits at roots of A (where R must be >= 0).
     """
-    n = max(A.size, R.size)
-    A, R = _pad(A, n), _pad(R, n)
-    tolA = 1e-12 * max(np.max(np.abs(A)), 1e-300)
-    tolR = 1e-12 * max(np.max(np.abs(R)), 1e-300)
-    dA, dR = np.polyder(A), np.polyder(R)
-    D = np.polysub(np.polymul(dR, A), np.polymul(R, dA))
-    cand = np.concatenate([[-1.0, 1.0], _real_roots_in(D)])
+    tolA = 1e-12 * max(float(np.max(np.abs(A.coef))), 1e-300)
+    tolR = 1e-12 * max(float(np.max(np.abs(R.coef))), 1e-300)
+    dA, dR = A.deriv(), R.deriv()
+    cand = np.concatenate([[-1.0, 1.0], _real_roots_in(dR * A - R * dA)])
     lo, hi = -math.inf, math.inf
     for c in cand:
-        a, r = np.polyval(A, c), np.polyval(R, c)
+        a, r = A(c), R(c)
         if a > tolA:
             hi = min(hi, r / a)
         elif a < -tolA:
@@ -550,13 +564,13 @@ def _linear_interval(A: np.ndarray, R: np.ndarray) -> Optional[tuple[float, floa
         elif r < -tolR:
             return None
     for c0 in _real_roots_in(A):
-        r = np.polyval(R, c0)
+        r = R(c0)
         if r < -tolR:
             return None  # 0 * x <= r < 0 at c0: impossible
         if abs(r) <= tolR:  # removable: limit of R/A is R'/A'
-            a1 = np.polyval(dA, c0)
+            a1 = dA(c0)
             if abs(a1) > tolA:
-                L = np.polyval(dR, c0) / a1
+                L = dR(c0) / a1
                 sides = []
                 if c0 < 1.0:
                     sides.append(np.sign(a1))  # sign of A just right of c0
@@ -601,11 +615,10 @@ def passive_K_range(b: float, B: float, T: float, delay: int = 0) -> tuple[float
     B = as_float("B", B)
     T = positive("T", T)
     d = nonnegative_int("delay", delay)
-    p, q = wall_polynomials(d)
-    A = 0.5 * T * p
-    n = max(p.size, q.size)
-    R = np.polysub(_pad(np.array([b]), n), 0.5 * B * _pad(q, n))
-    iv = _linear_interval(A, R)
+    p, q = _wall_cheb(d)
+    one = np.zeros_like(p)
+    one[0] = 1.0
+    iv = _linear_interval(_cheb.Chebyshev(0.5 * T * p), _cheb.Chebyshev(b * one - 0.5 * B * q))
     if iv is None:
         return math.nan, math.nan
     lo, hi = max(iv[0], 0.0), iv[1]
@@ -648,11 +661,10 @@ def passive_B_range(b: float, K: float, T: float, delay: int = 0) -> tuple[float
     d = nonnegative_int("delay", delay)
     if K < 0:
         return math.nan, math.nan
-    p, q = wall_polynomials(d)
-    n = max(p.size, q.size)
-    A = 0.5 * _pad(q, n)
-    R = np.polysub(_pad(np.array([b]), n), 0.5 * K * T * _pad(p, n))
-    iv = _linear_interval(A, R)
+    p, q = _wall_cheb(d)
+    one = np.zeros_like(p)
+    one[0] = 1.0
+    iv = _linear_interval(_cheb.Chebyshev(0.5 * q), _cheb.Chebyshev(b * one - 0.5 * K * T * p))
     if iv is None:
         return math.nan, math.nan
     return iv[0] + 0.0, iv[1] + 0.0
