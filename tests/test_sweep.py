@@ -133,10 +133,21 @@ def test_saturated_motor_displays_less_stiffness():
     """With tau_max = 0.302 N m the release at 0.05 rad saturates above K ~ 6 N m/rad."""
     from stabkit.sweep.scenario import SCENARIOS
 
+    from stabkit.simulation import simulate
+
     r = run_sweep(SPEC, "virtual-wall", ["K=2:20:3"], duration=0.5, n_workers=1, registry=SCENARIOS)
     kd = r.points["displayed_K"]
     assert abs(kd[0] - 2.0) < 0.3  # 2 * 0.05 = 0.1 N m: unsaturated, ~K (quantization)
     assert kd[2] < 0.8 * 20.0  # saturated: less than the commanded stiffness
+    # the same fit done here: least squares of -tau_m = K_d x + B_d omega at the recorded instants (every 1 ms)
+    s = SCENARIOS["virtual-wall"](SPEC, "virtual-wall")
+    for i, K in enumerate(r.axes["K"]):
+        run = simulate(s.device, s.motor, None, s.encoder, s.operator, dataclasses.replace(s.environment, K=K),
+                       s.controller, 0.5, keep_series=True, record_every=5, events=False)
+        x = run.series["theta"].ravel() - s.environment.theta_w
+        A = np.stack([x, run.series["omega"].ravel()], axis=1)
+        ref = np.linalg.lstsq(A, -run.series["tau_m"].ravel(), rcond=None)[0][0]
+        assert kd[i] == pytest.approx(ref, rel=1e-9), K
 
 
 def test_spec_scenario_supplies_the_base_values():
