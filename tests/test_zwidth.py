@@ -130,8 +130,9 @@ def test_lower_and_brake_edges_with_coulomb_friction_fourier(theta0):
         thd, thdd = theta0 * wi * np.cos(wi * t), -theta0 * wi**2 * np.sin(wi * t)
         passive = J * thdd + (b + bv) * thd + (f_dev + R) * np.sign(thd)
         assert r.z_min[i] == pytest.approx(abs(first_harmonic(passive, theta0)), rel=1e-6)
-        # brake slipping at full torque: relay in phase with velocity
-        full = passive + TAU_B * np.sign(thd)
+        # brake slipping at full torque: relay in phase with velocity, max(tau_max, residual) as the
+        # simulator applies it (the residual is part of the full torque, not added to it)
+        full = J * thdd + (b + bv) * thd + (f_dev + max(TAU_B, R)) * np.sign(thd)
         assert r.z_brake[i] == pytest.approx(abs(first_harmonic(full, theta0)), rel=1e-6)
     assert r.brake_K_effective == pytest.approx(4 * TAU_B / (np.pi * theta0))
 

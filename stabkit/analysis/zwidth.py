@@ -44,7 +44,9 @@ torque the operator must apply is ``Z theta`` with
   torque bounded by ``tau_b`` can have is the relay's, ``4 tau_b / pi``, in
   phase with velocity: the brake slipping at full torque,
   ``N_b = j 4 tau_b / (pi theta0)`` (same describing function as the residual
-  torque). ``brake_K_effective`` is ``|N_b|``.
+  torque). The full torque is ``max(tau_b, residual)``, as the simulator
+  applies it: the off-state residual already in the free device is part of
+  it, not added to it. ``brake_K_effective`` is ``|N_b|``.
 * **hybrid** (paper sec. 3-4, motor and brake in parallel): the brake at full
   torque plus the motor's spring; the describing functions add (first
   harmonics are linear in the torques). The motor keeps the ``K_p`` of the
@@ -290,8 +292,12 @@ def zwidth(
             base = z_free + jw * brake_damping * sat
         z_motor = np.maximum(np.abs(base), np.abs(base + n_motor))
     if brake is not None:
-        n_brake = complex(coulomb_df(theta0, brake.tau_max))
-        k_brake = abs(n_brake)
+        # fully on, the brake holds max(tau_max, residual), as in the simulator: the residual is part of
+        # that torque, not added to it. z_free already has the residual, and the Coulomb DF is linear in
+        # the torque level, so only the difference is added.
+        on = max(brake.tau_max, brake.residual)
+        k_brake = abs(complex(coulomb_df(theta0, on)))
+        n_brake = complex(coulomb_df(theta0, on - brake.residual)) if on > brake.residual else 0j
         z_brake = np.abs(z_free + n_brake)
         if n_motor is not None:
             z_hybrid = np.maximum(z_brake, np.abs(z_free + n_brake + n_motor))
