@@ -331,3 +331,18 @@ def test_input_errors():
     with pytest.raises(InputError) as e:
         st.closed_form_interval(J0, b0, T0, delay=2)
     assert e.value.field == "delay"
+
+
+@pytest.mark.parametrize("J,b,T", [(1e-6, 10.0, 1e-3), (1e-7, 5.0, 1e-3)])
+def test_heavily_damped_plant_does_not_overflow(J, b, T):
+    """delta = b T / J of 1e4 and 5e4: cosh(sqrt u) alone overflows; the ZOH and K_max must not."""
+    num, den = zoh_plant(J, b, 0.0, T)
+    ref_num, ref_den = mp_zoh(J, b, 0.0, T)  # 50-digit matrix exponential (control.c2d loses ~1e-8 here)
+    np.testing.assert_allclose(num, ref_num, rtol=1e-12)
+    np.testing.assert_allclose(den, ref_den, rtol=1e-12, atol=1e-300)
+    lo, hi = 1.0, 1e7  # python-control closed-loop poles, geometric bisection (K_max ~ 2 b / T here)
+    assert control_rho(J, b, 0.0, T, lo, 0.0, 0) < 1.0 < control_rho(J, b, 0.0, T, hi, 0.0, 0)
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if control_rho(J, b, 0.0, T, mid, 0.0, 0) < 1.0 else (lo, mid)
+    assert st.stability_boundary(J, b, T).K_max == pytest.approx(lo, rel=1e-6)

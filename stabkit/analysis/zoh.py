@@ -159,9 +159,14 @@ def _scaled_coeffs(s: float, p: float) -> tuple[float, float, float, float]:
     """(n1, n0) / (T^2/M) and (a1, a0) for scaled poles with sum s and product p."""
     m = 0.5 * s
     u = m * m - p
-    Cu, Su = _cs(u)
     em = math.exp(m)
-    a1 = -2.0 * em * Cu
+    if u > 1e4:  # well-separated real poles: e^m cosh(sqrt u) = (e^{l1} + e^{l2})/2, no overflow of cosh
+        r = math.sqrt(u)
+        a1 = -(math.exp(m + r) + math.exp(m - r))
+        Cu = Su = math.nan  # only regime 3 needs them (computed there)
+    else:
+        Cu, Su = _cs(u)
+        a1 = -2.0 * em * Cu
     a0 = math.exp(s)
     if u >= 0:
         r_big = abs(m) + math.sqrt(u)
@@ -192,6 +197,8 @@ def _scaled_coeffs(s: float, p: float) -> tuple[float, float, float, float]:
             n0 = (math.exp(l_small) * _phi1(l_big) - math.exp(l_big) * _phi1(l_small)) / (-dl)
             return n1, n0, a1, a0
     # regime 3: sympy closed form in (e^m, cosh sqrt u, sinh(sqrt u)/sqrt u)
+    if math.isnan(Cu):
+        Cu, Su = _cs(u)
     n1, n0 = _mu_numeric()(m, p, Cu, Su, em)
     return float(n1), float(n0), a1, a0
 
