@@ -43,3 +43,25 @@ class SpecError(StabkitError, ValueError):
 
 class SimulationError(StabkitError):
     """A simulation cannot be set up (e.g. it would not fit in memory)."""
+
+
+class OutputError(StabkitError):
+    """An output (report, CSV) cannot be written where the user asked.
+
+    Parameters
+    ----------
+    option : str or None
+        The command-line option the path came from (``"-o"``, ``"--csv"``).
+    path : str
+        The path as given.
+    message : str
+        What is wrong, e.g. ``"cannot write: folder 'out' does not exist"``.
+    """
+
+    def __init__(self, option: str | None, path: str, message: str):
+        self.option = option
+        self.path = path
+        self.message = message
+        # repr: a path with a newline must not break the one-line error
+        where = f"{option} {path!r}" if option and path else option or repr(path)
+        super().__init__(f"{where}: {message}")

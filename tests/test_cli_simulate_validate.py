@@ -51,7 +51,7 @@ def test_simulate_motor_only_wall_is_not_stable(capsys):
 
 
 def test_simulate_csv_and_text(capsys, tmp_path):
-    f = tmp_path / "sub" / "series.csv"
+    f = tmp_path / "series.csv"
     code, out, err = run(capsys, "simulate", "--scenario", "virtual-wall", "--duration", "0.05", "--csv", str(f))
     assert code == 0, err
     assert "stable: True" in out and "passive" in out
@@ -85,7 +85,7 @@ def test_simulate_csv_unwritable_leaves_nothing(capsys, tmp_path):
     blocker.write_text("x")
     code, out, err = run(capsys, "simulate", "--scenario", "virtual-wall", "--duration", "0.01",
                          "--csv", str(blocker / "x.csv"))
-    assert code == 2 and err.count("\n") == 1 and "cannot create folder" in err
+    assert code == 2 and err.count("\n") == 1 and "is not a folder" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["not-a-folder"]
     assert blocker.read_text() == "x"
 

@@ -130,7 +130,7 @@ def test_unwritable_output_folder(tmp_path, capsys):
 
 
 def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
-    import stabkit.report.writer as w
+    import stabkit.output as w
 
     out = tmp_path / "r.html"
     out.write_text("old")
@@ -145,7 +145,7 @@ def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
 
     monkeypatch.setattr(w.os, "replace", failing_replace)
     with pytest.raises(Boom):
-        w.write_atomic(out, "new text")
+        w.write_output(out, "new text")
     monkeypatch.setattr(w.os, "replace", real_replace)
     assert out.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["r.html"]

@@ -21,12 +21,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..output import check_target
     from ..report import write_report  # lazy: keep start-up of other commands fast
     from ..validation.study import run_study
 
     spec = load_spec(args.spec)
-    out = Path(args.output) if args.output else Path("reports") / f"{spec.name}.html"
-    _check_output(out)
+    # checked before the (long) computation; only the default location may create its folder
+    if args.output is not None:
+        out = check_target(args.output, "-o")
+    else:
+        out = check_target(Path("reports") / f"{spec.name}.html", create_parent=True)
     bar = None
     if not args.quiet:
         from tqdm import tqdm
@@ -48,22 +52,8 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
     n_bad = sum(not v.agree for v in study.verdicts)
     if not args.quiet:
-        print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB): {len(study.verdicts) - n_bad} of "
+        size = f" ({path.stat().st_size / 1024:.0f} KiB)" if out.is_file else ""
+        print(f"wrote {path}{size}: {len(study.verdicts) - n_bad} of "
               f"{len(study.verdicts)} predictions confirmed", file=sys.stderr)
     return 0
 
-
-def _check_output(out: Path) -> None:
-    """Fail before the (long) computation if the report could not be written."""
-    import os
-
-    from ..report.writer import OutputError
-
-    if out.is_dir():
-        raise OutputError(f"{out}: is a directory, expected a file name for the report")
-    parent = out.parent
-    probe = parent
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK):
-        raise OutputError(f"{parent}: folder is not writable")

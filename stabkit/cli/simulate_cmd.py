@@ -6,10 +6,11 @@ import csv
 import io
 import math
 import sys
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
+from ..errors import InputError
 from ..spec import load_spec
 from .common import add_spec_argument, dump_json, number
 
@@ -68,21 +69,27 @@ def summarize(spec: Any, scenario: Any, res: Any) -> dict[str, Any]:
     return out
 
 
-def series_csv(res: Any) -> str:
+def series_csv(res: Any, rows_per_chunk: int = 4096) -> Iterator[str]:
+    """The time series of member 0 as CSV text, in chunks (a long run is not one giant string)."""
     m = res.member(0)
     names = ["t"] + [k for k in m if k != "t"]
+    cols = [np.asarray(res.t)] + [np.asarray(m[k]) for k in names[1:]]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
-    cols = [np.asarray(res.t)] + [np.asarray(m[k]) for k in names[1:]]
-    for row in zip(*cols):
-        w.writerow([f"{x:.10g}" for x in row])
-    return buf.getvalue()
+    for start in range(0, len(cols[0]), rows_per_chunk):
+        for row in zip(*(c[start:start + rows_per_chunk] for c in cols)):
+            w.writerow([f"{x:.10g}" for x in row])
+        yield buf.getvalue()
+        buf.seek(0)
+        buf.truncate()
+    if buf.tell():
+        yield buf.getvalue()  # header of an empty series
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..report.writer import write_atomic  # lazy: keep start-up of other commands fast
-    from ..validation.run import run_scenario
+    from ..output import check_target, write_output
+    from ..validation.run import run_scenario  # lazy: keep start-up of other commands fast
 
     spec = load_spec(args.spec)
     scenario = spec.scenario(args.scenario)
@@ -95,10 +102,16 @@ def run(args: argparse.Namespace) -> int:
         if not args.duration > 0:
             raise InputError("--duration", f"must be > 0, got {args.duration:g}")
         scenario = dataclasses.replace(scenario, duration=args.duration)
+    csv_target = check_target(args.csv, "--csv") if args.csv is not None else None  # before the run
+    to_stdout = csv_target is not None and csv_target.is_stdout
+    if to_stdout and args.json:
+        raise InputError("--csv", "'-' (stdout) cannot be combined with --json: both write to stdout")
     res = run_scenario(spec, scenario, **overrides)
     summary = summarize(spec, scenario, res)
-    if args.csv:
-        write_atomic(args.csv, series_csv(res))
+    if csv_target is not None:
+        write_output(csv_target, series_csv(res))
+    # with the series on stdout, the summary goes to stderr so that stdout stays one CSV
+    text_out = sys.stderr if to_stdout else sys.stdout
     if args.json:
         sys.stdout.write(dump_json(summary) + "\n")
     else:
@@ -119,5 +132,5 @@ def run(args: argparse.Namespace) -> int:
                     *(f"{summary[k]:.4g}" if summary[k] is not None else "n/a"
                       for k in ("motor_stiffness", "brake_stiffness", "total_stiffness"))))
         lines.append(f"events: {ev}{more}")
-        sys.stdout.write("\n".join(lines) + "\n")
+        text_out.write("\n".join(lines) + "\n")
     return 0

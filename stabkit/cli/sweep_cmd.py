@@ -41,14 +41,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..output import check_target
     from ..sweep import run_sweep
-    from ..sweep.result import check_output_path
 
     spec = spec_with_overrides(args)
     if not args.param:
         raise InputError("--param", "give at least one NAME=START:STOP:NUM")
-    if args.csv is not None:
-        check_output_path(args.csv)  # before the run, not after it
+    csv_target = check_target(args.csv, "--csv") if args.csv is not None else None  # before the run
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers", "sets local processes; with --scheduler the cluster's workers run the sweep "
                          "(start them with 'dask worker ... --nthreads 1')")
@@ -60,9 +59,11 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         # one row per grid point: compact, a 100 x 100 grid indented costs ~0.4 s to write
         sys.stdout.write(dump_json(result.to_json_dict(), compact=True) + "\n")
-    elif args.csv:
-        result.write_csv(args.csv)
-        sys.stdout.write(result.as_text() + f"\n  wrote {result.n_points} rows to {args.csv}\n")
+    elif csv_target is not None:
+        result.write_csv(csv_target)
+        # with the rows on stdout, the summary goes to stderr so that stdout stays one CSV
+        text_out = sys.stderr if csv_target.is_stdout else sys.stdout
+        text_out.write(result.as_text() + f"\n  wrote {result.n_points} rows to {args.csv}\n")
     else:
         sys.stdout.write(result.as_text() + "\n")
     return 0

@@ -4,9 +4,9 @@ from __future__ import annotations
 import datetime as _dt
 from pathlib import Path
 
+from ..errors import OutputError
 from .build import build_document
 from .render import render_html
-from .writer import OutputError, write_atomic
 
 __all__ = ["make_report_html", "write_report", "OutputError"]
 
@@ -20,6 +20,13 @@ def make_report_html(study, command: str = "stabkit report", date: str | None = 
     return render_html(build_document(study, command, date))
 
 
-def write_report(study, path: str | Path, command: str = "stabkit report", date: str | None = None) -> Path:
-    """Render and write atomically (no partial file on error)."""
-    return write_atomic(path, make_report_html(study, command, date))
+def write_report(study, path, command: str = "stabkit report", date: str | None = None) -> Path:
+    """Render and write to ``path`` (a path, ``-`` or a :class:`stabkit.output.Target`).
+
+    A regular file is replaced atomically (no partial file on error); a FIFO,
+    a character device or stdout is written to directly (:mod:`stabkit.output`).
+    """
+    from ..output import write_output
+
+    target = write_output(path, make_report_html(study, command, date))
+    return Path(target.path)

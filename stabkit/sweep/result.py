@@ -3,14 +3,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 
 import numpy as np
 
 from ..analysis._result import Result
 from ..errors import InputError
 
-__all__ = ["SweepResult", "check_output_path"]
+__all__ = ["SweepResult"]
 
 
 # ---------------------------------------------------------------------------
@@ -116,32 +115,35 @@ class SweepResult(Result):
             "memory_estimate": self.memory_estimate,
         }
 
-    def write_csv(self, path: str) -> None:
-        """Write one row per point (header = :attr:`columns`) atomically (temp file + rename).
+    def write_csv(self, path) -> None:
+        """Write one row per point (header = :attr:`columns`) to ``path``.
 
-        A symlink is followed (its target is replaced); on any failure or
-        interruption the temp file is removed and ``path`` is left as it was.
+        ``path`` is a file name, ``-`` or a :class:`stabkit.output.Target`: a
+        regular file is replaced atomically (a symlink is followed, its target
+        replaced), a FIFO, character device or stdout is streamed to; on any
+        failure or interruption ``path`` is left as it was (:mod:`stabkit.output`).
         """
-        import csv
+        from ..output import write_output
 
-        path = check_output_path(path)
-        tmp = f"{path}.tmp-{os.getpid()}"
-        try:
-            with open(tmp, "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(self.columns)
-                cols = [np.asarray(self.points[c]) for c in self.columns]
-                for i in range(self.n_points):
-                    w.writerow([_csv_value(a[i]) for a in cols])
-            os.replace(tmp, path)
-        except BaseException as exc:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            if isinstance(exc, OSError):
-                raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
-            raise
+        write_output(path, self.csv_chunks())
+
+    def csv_chunks(self, rows_per_chunk: int = 4096):
+        """The CSV text (header, then one row per point), in chunks of ``rows_per_chunk`` rows."""
+        import csv
+        import io
+
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(self.columns)
+        cols = [np.asarray(self.points[c]) for c in self.columns]
+        for i in range(self.n_points):
+            w.writerow([_csv_value(a[i]) for a in cols])
+            if (i + 1) % rows_per_chunk == 0:
+                yield buf.getvalue()
+                buf.seek(0)
+                buf.truncate()
+        if buf.tell():
+            yield buf.getvalue()
 
     def as_text(self) -> str:
         """A short human summary."""
@@ -201,32 +203,6 @@ class SweepResult(Result):
         ax.set_ylabel(n0)
         ax.set_title(f"{self.scenario}: {kind} (blue both, orange sim only, red analysis only)", fontsize="small")
         return ax
-
-
-def check_output_path(path: str) -> str:
-    """The file a result will be written to (symlinks resolved), checked writable now.
-
-    Called before a sweep starts, so that a typo in ``--csv`` is reported in
-    seconds, not after the run. Creates and removes a temp file next to it.
-
-    Raises
-    ------
-    InputError
-        Empty path, a directory, a missing or unwritable folder.
-    """
-    if not isinstance(path, str) or not path.strip():
-        raise InputError("--csv", f"expected a file name, got {path!r}")
-    real = os.path.realpath(path)
-    if os.path.isdir(real):
-        raise InputError("--csv", f"{path!r} is a directory; expected a file name")
-    probe = f"{real}.tmp-{os.getpid()}"
-    try:
-        with open(probe, "w"):
-            pass
-        os.unlink(probe)
-    except OSError as exc:
-        raise InputError("--csv", f"cannot write {path!r}: {exc.strerror or exc}") from None
-    return real
 
 
 def _csv_value(v):

@@ -32,10 +32,10 @@ from ..errors import InputError, SimulationError, StabkitError
 from ..simulation.simulate import BATCH_PARAMS, estimate_memory, simulate
 from . import executors as X
 from .grid import Axis, Grid, make_grid
-from .result import SweepResult, check_output_path
+from .result import SweepResult
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
-__all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "check_output_path", "WORKER_BUDGET"]
+__all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "WORKER_BUDGET"]
 
 #: memory one worker may use for a chunk's batched run [bytes] (sets the chunk size)
 WORKER_BUDGET = 384 * 2**20
