@@ -186,28 +186,25 @@ def test_dash_is_stdout(capsys, tmp_path, monkeypatch):
 
 
 # ------------------------------------------------------------------ FIFOs and devices
+def through_fifo(capsys, folder: Path, *argv: str) -> str:
+    """Run the CLI with a FIFO as the last argument and a reader on it; the text read."""
+    fifo = folder / "pipe"
+    os.mkfifo(fifo)
+    reader = FifoReader(fifo)
+    reader.start()
+    code, out, err = cli(capsys, *argv, str(fifo))
+    data = reader.finish().decode()
+    assert code == 0, err
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    assert sorted(p.name for p in folder.iterdir()) == ["pipe"]
+    fifo.unlink()
+    return data
+
+
 def test_fifo_gets_the_data_streamed_and_stays_a_fifo(capsys, tmp_path):
-    fifo = tmp_path / "pipe"
-    os.mkfifo(fifo)
-    reader = FifoReader(fifo)
-    reader.start()
-    code, out, err = cli(capsys, *SIM, "--csv", str(fifo))
-    data = reader.finish().decode()
-    assert code == 0, err
-    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    data = through_fifo(capsys, tmp_path, *SIM, "--csv")
     assert data.startswith("t,theta,omega") and len(data.splitlines()) == SIM_ROWS
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
-
-
-def test_sweep_csv_to_a_fifo(capsys, tmp_path):
-    fifo = tmp_path / "pipe"
-    os.mkfifo(fifo)
-    reader = FifoReader(fifo)
-    reader.start()
-    code, out, err = cli(capsys, *SWEEP, "--csv", str(fifo))
-    data = reader.finish().decode()
-    assert code == 0, err
-    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    data = through_fifo(capsys, tmp_path, *SWEEP, "--csv")
     assert data.splitlines()[0].startswith("K,stable,passive") and len(data.splitlines()) == 3
 
 
@@ -225,13 +222,7 @@ def test_character_device_stays_a_device_for_every_writer(capsys, tmp_path, fast
 
 
 def test_report_to_a_fifo_and_to_stdout(capsys, tmp_path, fast_report):
-    fifo = tmp_path / "pipe"
-    os.mkfifo(fifo)
-    reader = FifoReader(fifo)
-    reader.start()
-    code, out, err = cli(capsys, "report", "-o", str(fifo), "--quiet")
-    assert code == 0, err
-    assert reader.finish().decode() == HTML and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    assert through_fifo(capsys, tmp_path, "report", "--quiet", "-o") == HTML
     code, out, err = cli(capsys, "report", "-o", "-", "--quiet")
     assert code == 0 and out == HTML
 
