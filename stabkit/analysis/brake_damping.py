@@ -19,7 +19,8 @@ import dataclasses
 import math
 from typing import Optional
 
-from .._checks import nonnegative, nonnegative_int, positive
+from .._checks import nonnegative, positive
+from ._delay import delay_samples
 from ._result import Result
 from .passivity import PASSIVE_RTOL, passive_K_max, wall_b_min
 
@@ -52,7 +53,7 @@ def brake_damping_min(K: float, b: float, T: float, delay: int = 0) -> float:
     K = nonnegative("K", K)
     b = nonnegative("b", b)
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     if d == 0:
         return max(0.0, T * K / 2.0 - b)
     return max(0.0, wall_b_min(K, 0.0, T, d) - b)
@@ -74,7 +75,7 @@ def motor_K_max_with_brake(b: float, B_brake: float, T: float, delay: int = 0) -
     b = nonnegative("b", b)
     B_brake = nonnegative("B_brake", B_brake)
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     if d == 0:
         return 2.0 * (b + B_brake) / T
     return passive_K_max(b + B_brake, 0.0, T, d)
@@ -201,7 +202,7 @@ def brake_damping(
     K = nonnegative("K", K)
     b = nonnegative("b", b)
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     if B_brake is not None:
         B_brake = nonnegative("B_brake", B_brake)
     if brake_tau_max is not None:

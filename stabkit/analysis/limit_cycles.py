@@ -47,7 +47,8 @@ from typing import Any, Callable, Mapping
 import numpy as np
 from scipy import optimize
 
-from .._checks import as_float, nonnegative, nonnegative_int, positive, positive_int
+from .._checks import as_float, nonnegative, positive, positive_int
+from ._delay import delay_samples
 from ..errors import InputError
 from ._result import Result
 from .describing import describing_function
@@ -128,7 +129,7 @@ def _check_device(J: Any, b: Any, T: Any, K: Any, B: Any, delay: Any):
         positive("T", T),
         as_float("K", K),
         as_float("B", B),
-        nonnegative_int("delay", delay),
+        delay_samples(delay),
     )
 
 

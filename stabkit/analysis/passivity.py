@@ -33,8 +33,10 @@ import numpy as np
 from numpy.polynomial import chebyshev as _cheb
 from numpy.polynomial import polynomial as _poly
 
-from .._checks import as_float, nonnegative, nonnegative_int, positive
+from .._checks import as_float, nonnegative, positive
+from ._delay import delay_samples
 from ._result import Result
+from ._roots import cheb_real_roots
 from .transfer import TFLike, as_tf
 
 __all__ = [
@@ -286,7 +288,7 @@ def colgate_schenkel(
         Bad ``T``, ``delay``, ``b`` or ``H``.
     """
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     if b is not None:
         b = nonnegative("b", b)
     num, den = as_tf(H, T)
@@ -409,7 +411,7 @@ def wall_passivity_expression(d: int):
     """
     import sympy as sp  # deferred: only the report and the docs need the symbolic form
 
-    d = nonnegative_int("delay", d)
+    d = delay_samples(d)
     K, B, T, c = sp.symbols("K B T c", real=True)
     Tn = lambda k: sp.chebyshevt(k, c)  # noqa: E731
     numer = K * (Tn(d) - Tn(d + 1)) + B / T * (Tn(d) - 2 * Tn(d + 1) + Tn(d + 2))
@@ -438,7 +440,7 @@ def wall_polynomials(d: int) -> tuple[np.ndarray, np.ndarray]:
     p, q : ndarray
         ``p`` of degree d, ``q`` of degree d + 1 (read-only).
     """
-    d = nonnegative_int("delay", d)
+    d = delay_samples(d)
     Tn = [_cheb.cheb2poly([0.0] * n + [1.0]) for n in range(d + 3)]  # ascending powers of c
 
     def over_one_minus_c(numer: np.ndarray) -> np.ndarray:
@@ -485,6 +487,9 @@ def _real_roots_in(P: _cheb.Chebyshev, lo: float = -1.0, hi: float = 1.0) -> np.
     c = c[:nz[-1] + 1]
     if c.size <= 1:
         return np.zeros(0)
+    if c.size > 61:  # long delays: companion eigenvalues would cost O(deg^3), seconds to minutes
+        r = cheb_real_roots(c)
+        return np.clip(r[(r >= lo - 1e-12) & (r <= hi + 1e-12)], lo, hi)
     r = _cheb.chebroots(c)
     r = r[np.isfinite(r)]
     r = r[np.abs(r.imag) <= 1e-6 * np.maximum(1.0, np.abs(r))].real
@@ -536,7 +541,7 @@ def wall_b_min(K: float, B: float, T: float, delay: int = 0) -> float:
     K = as_float("K", K)
     B = as_float("B", B)
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     if K < 0:
         return math.inf
     p, q = _wall_cheb(d)
@@ -614,7 +619,7 @@ def passive_K_range(b: float, B: float, T: float, delay: int = 0) -> tuple[float
     b = nonnegative("b", b)
     B = as_float("B", B)
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     p, q = _wall_cheb(d)
     one = np.zeros_like(p)
     one[0] = 1.0
@@ -658,7 +663,7 @@ def passive_B_range(b: float, K: float, T: float, delay: int = 0) -> tuple[float
     b = nonnegative("b", b)
     K = as_float("K", K)
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     if K < 0:
         return math.nan, math.nan
     p, q = _wall_cheb(d)

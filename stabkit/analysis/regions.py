@@ -89,7 +89,8 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import nonnegative_int, positive
+from .._checks import positive
+from ._delay import delay_samples
 from ..errors import InputError
 from ._result import Result
 from .describing import brake_rendering_gain
@@ -361,7 +362,7 @@ def nyquist_regions(
     J = positive("J", J)
     b = positive("b", b)
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     if mode not in ("active", "passive"):
         raise InputError("mode", f"expected 'active' or 'passive', got {mode!r}")
     w = _omega_grid(T, omega)
@@ -469,6 +470,6 @@ def min_contact_stiffness(J: float, b: float, T: float, delay: int = 0) -> Conta
     positive("J", J)
     b = positive("b", b)
     T = positive("T", T)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     K = b / float(_region_closed_form()["spring_limit"](d, T))
     return ContactStiffness(K=K, b=b, T=T, delay=d, contact_omega=0.0, contact_point=-1.0 / K)

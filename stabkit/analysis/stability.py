@@ -19,8 +19,11 @@ of the characteristic polynomial (paper: 1 + H(e^{sT}) G(s) = 0)
 The polynomial is affine in K, so a pole lies on the unit circle at
 z = e^{j theta} exactly when K = -A/C is real there. :func:`stability_boundary`
 finds every such theta in [0, pi] (Im(A conj C) = 0: dense grid, sign
-changes refined with brentq, plus theta = pi exactly), keeps the real positive
-K, and classifies the K intervals between them with the closed-loop poles.
+changes refined by regula falsi, plus theta = pi exactly), keeps the real positive
+K, and classifies the K intervals between them with the closed-loop poles
+(for a long delay, deg chi > 40, by counting them instead: the argument
+principle at the first interval, then the direction in which each crossing
+pole moves, so that d = 1000 costs seconds, not hours).
 
 For d = 0 and d = 1 the boundary also follows in closed form from the Jury
 conditions, derived symbolically with sympy (:func:`jury_conditions`,
@@ -61,11 +64,12 @@ from collections.abc import Mapping
 from typing import Any, Sequence
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .._checks import as_float, nonnegative, nonnegative_int, positive
+from ._delay import delay_samples
 from ..errors import InputError
 from ._result import Result
+from ._roots import bracketed_roots
 from .zoh import derive_zoh, zoh_plant
 
 __all__ = [
@@ -118,7 +122,7 @@ def _inputs(J, b, T, B, delay, operator):
     b = nonnegative("b", b)
     T = positive("T", T)
     B = as_float("B", B)
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     op = _operator_params(operator)
     return J, b, T, B, d, op
 
@@ -204,8 +208,8 @@ def _rho(A: np.ndarray, C: np.ndarray, K: float) -> float:
 
 # ------------------------------------------------------------------ crossings
 
-def _theta_grid() -> np.ndarray:
-    lin = np.linspace(0.0, math.pi, 8193)[1:-1]
+def _theta_grid(n_lin: int = 8193) -> np.ndarray:
+    lin = np.linspace(0.0, math.pi, n_lin)[1:-1]
     near = np.geomspace(1e-9, 2e-2, 400)
     return np.unique(np.concatenate([lin, near, math.pi - near]))
 
@@ -213,11 +217,17 @@ def _theta_grid() -> np.ndarray:
 _GRID = _theta_grid()
 
 
+def _grid_for(degree: int) -> np.ndarray:
+    """The theta grid: F has at most ``degree`` sign changes on (0, pi), keep >= 16 points between two."""
+    n_lin = 16 * degree + 1
+    return _GRID if n_lin <= 8193 else _theta_grid(n_lin)
+
+
 def _crossings(A: np.ndarray, C: np.ndarray) -> list[tuple[float, float]]:
     """All (K, theta) with K > 0 real such that A + K C has the root e^{j theta}.
 
     theta in (0, pi]: roots of F(theta) = Im(A(e^{jt}) conj C(e^{jt})) on a
-    dense grid refined with brentq, plus theta = pi exactly. theta = 0 gives
+    dense grid refined by regula falsi, plus theta = pi exactly. theta = 0 gives
     K = -k_h <= 0 (ZOH keeps the DC gain) and is never a positive candidate.
     """
     def AC(theta):
@@ -228,37 +238,158 @@ def _crossings(A: np.ndarray, C: np.ndarray) -> list[tuple[float, float]]:
         a, c = AC(theta)
         return np.imag(a * np.conj(c))
 
-    f = F(_GRID)
-    thetas = list(_GRID[f == 0.0])
+    grid = _grid_for(A.size - 1)
+    f = F(grid)
     idx = np.nonzero(f[:-1] * f[1:] < 0)[0]
-    for i in idx:
-        thetas.append(brentq(lambda t: float(F(t)), _GRID[i], _GRID[i + 1], xtol=1e-17, rtol=8.9e-16, maxiter=200))
-    thetas.append(math.pi)
-    out = []
-    for th in thetas:
-        a, c = AC(th)
-        a, c = complex(a), complex(c)
-        c2 = abs(c) ** 2
-        if c2 == 0.0 or not math.isfinite(c2) or abs(c) < 1e-14 * abs(a):
-            continue  # C(e^{j theta}) = 0: K would be infinite
-        K = -(a * c.conjugate()).real / c2
-        if K > 0 and math.isfinite(K):
-            out.append((K, float(th)))
+    thetas = np.concatenate([grid[f == 0.0], bracketed_roots(F, grid[idx], grid[idx + 1]), [math.pi]])
+    a, c = AC(thetas)
+    c2 = np.abs(c) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Ks = -(a * np.conj(c)).real / c2
+    # C(e^{j theta}) = 0: K would be infinite
+    ok = (c2 > 0.0) & np.isfinite(c2) & (np.abs(c) >= 1e-14 * np.abs(a)) & (Ks > 0) & np.isfinite(Ks)
+    out = [(float(K), float(th)) for K, th in zip(Ks[ok], thetas[ok])]
     out.sort()
     return out
 
 
+#: above this degree of chi(z) the closed-loop poles are counted (argument
+#: principle, crossing directions: O(n log n) per K) instead of computed as
+#: eigenvalues of the companion matrix (O(n^3) per K, ~2 s at d = 1000).
+_EIG_DEGREE = 40
+
+
+def _n_unstable_winding(chi: np.ndarray, known: Sequence[complex] = ()) -> int | None:
+    """Roots of ``chi`` (descending, nonzero leading) with |z| >= 1, or None if unresolved.
+
+    Argument principle: the roots inside the unit circle are the winding
+    number of chi(e^{j theta}) around 0, evaluated on M uniform angles by one
+    FFT. Roots in ``known`` (complex ones stand for their conjugate pair too:
+    poles just off the circle, which no grid resolves) are divided out
+    pointwise and counted by their modulus. Resolved when every phase step is
+    below pi/2 (M is raised up to 2^22 otherwise) and the quotient stays away
+    from 0 on the circle.
+    """
+    n = chi.size - 1
+    roots = []
+    for r in known:
+        roots += [r, r.conjugate()] if abs(r.imag) > 0 else [complex(r.real)]
+    asc = chi[::-1]
+    M = 1 << max(12, int(math.ceil(math.log2(32 * (n + 1)))))
+    while M <= 1 << 22:
+        v = np.fft.ifft(asc, M) * M  # chi(e^{2 pi j k / M})
+        if roots:
+            w = np.exp(2j * math.pi * np.arange(M) / M)
+            for r in roots:
+                v = v / (w - r)
+        mag = np.abs(v)
+        if np.all(np.isfinite(v)) and mag.min() > 1e-12 * mag.max():
+            ph = np.angle(v)
+            step = np.diff(np.concatenate([ph, ph[:1]]))
+            step = (step + math.pi) % (2 * math.pi) - math.pi
+            if np.max(np.abs(step)) < 0.5 * math.pi:
+                inside = int(round(float(np.sum(step)) / (2 * math.pi)))
+                m = n - len(roots)
+                if 0 <= inside <= m:
+                    return m - inside + sum(abs(r) >= 1.0 - STABLE_TOL for r in roots)
+                return None
+        M <<= 3
+    return None
+
+
+def _n_unstable(A: np.ndarray, C: np.ndarray, K: float, known: Sequence[complex] = ()) -> int:
+    """Closed-loop poles at K with |z| >= 1 - STABLE_TOL (``known``: see :func:`_n_unstable_winding`)."""
+    chi = A + K * C
+    if chi.size - 1 > _EIG_DEGREE:
+        n = _n_unstable_winding(chi, known)
+        if n is not None:
+            return n
+    return int(np.sum(np.abs(np.roots(chi)) >= 1.0 - STABLE_TOL))
+
+
+def _stable_at(A: np.ndarray, C: np.ndarray, K: float) -> bool:
+    if A.size - 1 > _EIG_DEGREE:
+        return _n_unstable(A, C, K) == 0
+    return _rho(A, C, K) < 1.0 - STABLE_TOL
+
+
+def _pole_velocity(A: np.ndarray, C: np.ndarray, K: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """dz/dK = -C(z)/chi'(z) of the poles z at K, and |C(z)| for a scale."""
+    c = np.polyval(C, z)
+    dchi = np.polyval(np.polyder(A), z) + K * np.polyval(np.polyder(C), z)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return -c / dchi, np.abs(c)
+
+
+def _tracked_pole(A: np.ndarray, C: np.ndarray, K0: float, theta: float, K: float) -> complex:
+    """The pole that is at e^{j theta} for K0, at a nearby K (first order, then Newton)."""
+    z0 = np.exp(1j * theta)
+    v, _ = _pole_velocity(A, C, np.asarray(K0), np.asarray(z0))
+    z = complex(z0 + v * (K - K0))
+    chi, dchi = A + K * C, np.polyder(A + K * C)
+    for _ in range(8):
+        step = complex(np.polyval(chi, z) / np.polyval(dchi, z))
+        z -= step
+        if abs(step) <= 1e-15 * abs(z):
+            break
+    return z
+
+
+def _crossing_changes(A: np.ndarray, C: np.ndarray, cands: list[tuple[float, float]]) -> np.ndarray | None:
+    """Change of the number of unstable poles as K rises through each crossing (K, theta).
+
+    The pole at z = e^{j theta} moves with dz/dK = -C(z)/chi'(z); outwards
+    when Re(conj(z) dz/dK) > 0. A complex pair (0 < theta < pi) counts twice.
+    None when a direction is not resolved (a multiple root on the circle).
+    """
+    K = np.array([k for k, _ in cands])
+    th = np.array([t for _, t in cands])
+    z = np.where(th == math.pi, -1.0 + 0j, np.exp(1j * th))
+    v, c = _pole_velocity(A, C, K, z)
+    radial = (np.conj(z) * v).real
+    if not (np.all(np.isfinite(v)) and np.all(np.abs(radial) > 1e-9 * np.abs(v))):
+        return None
+    return np.where(radial > 0, 1, -1) * np.where((th == 0.0) | (th == math.pi), 1, 2)
+
+
+def _stable_flags(A: np.ndarray, C: np.ndarray, groups: list[list[tuple[float, float]]],
+                  tests: list[float]) -> list[bool]:
+    """Stability of each interval between the crossing groups, at its test point.
+
+    Small degree: the poles at every test point. Large degree: the unstable
+    count at the first test point, then the signed crossings of each group,
+    checked against the count at the last test point (poles only if that fails).
+    """
+    if A.size - 1 <= _EIG_DEGREE:
+        return [_rho(A, C, K) < 1.0 - STABLE_TOL for K in tests]
+    flat = [kc for grp in groups for kc in grp]
+    ch = _crossing_changes(A, C, flat) if flat else np.zeros(0, int)
+    if ch is not None:
+        n, counts, i = _n_unstable(A, C, tests[0]), [], 0
+        counts.append(n)
+        for grp in groups:
+            n += int(np.sum(ch[i:i + len(grp)]))
+            i += len(grp)
+            counts.append(n)
+        if min(counts) >= 0 and counts[-1] == _n_unstable(A, C, tests[-1]):
+            return [c == 0 for c in counts]
+    return [_stable_at(A, C, K) for K in tests]
+
+
 def _intervals(A, C, cands: list[tuple[float, float]]) -> list[tuple[float, float, float]]:
     """Stable K intervals (lo, hi, theta at hi) from the sorted candidates."""
-    Ks = []
+    Ks: list[tuple[float, float]] = []
+    groups: list[list[tuple[float, float]]] = []  # crossings at the same K (within rounding)
     for K, th in cands:
         if Ks and abs(K - Ks[-1][0]) <= 1e-12 * K:
+            groups[-1].append((K, th))
             continue
         Ks.append((K, th))
+        groups.append([(K, th)])
     edges = [0.0] + [k for k, _ in Ks]
     tests = [0.5 * (edges[i] + edges[i + 1]) for i in range(len(edges) - 1)]
     tests.append(2.0 * edges[-1] if len(edges) > 1 else 1.0)
-    stable = [_rho(A, C, K) < 1.0 - STABLE_TOL for K in tests]
+    stable = _stable_flags(A, C, groups, tests)
     his = [(k, th) for k, th in Ks] + [(math.inf, math.nan)]
     out: list[tuple[float, float, float]] = []
     for i, st in enumerate(stable):
@@ -611,12 +742,19 @@ def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int 
             crossing = "z=1"
         else:
             crossing = "complex"
-        verified = (_rho(A, C, K_max * (1 - 1e-4)) < 1.0) and (_rho(A, C, K_max * (1 + 1e-4)) > 1.0)
+        if A.size - 1 > _EIG_DEGREE:  # the crossing poles sit ~1e-8 off the circle: divide them out
+            lo_, hi_ = K_max * (1 - 1e-4), K_max * (1 + 1e-4)
+            verified = (_n_unstable(A, C, lo_, [_tracked_pole(A, C, K_max, th, lo_)]) == 0
+                        and _n_unstable(A, C, hi_, [_tracked_pole(A, C, K_max, th, hi_)]) > 0)
+        else:
+            verified = (_rho(A, C, K_max * (1 - 1e-4)) < 1.0) and (_rho(A, C, K_max * (1 + 1e-4)) > 1.0)
         stabilizable, near0 = True, lo == 0.0
     else:
         K_max, K_min, crossing, th = 0.0, math.nan, "none", math.nan
-        verified = not any(_rho(A, C, K) < 1 - STABLE_TOL for K in
-                           [k for k, _ in cands] + [1.0])
+        ks = [k for k, _ in cands]
+        if A.size - 1 > _EIG_DEGREE:  # between the crossings: no pole on the circle to resolve
+            ks = [0.5 * (x + y) for x, y in zip([0.0] + ks, ks)] + ([2.0 * ks[-1]] if ks else [])
+        verified = not any(_stable_at(A, C, K) for K in ks + [1.0])
         stabilizable, near0 = False, False
     if d <= 1 and closed_form:
         cf = closed_form_interval(J, b, T, B, d, op)

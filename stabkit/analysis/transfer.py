@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_float, nonnegative, nonnegative_int, positive
+from .._checks import as_float, nonnegative, positive
+from ._delay import delay_samples
 from ..errors import InputError
 
 TFLike = Any  # control.TransferFunction | tuple[Sequence[float], Sequence[float]]
@@ -101,7 +102,7 @@ def unit_circle_response(num: np.ndarray, den: np.ndarray, theta: np.ndarray) ->
 
 def delayed(num: np.ndarray, den: np.ndarray, delay: int) -> tuple[np.ndarray, np.ndarray]:
     """z^{-d} H(z): ``d`` samples of computational delay."""
-    d = nonnegative_int("delay", delay)
+    d = delay_samples(delay)
     return np.asarray(num, float), np.concatenate([np.asarray(den, float), np.zeros(d)])
 
 

@@ -13,6 +13,10 @@ import math
 from .._checks import nonnegative, nonnegative_int, positive, positive_int
 from ..errors import InputError
 
+#: Largest computational delay accepted [samples]. The analyses' cost grows
+#: with the delay (the characteristic polynomial has degree d + 2 or more).
+MAX_DELAY_SAMPLES = 1000
+
 
 @dataclasses.dataclass(frozen=True)
 class Device:
