@@ -95,3 +95,130 @@ def test_delay_above_the_cap_refused_by_the_analyses():
                  lambda: passive_K_max(b0, 0.0, T0, d)):
         with pytest.raises(InputError, match=f"at most {MAX_DELAY_SAMPLES}"):
             call()
+
+
+# --------------------------------------------------------------------- memory
+
+def _peak_rss_run(argv, timeout=60):
+    """Run the CLI in a fresh interpreter; (exit code, stderr, peak RSS [bytes], seconds)."""
+    code = ("import resource, sys\nfrom stabkit.cli.main import main\nrc = main(sys.argv[1:])\n"
+            "sys.stderr.write('\\nPEAK %d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\nsys.exit(rc)\n")
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=timeout)
+    lines = p.stderr.strip().splitlines()
+    peak = int(lines[-1].split()[1]) * 1024  # ru_maxrss is in kB on Linux
+    return p.returncode, "\n".join(lines[:-1]).strip(), peak, time.perf_counter() - t0
+
+
+def test_hour_long_run_refused_before_allocating():
+    """duration = 3600 s on the stiffness-bounding scenario (18e6 samples x 8 sub-steps): the
+    operator's sub-step grid alone is 2.4 GiB; refused in one line naming duration, in bounded memory."""
+    rc, err, peak, dt = _peak_rss_run(["simulate", "--scenario", "stiffness-bounding", "--duration", "3600"])
+    assert rc == 2
+    assert len(err.splitlines()) == 1 and err.startswith("error: duration:")
+    assert "GiB" in err and "operator input" in err
+    assert peak < 1.0 * 2**30
+    assert dt < 30
+
+
+def test_substeps_refusal_names_substeps():
+    from stabkit.models import Device
+    from stabkit.models.operator import ImpedanceOperator, PushRelease
+    from stabkit.simulation import simulate
+    from stabkit.errors import SimulationError
+
+    op = ImpedanceOperator(PushRelease(), m_h=1e-4, b_h=0.2, k_h=50.0)
+    with pytest.raises(SimulationError, match=r"^substeps: .*operator input") as ei:
+        simulate(Device(J0, b0, T0), operator=op, duration=1.2, substeps=10_000, max_memory=2**30)
+    assert ei.value.field == "substeps"
+
+
+def test_operator_grid_counted_in_the_estimate():
+    """The grid of an impedance operator: 2 x (n + 1)(N + 1) float64 at least (the old estimate ignored it)."""
+    from stabkit.simulation import estimate_memory
+
+    n, N = 1_000_000, 8
+    with_op = estimate_memory(1, n + 1, False, n_steps=n, substeps=N, operator_grid=True)
+    assert with_op >= 2 * 8 * (n + 1) * (N + 1)
+
+
+# ------------------------------------------------------------------- validate
+
+def test_validate_refuses_nearly_massless_device(tmp_path):
+    """J = 1e-9 on the bench: b T / J = 500, 1000 sub-steps per sample: refused at once, naming [device] J."""
+    src = open(os.path.join(os.path.dirname(__file__), "..", "analyses", "rossa2013.toml")).read()
+    spec = tmp_path / "light.toml"
+    spec.write_text(src.replace("J = 1.0e-4 ", "J = 1.0e-9 "))
+    rc, out, err, dt = _cli(["validate", str(spec), "--quiet"], timeout=60)
+    assert rc == 2 and out == ""
+    line = err.strip()
+    assert len(line.splitlines()) == 1
+    assert "[device]" in line and "J = 1e-09" in line and "1000 sub-steps" in line
+    assert dt < 20
+
+
+# ----------------------------------------------------------------------- dask
+
+def _free_port():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_cluster():
+    """A dask scheduler and one nanny-less worker on 127.0.0.1, as subprocesses (killed afterwards)."""
+    pytest.importorskip("distributed")
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    procs = {}
+    procs["scheduler"] = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
+         "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    procs["worker"] = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_worker", addr, "--no-nanny", "--nthreads", "1",
+         "--host", "127.0.0.1", "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        from distributed import Client
+
+        with Client(addr, timeout="30s") as c:  # the worker is registered before the sweep starts
+            c.wait_for_workers(1, timeout=30)
+        yield addr, procs
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=10)
+
+
+@pytest.mark.parametrize("victim,expect", [("worker", "error: --worker-timeout: no dask worker"),
+                                           ("scheduler", "error: --scheduler: lost the dask scheduler")])
+def test_dask_sweep_losing_its_cluster_ends_in_one_line(dask_cluster, victim, expect):
+    addr, procs = dask_cluster
+    sweep = subprocess.Popen(
+        [sys.executable, "-m", "stabkit", "sweep", "--scenario", "virtual-wall", "--param", "K=1:30:200",
+         "--duration", "5", "--chunk-size", "4", "--scheduler", addr, "--connect-timeout", "10",
+         "--worker-timeout", "4", "--no-progress", "--json"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(5)  # connected, chunks submitted, some running
+        assert sweep.poll() is None, sweep.stderr.read()
+        procs[victim].kill()
+        t0 = time.perf_counter()
+        out, err = sweep.communicate(timeout=30)
+    finally:
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 2, err
+    assert out == ""
+    assert len(err.strip().splitlines()) == 1 and err.startswith(expect), err
+    assert time.perf_counter() - t0 < 20
+
+
+@pytest.mark.parametrize("bad", ["0", "-1", "1e308"])
+def test_worker_timeout_flag_is_checked(bad):
+    rc, out, err, _ = _cli(["sweep", "--scenario", "virtual-wall", "--param", "K=1:30:4", "--worker-timeout", bad],
+                           timeout=60)
+    assert rc == 2 and "--worker-timeout" in err and len(err.strip().splitlines()) == 1

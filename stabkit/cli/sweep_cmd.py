@@ -33,6 +33,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--chunk-size", dest="chunk_size", type=integer, help="points per batched simulation")
     p.add_argument("--connect-timeout", dest="connect_timeout", type=number, default=5.0,
                    help="seconds to wait for the scheduler (default 5)")
+    p.add_argument("--worker-timeout", dest="worker_timeout", type=number, default=300.0,
+                   help="with --scheduler: seconds with no worker before the sweep fails (default 300)")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar on stderr")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -56,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--connect-timeout", f"must be > 0, got {args.connect_timeout:g}")
     result = run_sweep(spec, args.scenario, args.param, duration=args.duration, scheduler=args.scheduler,
                        n_workers=args.workers, chunk_size=args.chunk_size, progress=args.progress,
-                       connect_timeout=args.connect_timeout)
+                       connect_timeout=args.connect_timeout, worker_timeout=args.worker_timeout)
     if args.json:
         # one row per grid point: compact, a 100 x 100 grid indented costs ~0.4 s to write
         sys.stdout.write(dump_json(result.to_json_dict(), compact=True) + "\n")

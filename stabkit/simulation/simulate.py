@@ -30,6 +30,7 @@ model (tests/test_sim_linear.py checks this against python-control).
 """
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import math
 from typing import Any, Mapping
@@ -83,10 +84,73 @@ _ENV_LTI, _ENV_UNI, _ENV_ACTIVE, _ENV_FN, _ENV_NONE = range(5)
 _BYTES_PER_SAMPLE = 8 * (len(SERIES) + len(LEDGER))
 
 
-def estimate_memory(n_members: int, n_samples: int, keep_series: bool = True) -> int:
-    """Bytes the recorded series of a run would take (summaries are O(n_members))."""
-    per = _BYTES_PER_SAMPLE * n_samples if keep_series else 0
-    return int(n_members * (per + 64 * 8))
+#: Work a caller still allows, as a one-element list [sub-steps x samples x members] (None: no limit).
+#: The validation sets it so that its many runs together stay practical; each run is charged before it starts.
+WORK_BUDGET: contextvars.ContextVar = contextvars.ContextVar("stabkit_work_budget", default=None)
+
+#: bytes of one recorded event in the result's Python lists ((time, name) tuple and its float), and in the kernel
+_EVENT_BYTES = 120 + 9
+#: per-member arrays whatever the length of the run: parameters, propagators, state, summaries
+_MEMBER_BYTES = 8 * (64 + 6 * L.NZ * L.NZ)
+#: rows of the operator's sub-step grid evaluated at once (bounds the trajectory's temporaries)
+_OP_ROWS = 1 << 15
+
+
+def estimate_memory(n_members: int, n_samples: int, keep_series: bool = True, *, n_steps: int = 0,
+                    substeps: int = 1, operator_grid: bool = False, max_events: int = 0) -> int:
+    """Peak bytes of a run's arrays, before any is allocated.
+
+    Parameters
+    ----------
+    n_members : int
+        Batch size.
+    n_samples : int
+        Recorded samples per member (``n_steps // record_every + 1``).
+    keep_series : bool
+        The series (``SERIES`` and ``LEDGER``, float64) are kept.
+    n_steps, substeps : int
+        Samples of the run and sub-steps per sample.
+    operator_grid : bool
+        The operator's input is tabulated on the whole sub-step grid (the
+        numba engine with an impedance or torque operator): two float64
+        tables of ``(n_steps + 1) x (substeps + 1)`` plus one block of
+        trajectory temporaries.
+    max_events : int
+        Events kept per member (0: none).
+
+    Returns
+    -------
+    int
+        Bytes; summaries alone are O(n_members).
+    """
+    series = _BYTES_PER_SAMPLE * n_samples if keep_series else 0
+    op = 0
+    if operator_grid:
+        rows = n_steps + 1
+        op = 8 * (2 * rows * (substeps + 1) + 12 * min(rows, _OP_ROWS) * (substeps + 1))
+    return int(n_members * (series + _MEMBER_BYTES + _EVENT_BYTES * max_events) + op)
+
+
+def _memory_refusal(need: int, max_memory: float, *, nb: int, n_steps: int, n_rec: int, N: int, T: float,
+                    duration: float, keep_series: bool, op_bytes: int, substeps_given: bool) -> SimulationError:
+    """The one-line refusal naming the field that drives the estimate (duration, or substeps).
+
+    The field is also in ``.field``, for callers that know where it came from
+    (a spec's scenario, the validation's own runs) to name it in their terms.
+    """
+    gib = 2**30
+    parts = [f"series {nb * _BYTES_PER_SAMPLE * n_rec / gib:.3g} GiB" if keep_series else "",
+             f"operator input on the sub-step grid {op_bytes / gib:.3g} GiB" if op_bytes else ""]
+    detail = ", ".join(x for x in parts if x)
+    field = "substeps" if substeps_given and op_bytes > need / 2 else "duration"
+    cure = ("fewer substeps" if field == "substeps" else "a shorter duration")
+    if keep_series:
+        cure += ", summaries only (no series) or a coarser recording"
+    err = SimulationError(f"{field}: {duration:g} s at T = {T:g} s is {n_steps} samples x {N} sub-steps x {nb} "
+                          f"member(s): the run would need about {need / gib:.2f} GiB ({detail}), more than the "
+                          f"{max_memory / gib:.2f} GiB allowed; use {cure}")
+    err.field = field
+    return err
 
 
 def _check_batch(name, v):
@@ -180,7 +244,9 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
     events : bool
         Record the event lists (costs a little per change).
     max_memory : float
-        Refuse (SimulationError) if the recorded series would exceed this [bytes].
+        Refuse (SimulationError naming ``duration`` or ``substeps``) if the run's
+        arrays (series, the operator's input on the sub-step grid, events,
+        per-member state: :func:`estimate_memory`) would exceed this [bytes].
     theta_limit, omega_limit : float
         A member whose |theta| or |omega| exceeds these (or is not finite) is
         declared diverged, frozen at its last finite state and flagged.
@@ -309,12 +375,6 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
     p = {k: np.ascontiguousarray(a).reshape(nb).astype(float) for k, a in zip(prm, arrs)}
 
     n_rec = n_steps // record_every + 1
-    need = estimate_memory(nb, n_rec, keep_series)
-    if need > max_memory:
-        raise SimulationError(
-            f"the run would need about {need / 2**30:.2f} GiB ({nb} members x {n_rec} recorded samples"
-            f"{' with series' if keep_series else ''}), more than max_memory = {max_memory / 2**30:.2f} GiB; "
-            "use keep_series=False (summaries only), record_every > 1, or a smaller batch/duration")
 
     # ---- linear propagators ----
     Jt = p["J"] + p["m_h"]
@@ -336,6 +396,25 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         raise InputError("substeps", f"the device needs {N} sub-steps per sample (|eig| T = {rho:.3g}: inertia "
                          f"J + m_h tiny against b, b_h, k_h or T), more than {MAX_SUBSTEPS}; use a larger J, "
                          "a shorter T or a softer hand")
+    # every array of the run, counted before the first large one is allocated
+    op_grid = _use_numba(engine, ekind) and isinstance(operator, (ImpedanceOperator, TorqueOperator))
+    n_ev = max_events if events else 0
+    need = estimate_memory(nb, n_rec, keep_series, n_steps=n_steps, substeps=N, operator_grid=op_grid,
+                           max_events=n_ev)
+    if need > max_memory:
+        op_bytes = need - estimate_memory(nb, n_rec, keep_series, max_events=n_ev)
+        raise _memory_refusal(need, max_memory, nb=nb, n_steps=n_steps, n_rec=n_rec, N=N, T=T, duration=duration,
+                              keep_series=keep_series, op_bytes=op_bytes, substeps_given=substeps is not None)
+    budget = WORK_BUDGET.get()
+    if budget is not None:
+        work = nb * n_steps * N
+        if work > budget[0]:
+            err = SimulationError(f"{'substeps' if N > 64 else 'duration'}: {duration:g} s at T = {T:g} s is "
+                                  f"{n_steps} samples x {N} sub-steps x {nb} member(s) = {work:.3g} sub-steps, "
+                                  f"more than the {max(budget[0], 0):.3g} left of this job's budget")
+            err.field = "substeps" if N > 64 else "duration"
+            raise err
+        budget[0] -= work
     h = T / N
     # unique parameter sets share propagators
     key = np.stack([Jt, bt, p["k_h"], a_m], axis=1)
@@ -692,10 +771,7 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
     tk = np.arange(n_steps + 1) * T
     if isinstance(operator, ImpedanceOperator):
         opkind = KN.OP_IMP
-        tg = tk[:, None] + np.arange(N + 1)[None, :] * h
-        thd, _ = operator.trajectory(tg.ravel())
-        opA = np.ascontiguousarray(np.asarray(thd, dtype=f64).reshape(tg.shape))
-        opS = np.ascontiguousarray(np.diff(opA, axis=1) / h)
+        opA, opS = _operator_grid(lambda t: operator.trajectory(t)[0], n_steps, N, T, h)
     elif isinstance(operator, TorqueOperator):
         opkind = KN.OP_TORQUE
         if operator.hold == "zoh":
@@ -703,9 +779,7 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
             opA = np.ascontiguousarray(np.repeat(v0[:, None], N + 1, axis=1))
             opS = np.zeros((n_steps + 1, N))
         else:
-            tg = tk[:, None] + np.arange(N + 1)[None, :] * h
-            opA = np.ascontiguousarray(np.asarray(operator(tg.ravel()), dtype=f64).reshape(tg.shape))
-            opS = np.ascontiguousarray(np.diff(opA, axis=1) / h)
+            opA, opS = _operator_grid(operator, n_steps, N, T, h)
     else:
         opkind = KN.OP_NONE
         opA = np.zeros((1, 1))
@@ -816,6 +890,23 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
         out["n_instants"] = int(n_rec)
         res = dataclasses.replace(res, wall_measures=out)
     return res
+
+
+def _operator_grid(fn, n_steps, N, T, h):
+    """The operator's input on the sub-step grid ``kT + i h`` and its slopes, in blocks of rows.
+
+    Evaluating the whole grid at once made the trajectory's temporaries
+    (about ten arrays of the grid's size) the largest allocation of a run.
+    """
+    opA = np.empty((n_steps + 1, N + 1))
+    sub = np.arange(N + 1) * h
+    for r0 in range(0, n_steps + 1, _OP_ROWS):
+        rows = np.arange(r0, min(n_steps + 1, r0 + _OP_ROWS)) * T
+        tg = rows[:, None] + sub[None, :]
+        opA[r0:r0 + rows.size] = np.asarray(fn(tg.ravel()), dtype=np.float64).reshape(tg.shape)
+    opS = np.diff(opA, axis=1)
+    opS /= h
+    return opA, opS
 
 
 def _measure_coefficients(p, Jt, T):

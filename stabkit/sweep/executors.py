@@ -8,6 +8,9 @@ executor down (``abort``: at once, terminating running chunks).
 """
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import logging
 import os
 import re
 import sys
@@ -257,22 +260,97 @@ def _probe_scheduler(address: str, timeout: float) -> None:
                          f"({type(exc).__name__}: {first})") from None
 
 
-def run_dask(fn, client, blob, chunks, duration, bar, options):
-    """Submit every chunk to the cluster now; return (results in completion order, stop)."""
-    from distributed import as_completed
+@contextlib.contextmanager
+def _quiet_dask():
+    """Mute dask's loggers: a lost connection is reported once by us; dask logs it as dozens of traceback lines."""
+    logs = [logging.getLogger(n) for n in ("distributed", "distributed.client", "distributed.utils",
+                                            "distributed.comm", "distributed.core")]
+    levels = [g.level for g in logs]
+    for g in logs:
+        g.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for g, lv in zip(logs, levels):
+            g.setLevel(lv)
 
+
+#: default of ``--worker-timeout``: seconds a dask sweep waits with no worker before it gives up
+WORKER_TIMEOUT = 300.0
+#: seconds between two looks at the cluster while no chunk completes
+_POLL = 0.5
+
+
+def run_dask(fn, client, blob, chunks, duration, bar, options, worker_timeout: float = WORKER_TIMEOUT):
+    """Submit every chunk to the cluster now; return (results in completion order, stop).
+
+    The results are awaited in short polls, between which the cluster is
+    looked at: no worker for ``worker_timeout`` seconds (they all died and
+    none came back), or a scheduler that does not answer for as long, ends
+    the sweep with one-line errors instead of waiting forever.
+    """
     futs = [client.submit(fn, blob, pts, duration, options, pure=False) for pts in chunks]
     index = {f.key: i for i, f in enumerate(futs)}
+    address = getattr(client.scheduler, "address", "the scheduler")
+
+    def lost(exc: BaseException | None) -> SimulationError:
+        why = f" ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})" if exc else ""
+        return SimulationError(f"--scheduler: lost the dask scheduler at {address} in the middle of the sweep{why}")
 
     def stop(abort: bool = False) -> None:
-        client.cancel(futs)
+        with _quiet_dask():
+            if client.status == "running":
+                try:
+                    client.cancel(futs)
+                except Exception:  # the scheduler is gone: nothing left to cancel
+                    pass
+            if client.status != "running":  # lost: close now, while its log of the reconnection is muted
+                try:
+                    client.close(timeout=2)
+                except Exception:
+                    pass
+
+    def n_workers() -> int:
+        return len(client.run_on_scheduler(lambda dask_scheduler: list(dask_scheduler.workers)))
 
     def drain() -> Iterable[tuple[int, dict]]:
-        for f in as_completed(futs, loop=client.loop):
-            i = index[f.key]
-            out = f.result()
-            _raise_chunk_error(out)
-            bar.update(len(next(iter(chunks[i].values()))))
-            yield i, out
+        with _quiet_dask():
+            yield from _drain()
+
+    def _drain() -> Iterable[tuple[int, dict]]:
+        pending = set(futs)
+        quiet_since = time.monotonic()  # last time a worker (and the scheduler) was seen
+        while pending:
+            done = [f for f in pending if f.done()]  # local state, updated by the client's own thread
+            if not done:
+                time.sleep(_POLL)
+                done = [f for f in pending if f.done()]
+            pending.difference_update(done)
+            for f in sorted(done, key=lambda f: index[f.key]):
+                i = index[f.key]
+                try:
+                    out = f.result()
+                except Exception as exc:
+                    if f.status == "cancelled" or client.status != "running" or isinstance(exc, OSError):
+                        raise lost(exc) from None
+                    raise
+                _raise_chunk_error(out)
+                bar.update(len(next(iter(chunks[i].values()))))
+                yield i, out
+            if done:
+                quiet_since = time.monotonic()
+                continue
+            try:
+                alive = client.status == "running" and n_workers() > 0
+            except (OSError, TimeoutError, asyncio.CancelledError):
+                alive = False
+            if alive:
+                quiet_since = time.monotonic()
+            elif client.status != "running" and time.monotonic() - quiet_since > min(worker_timeout, 10.0):
+                raise lost(None)  # the client could not reconnect
+            elif time.monotonic() - quiet_since > worker_timeout:
+                raise SimulationError(f"--worker-timeout: no dask worker at {address} for {worker_timeout:g} s "
+                                      f"({len(pending)} of {len(futs)} chunks not done): the workers died or left; "
+                                      "start workers or a longer --worker-timeout")
 
     return drain(), stop

@@ -72,6 +72,21 @@ def _per_member_bytes(setup: ScenarioSetup, n_steps: int) -> int:
     return int(series + measure_tmp + SIM_PER_MEMBER)
 
 
+#: the longest --worker-timeout accepted [s]
+MAX_WORKER_TIMEOUT = 86400.0
+
+
+def check_worker_timeout(value: Any) -> float:
+    """``--worker-timeout`` as seconds: a finite number, > 0 and <= MAX_WORKER_TIMEOUT."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError("--worker-timeout", f"expected a number of seconds, got {value!r}") from None
+    if not (0 < x <= MAX_WORKER_TIMEOUT):
+        raise InputError("--worker-timeout", f"must be > 0 and at most {MAX_WORKER_TIMEOUT:g} s, got {value!r}")
+    return x
+
+
 def plan_chunks(n_points: int, per_member: int, chunk_size: Optional[int] = None) -> int:
     """Points per chunk: ``max(256, n/8)`` capped by :data:`WORKER_BUDGET` and 2048.
 
@@ -178,7 +193,7 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
               n_workers: Optional[int] = None, chunk_size: Optional[int] = None,
               max_memory: Optional[float] = None, progress: bool = False,
               registry: Optional[Mapping[str, ScenarioBuilder]] = None,
-              connect_timeout: float = 5.0,
+              connect_timeout: float = 5.0, worker_timeout: float = X.WORKER_TIMEOUT,
               simulate_options: Optional[Mapping[str, Any]] = None) -> SweepResult:
     """Run the grid of a scenario and put the analytic predictions beside it.
 
@@ -209,6 +224,10 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
         Scenario name -> builder.
     connect_timeout : float
         Seconds to wait for the scheduler before giving up.
+    worker_timeout : float
+        With a scheduler: seconds without any worker (or without an
+        answering scheduler) after which the sweep fails instead of waiting
+        forever; finite, > 0 and at most :data:`MAX_WORKER_TIMEOUT` (a day).
     simulate_options : dict, optional
         Extra keyword arguments of :func:`~stabkit.simulation.simulate`
         for every chunk (e.g. ``{"engine": "numpy"}``), over the scenario's.
@@ -242,6 +261,7 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     if not (isinstance(n_workers, (int, np.integer)) and n_workers >= 1):
         raise InputError("--workers", f"expected an integer >= 1, got {n_workers!r}")
     connect_timeout = float(connect_timeout)
+    worker_timeout = check_worker_timeout(worker_timeout)
     options = dict(simulate_options or {})
 
     n = grid.n_points
@@ -280,7 +300,7 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
         if client is not None:
             executor = scheduler
             used = len(client.scheduler_info().get("workers", {}))
-            it, stop = X.run_dask(run_chunk, client, blob, chunks, duration, bar, options)
+            it, stop = X.run_dask(run_chunk, client, blob, chunks, duration, bar, options, worker_timeout)
         elif local <= 1:
             executor, used = "in-process", 1
             it, stop = X.run_in_process(run_chunk, setup, chunks, duration, bar, options)

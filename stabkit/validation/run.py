@@ -19,12 +19,15 @@ report can draw them without simulating twice.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Callable, Iterable
 
 from ..analysis.stability import stability_boundary
 from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing, StiffnessBounding
 from ..models.environment import ActiveSpring, UnilateralWall
+from ..errors import SimulationError, SpecError
 from ..simulation import simulate
+from ..simulation.simulate import WORK_BUDGET
 from ..spec import Spec
 from ..spec.study import Scenario
 from .limit_cycle_checks import (coulomb_limit_cycle_verdicts, quantization_limit_cycle_verdicts,
@@ -157,8 +160,55 @@ def _bounded_verdict(sc: Scenario, res: Any) -> Verdict:
                    f"{sc.controller_name} on {sc.environment_name}, {sc.duration:g} s")
 
 
+#: Sub-steps per sample above which a validation is refused: its simulations would take hours
+#: (the bench, b T / J = 0.005, needs 1; J = 1e-9 on it needs 1000).
+VALIDATE_MAX_SUBSTEPS = 64
+#: Work of all the validation's simulations together [sub-steps x samples x members]: the bench
+#: needs 2.5e7 (about a minute on 2 cores), this allows 40 times that.
+VALIDATE_MAX_WORK = 1e9
+
+
+def _substeps_needed(spec: Spec) -> tuple[int, float]:
+    """Sub-steps per sample the simulator takes for the device (with friction: |eig(M)| T <= 0.5)."""
+    import numpy as np
+
+    from ..simulation import linear as L
+
+    dev = spec.device
+    lag = spec.motor.current_lag if spec.motor is not None else 0.0
+    visc = spec.brake.viscous if spec.brake is not None else 0.0
+    M, _ = L.system_matrices(np.array([dev.J]), np.array([dev.b + visc]), np.array([0.0]),
+                             np.array([1.0 / lag if lag > 0 else 0.0]))
+    rho = L.spectral_step(M, dev.T)
+    return max(1, math.ceil(rho / 0.5)), rho
+
+
+def check_practical(spec: Spec) -> None:
+    """Refuse (SpecError naming ``[device] J``) a device whose sub-stepping makes validation impractical.
+
+    The rule: at most :data:`VALIDATE_MAX_SUBSTEPS` sub-steps per sample,
+    i.e. ``|eig| T <= 32`` (``(b + brake viscous) T / J <= 32`` and
+    ``T / current_lag <= 32``); the validation's work grows with it.
+    """
+    N, rho = _substeps_needed(spec)
+    if N > VALIDATE_MAX_SUBSTEPS:
+        dev = spec.device
+        raise SpecError(spec.source, "device",
+                        f"J = {dev.J:g} kg m^2: with b = {dev.b:g} N m s/rad and T = {dev.T:g} s the simulator needs "
+                        f"{N} sub-steps per sample (|eig| T = {rho:.3g}), about {N * 2.5e7:.2g} sub-steps for the "
+                        f"validation ({N} times the bench's, hours); validate accepts at most "
+                        f"{VALIDATE_MAX_SUBSTEPS} (|eig| T <= {VALIDATE_MAX_SUBSTEPS // 2}): a larger J or a shorter T")
+
+
 def validate(spec: Spec, progress: bool = False, runs: dict[str, Any] | None = None) -> ValidationRun:
-    """Run every verdict ``spec`` supports; ``progress`` shows a tqdm bar on stderr."""
+    """Run every verdict ``spec`` supports; ``progress`` shows a tqdm bar on stderr.
+
+    Refused up front when the device needs too many sub-steps
+    (:func:`check_practical`); each simulation is checked against the memory
+    limit and the remaining work budget (:data:`VALIDATE_MAX_WORK`) before it
+    allocates, and a refusal names ``[device] T`` (or ``J``) of the spec.
+    """
+    check_practical(spec)
     tasks = validation_tasks(spec)
     runs = {} if runs is None else runs
     verdicts: list[Verdict] = []
@@ -169,8 +219,23 @@ def validate(spec: Spec, progress: bool = False, runs: dict[str, Any] | None = N
 
         bar = tqdm(tasks, desc="validating", unit="check", leave=False)
         iterator = bar
-    for label, thunk in iterator:
+    token = WORK_BUDGET.set([VALIDATE_MAX_WORK])
+    try:
+        for label, thunk in iterator:
+            if bar is not None:
+                bar.set_postfix_str(label)
+            try:
+                verdicts.extend(thunk(runs))
+            except SimulationError as exc:
+                field = getattr(exc, "field", None)
+                if field is None:
+                    raise
+                dev = spec.device
+                what = (f"J = {dev.J:g} kg m^2" if field == "substeps" else f"T = {dev.T:g} s")
+                raise SpecError(spec.source, "device", f"{what}: the validation's '{label}' cannot run: "
+                                f"{str(exc).split(': ', 1)[1].split('; use ')[0]}; a longer T or a larger J") from None
+    finally:
+        WORK_BUDGET.reset(token)
         if bar is not None:
-            bar.set_postfix_str(label)
-        verdicts.extend(thunk(runs))
+            bar.close()
     return ValidationRun(spec, tuple(verdicts), runs)
