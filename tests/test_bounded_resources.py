@@ -101,7 +101,9 @@ def test_delay_above_the_cap_refused_by_the_analyses():
 
 def _peak_rss_run(argv, timeout=60):
     """Run the CLI in a fresh interpreter; (exit code, stderr, peak RSS [bytes], seconds)."""
-    code = ("import resource, sys\nfrom stabkit.cli.main import main\nrc = main(sys.argv[1:])\n"
+    # address space capped at 3 GiB: the run that used to grow to 12 GB fails here instead of swamping the machine
+    code = ("import resource, sys\nresource.setrlimit(resource.RLIMIT_AS, (3 * 2**30, 3 * 2**30))\n"
+            "from stabkit.cli.main import main\nrc = main(sys.argv[1:])\n"
             "sys.stderr.write('\\nPEAK %d\\n' % resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\nsys.exit(rc)\n")
     t0 = time.perf_counter()
     p = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=timeout)
@@ -221,4 +223,4 @@ def test_dask_sweep_losing_its_cluster_ends_in_one_line(dask_cluster, victim, ex
 def test_worker_timeout_flag_is_checked(bad):
     rc, out, err, _ = _cli(["sweep", "--scenario", "virtual-wall", "--param", "K=1:30:4", "--worker-timeout", bad],
                            timeout=60)
-    assert rc == 2 and "--worker-timeout" in err and len(err.strip().splitlines()) == 1
+    assert rc == 2 and err.startswith("error: --worker-timeout: must be > 0") and len(err.strip().splitlines()) == 1
