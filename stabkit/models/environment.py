@@ -29,6 +29,16 @@ __all__ = [
 ]
 
 
+def _stiffness(value: Any) -> float:
+    """A wall's spring constant: finite and >= 0."""
+    K = as_float("K", value)
+    if K < 0:
+        # a negative spring is an energy source: the device runs away from theta_w
+        raise InputError("K", f"a wall's stiffness must be >= 0, got {K:g} (a negative spring pushes the "
+                         "device away; study an active element as an 'lti' environment)")
+    return K
+
+
 def _side(side: Any) -> int:
     if side not in (1, -1):
         raise InputError("side", f"expected +1 (wall above theta_w) or -1 (below), got {side!r}")
@@ -72,7 +82,10 @@ class SpringDamperWall:
 
     The LTI wall of Colgate & Schenkel (1997) with backward-difference
     damping: ``tau_h = -K (theta* - theta_w) - B (theta*(k) - theta*(k-1))/T``.
-    ``K``, ``B`` and ``theta_w`` are batchable (``B`` may be negative).
+    ``K``, ``B`` and ``theta_w`` are batchable. ``K >= 0``: a wall with a
+    negative spring pushes the device away from ``theta_w`` and runs away
+    (model such an active element as an :class:`LTIEnvironment`). ``B`` may
+    be negative (virtual negative damping is a legitimate study).
     """
 
     K: float
@@ -80,7 +93,7 @@ class SpringDamperWall:
     theta_w: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "K", as_float("K", self.K))
+        object.__setattr__(self, "K", _stiffness(self.K))
         object.__setattr__(self, "B", as_float("B", self.B))
         object.__setattr__(self, "theta_w", as_float("theta_w", self.theta_w))
 
@@ -106,7 +119,7 @@ class UnilateralWall:
     side: int = 1
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "K", nonnegative("K", self.K))
+        object.__setattr__(self, "K", _stiffness(self.K))
         object.__setattr__(self, "B", as_float("B", self.B))
         object.__setattr__(self, "theta_w", as_float("theta_w", self.theta_w))
         object.__setattr__(self, "side", _side(self.side))

@@ -68,7 +68,7 @@ BATCH_PARAMS = {
     "k_h": ("nonnegative", "operator stiffness [N m/rad]"),
     "theta0": ("finite", "initial position [rad]"),
     "omega0": ("finite", "initial velocity [rad/s]"),
-    "K": ("finite", "environment stiffness [N m/rad]"),
+    "K": ("nonnegative", "wall stiffness [N m/rad]"),
     "B": ("finite", "environment damping [N m s/rad]"),
     "theta_w": ("finite", "environment position [rad]"),
     "k1": ("nonnegative", "active spring compression stiffness [N m/rad]"),
