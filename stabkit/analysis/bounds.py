@@ -119,6 +119,13 @@ class DeviceBounds(Result):
                 )
             elif key == "passive_K_max" and value is None:
                 text = "none (no K >= 0 is passive with this B)"
+            elif key == "passive_K_max" and value == 0:
+                text = "0 N m/rad (no K > 0 is passive)"
+            elif key == "stable_crossing" and value == "none":
+                # no stable K interval: there is no boundary, hence no crossing frequency
+                text = "none: no K > 0 renders stably (no stable interval to lose)"
+            elif key == "stable_omega" and self.stable_crossing == "none":
+                text = "n/a (no crossing)"
             elif isinstance(value, str):
                 text = value
             else:
@@ -134,6 +141,8 @@ def _num(x: Any) -> str:
         return "n/a"
     if isinstance(x, float) and math.isinf(x):
         return "inf"
+    if isinstance(x, float) and math.isnan(x):
+        return "n/a"
     return f"{x:.6g}"
 
 
