@@ -35,7 +35,7 @@ from numpy.polynomial import polynomial as _poly
 
 from .._checks import as_float, nonnegative, nonnegative_int, positive
 from ._result import Result
-from .transfer import TFLike, as_tf
+from .transfer import TFLike, as_tf, split_gain
 
 __all__ = [
     "PassivityResult",
@@ -290,6 +290,8 @@ def colgate_schenkel(
     if b is not None:
         b = nonnegative("b", b)
     num, den = as_tf(H, T)
+    # b_min is linear in H: search with unit-scale coefficients, scale the bound back by g
+    num, den, g = split_gain(num, den)
     num, den = _cancel_on_circle(num, den)
     poles = np.roots(den) if den.size > 1 else np.zeros(0, dtype=complex)
     n = int(n_grid) if n_grid is not None else max(8192, 256 * (d + den.size))
@@ -308,12 +310,16 @@ def colgate_schenkel(
         H1 = n1 / d1
         scale = np.sum(np.abs(num)) / abs(d1)
         if H1 < -1e-12 * scale:
-            note = f"negative static stiffness H(1) = {H1:.6g} N m/rad"
+            note = f"negative static stiffness H(1) = {g * H1:.6g} N m/rad"
 
     if note:
         b_min, theta_w = math.inf, 0.0
     else:
         b_min, theta_w = _sup(num, den, T, d, theta, values)
+        with np.errstate(over="ignore"):
+            b_min = g * b_min  # beyond 1.8e308 it is inf: no finite damping suffices, which is true
+    with np.errstate(over="ignore"):
+        values = g * values
 
     passive = None if b is None else bool(b >= b_min - PASSIVE_RTOL * abs(b_min))
     margin = None if b is None else float(b - b_min)

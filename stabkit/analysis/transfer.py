@@ -89,6 +89,51 @@ def _coeffs(field: str, c: Any) -> np.ndarray:
     return arr
 
 
+def split_gain(num: np.ndarray, den: np.ndarray, field: str = "H") -> tuple[np.ndarray, np.ndarray, float]:
+    """``H = g num_s / den_s`` with the largest coefficient of ``num_s`` and ``den_s`` of magnitude 1.
+
+    Coefficients that are fine one by one can still give an ``H`` whose
+    values leave double precision (``1e200 / 1e-200``): evaluating ``H``
+    as given would then overflow and any verdict drawn from it would be
+    noise. The unit-scale factors keep every evaluation near 1; the gain
+    ``g`` carries the magnitude.
+
+    Parameters
+    ----------
+    num, den : ndarray
+        From :func:`as_tf` (finite, ``den`` not all zeros).
+    field : str
+        Name used in error messages.
+
+    Returns
+    -------
+    num_s, den_s : ndarray
+    g : float
+        ``max|num| / max|den|`` (0 when ``num`` is all zeros).
+
+    Raises
+    ------
+    InputError
+        ``g`` overflows, or underflows to a subnormal or zero while ``num`` is not zero.
+    """
+    num = np.asarray(num, dtype=float)
+    den = np.asarray(den, dtype=float)
+    n_max = float(np.max(np.abs(num)))
+    d_max = float(np.max(np.abs(den)))
+    if n_max == 0.0:
+        return num.copy(), den / d_max, 0.0
+    with np.errstate(over="ignore", under="ignore"):
+        g = n_max / d_max
+    if not np.isfinite(g) or g < np.finfo(float).tiny:
+        kind = "overflows" if not np.isfinite(g) or g > 1.0 else "underflows"
+        raise InputError(
+            field,
+            f"the gain of H(z), largest |numerator| / largest |denominator| coefficient = {n_max:.3g} / "
+            f"{d_max:.3g}, {kind} double precision (1e-308 to 1e308): rescale the coefficients",
+        )
+    return num / n_max, den / d_max, g
+
+
 def eval_tf(num: np.ndarray, den: np.ndarray, z: np.ndarray | complex) -> np.ndarray:
     """H(z) at the points ``z`` (complex array)."""
     return np.polyval(num, z) / np.polyval(den, z)
@@ -117,4 +162,4 @@ def wall_tf(K: float, B: float, T: float, delay: int = 0) -> tuple[np.ndarray, n
     return delayed(np.array([K + B / T, -B / T]), np.array([1.0, 0.0]), delay)
 
 
-__all__ = ["as_tf", "eval_tf", "unit_circle_response", "delayed", "wall_tf", "TFLike", "nonnegative"]
+__all__ = ["as_tf", "split_gain", "eval_tf", "unit_circle_response", "delayed", "wall_tf", "TFLike", "nonnegative"]

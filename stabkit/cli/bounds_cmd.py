@@ -55,8 +55,11 @@ def run(args: argparse.Namespace) -> int:
         for flag in ("K", "B"):
             if getattr(args, flag) is not None:
                 raise InputError("--tf", f"conflicts with --{flag}: H(z) already defines the environment")
+        from ..analysis.transfer import as_tf, split_gain
+
         num = _coefficients("--tf NUM", args.tf[0])
         den = _coefficients("--tf DEN", args.tf[1])
+        split_gain(*as_tf((num, den), field="--tf"), field="--tf")  # refuse here, named as the user wrote it
         result = tf_bounds((num, den), spec.device)
     else:
         result = device_bounds(spec.device, spec.encoder, K=args.K, B=args.B if args.B is not None else 0.0)
