@@ -17,11 +17,17 @@ import pytest
 from stabkit.analysis.passivity import colgate_schenkel
 from stabkit.cli.main import main
 from stabkit.errors import InputError
-from stabkit.models.environment import SpringDamperWall, UnilateralWall, high_stiffness_wall
+from stabkit.models.actuators import Device, Motor
+from stabkit.models.controllers import MotorOnly
+from stabkit.models.environment import LTIEnvironment, SpringDamperWall, UnilateralWall, high_stiffness_wall
+from stabkit.models.operator import ImpedanceOperator, NoOperator, Sinusoid, TorqueOperator
+from stabkit.simulation import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH_TOML = (ROOT / "analyses" / "rossa2013.toml").read_text()
 T = 2e-4  # the bench's sampling period (analyses/rossa2013.toml)
+DEV = Device(J=1e-4, b=2.5e-3, T=T)  # the bench
+MOTOR = Motor(0.302)
 
 
 def run(capsys, *argv):
@@ -46,15 +52,15 @@ def test_wall_with_negative_stiffness_is_refused_by_the_loader(tmp_path, capsys)
     assert str(spec) in line and "[environments.spring-damper]" in line and "K:" in line
 
 
-@pytest.mark.parametrize("make", [lambda: SpringDamperWall(K=-100.0), lambda: UnilateralWall(K=-1.0),
-                                  lambda: high_stiffness_wall(K=-85.0)])
-def test_wall_models_refuse_negative_stiffness(make):
-    with pytest.raises(InputError) as e:
-        make()
-    assert e.value.field == "K"
-
-
-def test_negative_virtual_damping_stays_allowed():
+def test_wall_models_refuse_negative_stiffness_but_keep_negative_damping():
+    for make in (lambda: SpringDamperWall(K=-100.0), lambda: UnilateralWall(K=-1.0),
+                 lambda: high_stiffness_wall(K=-85.0)):
+        with pytest.raises(InputError) as e:
+            make()
+        assert e.value.field == "K"
+    with pytest.raises(InputError):  # nor through a batch
+        simulate(DEV, MOTOR, None, None, NoOperator(theta0=0.01), SpringDamperWall(K=1.0), MotorOnly(), 0.01,
+                 batch={"K": [10.0, -100.0]})
     # sweeps study B < 0 (virtual negative damping, analyses/*.toml): not refused
     assert SpringDamperWall(K=10.0, B=-0.01).B == -0.01
     assert UnilateralWall(K=10.0, B=-0.01).B == -0.01
@@ -110,3 +116,125 @@ def test_colgate_schenkel_is_scale_invariant_for_extreme_coefficients():
     for g_num, g_den in ((1e306, 1.0), (1.0, 1e-306), (1e307, 1.0), (1e-310, 1e-310)):
         r = colgate_schenkel((g_num * num_s, g_den * den_s), T)
         assert r.b_min == pytest.approx(ref * g_num / g_den, rel=1e-4)  # the grid misses the sup by ~4e-6
+
+
+# --------------------------------------------------------------- runaways are not stable
+
+UNSTABLE_LTI = """
+[environments.unstable]
+type = "lti"
+num = [1.0, 0.0]
+den = [1.0, -2.0]
+
+[scenarios.lti-unstable]
+operator = "released"
+environment = "unstable"
+controller = "motor-only"
+duration = DURATION
+"""
+
+
+@pytest.mark.parametrize("duration", [0.1, 1.0])
+def test_unstable_lti_environment_is_reported_unstable(tmp_path, capsys, duration):
+    # tau_h(k) = -(x(k) + 2 tau_h(k-1)...): the filter's pole at z = 2 doubles its output every sample.
+    # Short runs show the motor-driven runaway (the saturated motor drives the device at
+    # tau_max / b = 121 rad/s), long ones the filter's overflow (2^1024 after ~0.2 s).
+    spec = tmp_path / "lti.toml"
+    spec.write_text(BENCH_TOML + UNSTABLE_LTI.replace("DURATION", str(duration)))
+    code, out, err = run(capsys, "simulate", spec, "--scenario", "lti-unstable", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["stable"] is False and d["diverged"] is True and d["reason"]
+    # independent: the motor's work since the start is what the saturated drift costs, tau_max |dtheta|
+    assert d["final_ledger"]["W_motor"] > 0.3 * MOTOR.tau_max * (MOTOR.tau_max / DEV.b) * min(duration, 0.2)
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_runaway_is_measured_whatever_theta_limit(engine):
+    # the same unstable filter, with the divergence limit far beyond where the device gets:
+    # the growth itself must mark the run, identically on both engines
+    res = simulate(DEV, MOTOR, None, None, NoOperator(theta0=0.01), LTIEnvironment(([1.0, 0.0], [1.0, -2.0])),
+                   MotorOnly(), 0.1, theta_limit=1e6, engine=engine)
+    assert not res.stable and res.diverged_at == pytest.approx(0.1)
+    assert "runaway" in res.reason
+    # a released stable wall (K = 10 < k_lim = 25) stays stable and gets no reason
+    ok = simulate(DEV, MOTOR, None, None, NoOperator(theta0=0.01), SpringDamperWall(K=10.0), MotorOnly(), 0.5,
+                  engine=engine)
+    assert ok.stable and ok.reason == "" and ok.passive_known
+
+
+# --------------------------------------------------------------- the ledger never closes on nothing
+def _sin_spec(tmp_path, amplitude, freq_hz):
+    spec = tmp_path / "sin.toml"
+    spec.write_text(BENCH_TOML + f"""
+[operators.sin]
+type = "impedance"
+mass = 1.0e-4
+damping = 0.2
+stiffness = 50.0
+trajectory = "sinusoid"
+amplitude = {amplitude}
+freq_hz = {freq_hz}
+
+[scenarios.sin]
+operator = "sin"
+environment = "spring-damper"
+controller = "motor-only"
+duration = 1.0
+""")
+    return spec
+
+
+@pytest.mark.parametrize("amplitude, freq_hz, field", [(0.1, 1e9, "freq_hz"), (1e300, 1.0, "amplitude")])
+def test_operator_beyond_what_the_integrator_resolves_is_refused(tmp_path, capsys, amplitude, freq_hz, field):
+    code, out, err = run(capsys, "simulate", _sin_spec(tmp_path, amplitude, freq_hz), "--scenario", "sin", "--json")
+    assert code == 2 and out == ""
+    assert f"{field}:" in one_line_error(err)
+
+
+def test_sinusoid_limit_is_the_nyquist_rate_of_the_substep_grid():
+    # the bench wall with this hand needs one sub-step per sample: the grid's Nyquist rate is 1/(2T) = 2500 Hz
+    def hand(f):
+        return ImpedanceOperator(Sinusoid(amplitude=1e-3, freq_hz=f), m_h=0.0, b_h=0.0, k_h=1.0)
+
+    res = simulate(DEV, MOTOR, None, None, hand(1000.0), SpringDamperWall(K=10.0), MotorOnly(), 0.01, substeps=1)
+    assert res.substeps == 1 and res.stable
+    with pytest.raises(InputError) as e:
+        simulate(DEV, MOTOR, None, None, hand(2500.0), SpringDamperWall(K=10.0), MotorOnly(), 0.01, substeps=1)
+    assert e.value.field == "freq_hz"
+    # more sub-steps resolve it
+    assert simulate(DEV, MOTOR, None, None, hand(2500.0), SpringDamperWall(K=10.0), MotorOnly(), 0.01,
+                    substeps=4).stable
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_overflowing_run_is_diverged_and_its_passivity_not_judged(engine):
+    # a 1e300 N m torque source: the first sample's state overflows; nothing was accounted
+    op = TorqueOperator(([0.0, 1.0], [1e300, 1e300]))
+    res = simulate(DEV, MOTOR, None, None, op, SpringDamperWall(K=10.0), MotorOnly(), 0.1, engine=engine)
+    assert not res.stable and res.diverged_at == pytest.approx(T)
+    assert not res.passive_known and not res.passive
+    assert "not finite" in res.reason
+    assert all(math.isfinite(float(v)) for v in res.final_ledger.values())
+
+
+def test_simulate_json_gives_null_passive_with_the_reason(tmp_path, capsys):
+    spec = tmp_path / "torque.toml"
+    spec.write_text(BENCH_TOML + """
+[operators.huge]
+type = "torque"
+times = [0.0, 1.0]
+torques = [1e300, 1e300]
+
+[scenarios.huge]
+operator = "huge"
+environment = "spring-damper"
+controller = "motor-only"
+duration = 0.1
+""")
+    code, out, err = run(capsys, "simulate", spec, "--scenario", "huge", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["diverged"] is True and d["stable"] is False
+    assert d["passive"] is None and "not finite" in d["reason"]
+    assert d["ledger_error"] is not None and all(v is not None for v in d["final_ledger"].values())

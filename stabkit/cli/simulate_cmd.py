@@ -40,6 +40,7 @@ def summarize(spec: Any, scenario: Any, res: Any) -> dict[str, Any]:
     osc = contact_oscillation(res.t, m["theta"], events)
     diverged = not bool(np.all(res.stable))
     sustained = bool(math.isfinite(osc) and osc > threshold)
+    known = res.passive_known is None or bool(np.all(res.passive_known))
     out: dict[str, Any] = {
         "scenario": scenario.name,
         "controller": scenario.controller_name,
@@ -51,7 +52,8 @@ def summarize(spec: Any, scenario: Any, res: Any) -> dict[str, Any]:
         "diverged_at": float(res.diverged_at) if diverged else None,
         "sustained_oscillation": sustained,
         "contact_oscillation_ptp": osc,
-        "passive": bool(np.all(res.passive)),
+        "passive": bool(np.all(res.passive)) if known else None,  # null: not judged (see "reason")
+        "reason": str(res.reason) if res.reason is not None and str(res.reason) else None,
         "min_operator_work": float(res.min_operator_work),
         "min_motor_energy": float(res.min_observer),
         "min_motor_port_energy": float(res.min_motor_energy),
@@ -109,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
             f"operator {scenario.operator_name}, {res.duration:g} s",
             f"stable: {summary['stable']} (diverged: {summary['diverged']}, sustained oscillation: "
             f"{summary['sustained_oscillation']}, {summary['contact_oscillation_ptp']:.3g} rad peak-to-peak in contact)",
-            f"passive: {summary['passive']} (min operator work {summary['min_operator_work']:.4g} J)",
+            f"passive: {'not judged' if summary['passive'] is None else summary['passive']} (min operator work "
+            f"{summary['min_operator_work']:.4g} J)",
             f"motor energy observer min: {summary['min_motor_energy']:.4g} J",
             f"max penetration: {summary['max_penetration']:.4g} rad",
         ]
@@ -118,6 +121,8 @@ def run(args: argparse.Namespace) -> int:
                 "stiffness (contact to motor saturation): motor {0}, brake {1}, total {2} N m/rad".format(
                     *(f"{summary[k]:.4g}" if summary[k] is not None else "n/a"
                       for k in ("motor_stiffness", "brake_stiffness", "total_stiffness"))))
+        if summary["reason"]:
+            lines.append(f"reason: {summary['reason']}")
         lines.append(f"events: {ev}{more}")
         sys.stdout.write("\n".join(lines) + "\n")
     return 0

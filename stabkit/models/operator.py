@@ -273,3 +273,56 @@ class TorqueOperator:
 
     def __repr__(self) -> str:
         return f"TorqueOperator(hold={self.hold!r})"
+
+
+def _reach(trajectory: Trajectory) -> tuple[float, float] | None:
+    """Largest |theta_d| [rad] and |omega_d| [rad/s] of a built-in trajectory (None: unknown)."""
+    if isinstance(trajectory, Sinusoid):
+        return (abs(trajectory.offset) + abs(trajectory.amplitude),
+                abs(trajectory.amplitude) * 2 * math.pi * trajectory.freq_hz)
+    if isinstance(trajectory, PushRelease):
+        a = abs(trajectory.theta_end - trajectory.theta_start)
+        # the steepest slope of the blends: pi/2 (cosine), 15/8 (minimum jerk), 1 (linear) per unit of a / t_ramp
+        k = {"cosine": 0.5 * math.pi, "minjerk": 1.875, "linear": 1.0}[trajectory.shape]
+        return (max(abs(trajectory.theta_start), abs(trajectory.theta_end)),
+                k * a / min(trajectory.t_in, trajectory.t_out))
+    if isinstance(trajectory, SampledTrajectory):
+        return float(np.max(np.abs(trajectory.theta))), float(np.max(np.abs(trajectory._slope)))
+    return None
+
+
+def check_resolvable(operator: object, T: float, substeps: int, theta_limit: float, omega_limit: float) -> None:
+    """Refuse an operator motion the simulator cannot follow or account for.
+
+    The hand's intended position is followed as the piecewise-linear
+    interpolant of its values on the sub-step grid ``h = T / substeps``
+    (module docstring): a sinusoid at or above that grid's Nyquist rate
+    ``1 / (2 h)`` aliases into another motion, and an intended motion beyond
+    the divergence limits would be declared diverged before anything is
+    measured (or overflow the energy ledger).
+
+    Raises
+    ------
+    InputError
+        Naming ``freq_hz`` or the trajectory field that is out of reach.
+    """
+    if not isinstance(operator, ImpedanceOperator):
+        return
+    traj = operator.trajectory
+    if isinstance(traj, Sinusoid):
+        f_max = 0.5 * substeps / T
+        if traj.freq_hz >= f_max:
+            raise InputError("freq_hz", f"the operator's sinusoid must be below {f_max:g} Hz, the Nyquist rate of the "
+                             f"simulator's sub-step grid (T = {T:g} s, {substeps} sub-steps per sample): faster, it "
+                             f"aliases into another motion; got {traj.freq_hz:g} Hz (lower freq_hz or raise substeps)")
+    reach = _reach(traj)
+    if reach is None:
+        return
+    field = "amplitude" if isinstance(traj, Sinusoid) else ("theta_end" if isinstance(traj, PushRelease) else "positions")
+    pos, vel = reach
+    if not pos <= theta_limit:
+        raise InputError(field, f"the operator's intended position reaches {pos:.4g} rad, beyond the divergence "
+                         f"limit theta_limit = {theta_limit:g} rad")
+    if not (math.isfinite(vel) and vel <= omega_limit):
+        raise InputError(field, f"the operator's intended velocity reaches {vel:.4g} rad/s, beyond the divergence "
+                         f"limit omega_limit = {omega_limit:g} rad/s")

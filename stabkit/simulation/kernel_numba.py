@@ -69,8 +69,10 @@ N_CFG = 21
 F_T, F_H, F_Q, F_AF, F_THLIM, F_OMLIM = range(6)
 N_FCFG = 6
 # summaries
-S_ALIVE, S_DIVAT, S_MINW, S_MINEM, S_MINE, S_MAXPEN, S_TLO, S_THI, S_LEDERR, S_KE0 = range(10)
-N_SUMM = 10
+S_ALIVE, S_DIVAT, S_MINW, S_MINEM, S_MINE, S_MAXPEN, S_TLO, S_THI, S_LEDERR, S_KE0, S_WHY, S_XPRE, S_WMT, S_WOT = range(14)
+N_SUMM = 14
+# why a member diverged (S_WHY): the codes of simulate.DIVERGED_REASONS
+WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV = range(4)
 # ledger (LEDGER order of result.py)
 L_WOP, L_WM, L_DB, L_DV, L_DC, L_KE, L_U = range(7)
 # environment kinds (as simulate.py) and operator kinds
@@ -501,6 +503,10 @@ def _member(i, cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num,
 
     alive = True
     div_at = np.inf
+    why = WHY_NONE
+    xpre = 0.0  # max |theta - theta_w| up to the tail's first sample (the runaway test of simulate._result)
+    wm_t = 0.0  # W_motor and W_operator at the tail's first sample
+    wo_t = 0.0
     min_W = 0.0
     min_Em = 0.0
     min_E = 0.0
@@ -628,6 +634,11 @@ def _member(i, cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num,
         if k >= tail_start:
             tail_lo = min(tail_lo, th)
             tail_hi = max(tail_hi, th)
+        if k <= tail_start:
+            xpre = max(xpre, abs(th - thw))
+            if k == tail_start:
+                wm_t = W_m
+                wo_t = W_op
         if events:
             first = k == 0
             msat = (abs(um) >= tsat_lo) and (tmax > 0.0) and (um != 0.0)
@@ -786,10 +797,16 @@ def _member(i, cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num,
                 D_c += Fc * absd
                 W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
         KE = hJt * (om * om)
-        bad = not (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm))
-        if abs(th) > th_lim or abs(om) > om_lim:
-            bad = True
-        if bad:
+        env_bad = not abs(tau_h) < np.inf  # the environment's own state overflowed (e.g. an unstable H)
+        bad = not (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm)
+                   and np.isfinite(W_op + W_m + D_b + D_v + D_c))
+        if env_bad:
+            why = WHY_ENV
+        elif bad:
+            why = WHY_NONFINITE
+        elif abs(th) > th_lim or abs(om) > om_lim:
+            why = WHY_LIMIT
+        if why != WHY_NONE:
             div_at = (k + 1) * T
             alive = False
             if events:
@@ -807,6 +824,10 @@ def _member(i, cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num,
     summ[S_THI, i] = tail_hi
     summ[S_LEDERR, i] = led_err
     summ[S_KE0, i] = KE0
+    summ[S_WHY, i] = why
+    summ[S_XPRE, i] = xpre
+    summ[S_WMT, i] = wm_t
+    summ[S_WOT, i] = wo_t
     fled[L_WOP, i] = W_op
     fled[L_WM, i] = W_m
     fled[L_DB, i] = D_b

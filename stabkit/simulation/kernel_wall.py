@@ -40,7 +40,8 @@ from __future__ import annotations
 import numpy as np
 
 from .kernel_numba import (HAVE_NUMBA, N_SUMM, S_ALIVE, S_DIVAT, S_KE0, S_LEDERR, S_MAXPEN, S_MINE, S_MINEM,
-                           S_MINW, S_THI, S_TLO, _JIT, _event, _quantize, _sgn, njit, prange)
+                           S_MINW, S_THI, S_TLO, S_WHY, S_WMT, S_WOT, S_XPRE, WHY_ENV, WHY_LIMIT, WHY_NONE,
+                           WHY_NONFINITE, _JIT, _event, _quantize, _sgn, njit, prange)
 
 __all__ = ["HAVE_NUMBA", "run_wall"]
 
@@ -186,6 +187,9 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
     Dv = 0.0
     alive = True
     div_at = np.inf
+    why = WHY_NONE
+    xpre = 0.0
+    wm_t = 0.0
     min_Em = 0.0
     min_E = 0.0
     max_pen = 0.0
@@ -249,6 +253,10 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
         if k >= tail_start:
             tlo = min(tlo, th)
             thi = max(thi, th)
+        if k <= tail_start:
+            xpre = max(xpre, abs(th - thw))
+            if k == tail_start:
+                wm_t = Wm
         if events:
             tk = k * T
             first = k == 0
@@ -310,7 +318,15 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
         ke = hJt * (n_om * n_om)
         # = not finite(ke, theta, omega, tau_m) or |theta| > limit or |omega| > limit (NaN compares
         # false); ke is finite whenever |omega| <= omega_limit (run_wall's precondition)
-        if not (abs(n_th) <= th_lim and abs(n_om) <= om_lim and abs(tm) < np.inf):
+        if not (abs(n_th) <= th_lim and abs(n_om) <= om_lim and abs(tm) < np.inf and abs(tau_h) < np.inf
+                and abs(q1) < np.inf):
+            # the general kernel's reasons, in its order of precedence
+            if not abs(tau_h) < np.inf:
+                why = WHY_ENV
+            elif not (abs(n_th) < np.inf and abs(n_om) < np.inf and abs(tm) < np.inf and abs(q1) < np.inf):
+                why = WHY_NONFINITE
+            else:
+                why = WHY_LIMIT
             div_at = (k + 1) * T
             alive = False
             if events:
@@ -333,6 +349,10 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
     summ[S_THI, i] = thi
     summ[S_LEDERR, i] = lerr
     summ[S_KE0, i] = KE0
+    summ[S_WHY, i] = why
+    summ[S_XPRE, i] = xpre
+    summ[S_WMT, i] = wm_t
+    summ[S_WOT, i] = 0.0
     fled[0, i] = 0.0
     fled[1, i] = Wm
     fled[2, i] = Db

@@ -13,6 +13,12 @@ SERIES = ("theta", "omega", "theta_q", "omega_hat", "tau_h", "tau_m", "tau_b", "
           "S", "alpha", "E", "P")
 LEDGER = ("W_operator", "W_motor", "D_brake", "D_viscous", "D_coulomb", "KE", "U_operator")
 
+#: why a member diverged: the kernels' codes (kernel_numba.WHY_*) and the runaway found after the run
+WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV, WHY_RUNAWAY = range(5)
+#: runaway: the last quarter reaches this factor beyond the farthest |theta - theta_w| of the first three
+#: quarters (a drift at constant speed from theta_w gives 4/3; a settling or bounded motion gives <= 1)
+RUNAWAY_GROWTH = 1.2
+
 
 @dataclasses.dataclass(frozen=True)
 class SimResult(Result):
@@ -39,12 +45,36 @@ class SimResult(Result):
         ``KE`` = (J + m_h) omega^2 / 2, ``U_operator`` = k_h (theta_d - theta)^2 / 2.
         Balance: KE - KE(0) = W_operator + W_motor - D_brake - D_viscous - D_coulomb.
     stable : ndarray of bool
-        False for members that blew up (and were frozen).
+        False for members that blew up (and were frozen) or ran away (see
+        ``reason``). A member *blows up* when its state leaves
+        ``theta_limit`` / ``omega_limit``, when the state or the energy
+        ledger is not finite, or when the environment's reference torque is
+        not finite (its own state overflowed, e.g. an unstable H(z)). It
+        *runs away* when, over the last quarter of the run, the motor keeps
+        putting energy in (its work over that quarter is positive, exceeds
+        the operator's and its work since t = 0 is positive) while the
+        device reaches farther from ``theta_w`` than ``RUNAWAY_GROWTH``
+        (1.2) times the farthest it got in the first three quarters (plus
+        two encoder counts, at least 1e-6 rad): the growth of position and
+        energy without bound that a finite run can show, whatever
+        ``theta_limit``. A motion that is still drifting outward under the
+        motor's push at the end reads as a runaway: run longer if it settles
+        slowly.
     diverged_at : ndarray of float
-        Time of the blow-up [s], ``inf`` for stable members.
+        Time of the blow-up [s] (the end of the run for a runaway), ``inf``
+        for stable members.
     passive : ndarray of bool
         min_t W_operator(t) >= -KE(0) - tol: the operator never got back more
-        energy than it put in (plus the initial kinetic energy).
+        energy than it put in (plus the initial kinetic energy). Only True
+        where that held over the whole run: a member that blew up before
+        the end is False when the operator had got energy back by then
+        (shown), else not judged (``passive_known`` False, ``passive``
+        False).
+    passive_known : ndarray of bool
+        Whether ``passive`` is a verdict (False: not judged, see ``reason``).
+    reason : ndarray of str
+        Why a member is not stable or its passivity not judged ("" when
+        both are fine).
     min_operator_work, min_motor_energy, min_observer : ndarray
         min_t W_operator; min_t of -int tau_m omega dt (the motor's port energy,
         exact); min over samples of the observer E.
@@ -96,6 +126,8 @@ class SimResult(Result):
     events: Optional[list]
     params: dict
     wall_measures: Optional[dict] = None
+    passive_known: Optional[np.ndarray] = None
+    reason: Optional[np.ndarray] = None
 
     _units = {"T": "s", "duration": "s"}
 
@@ -112,6 +144,8 @@ class SimResult(Result):
         d["n_members"] = self.n_members
         d["n_stable"] = int(np.sum(self.stable))
         d["n_passive"] = int(np.sum(self.passive))
+        known = np.ones(np.shape(self.passive), bool) if self.passive_known is None else self.passive_known
+        d["n_passive_unknown"] = int(np.sum(~np.asarray(known)))
         d["max_ledger_error"] = float(np.max(self.ledger_error))
         return d
 
@@ -166,3 +200,69 @@ class SimResult(Result):
         ax.legend(loc="upper left")
         ax.set_title(f"{self.controller} (member {member})")
         return ax
+
+
+def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, wm_t, wo_t, theta_w, q,
+             duration, theta_limit, omega_limit) -> dict:
+    """Stable / passive verdicts of flat (n_members,) kernel summaries (the rules of :class:`SimResult`).
+
+    Parameters
+    ----------
+    alive, diverged_at, why : ndarray
+        From the kernels: not blown up, time of the blow-up, its code ``WHY_*``.
+    min_W, led, KE0 : ndarray, dict
+        min_t W_operator, the final ledger, the initial kinetic energy.
+    tail_lo, tail_hi : ndarray
+        Range of theta over the last quarter.
+    xpre : ndarray
+        max |theta - theta_w| up to the first sample of the last quarter.
+    wm_t, wo_t : ndarray
+        W_motor and W_operator at that sample.
+    theta_w, q : ndarray, float
+        Environment position [rad]; encoder step [rad] (0: none).
+    duration, theta_limit, omega_limit : float
+
+    Returns
+    -------
+    dict
+        ``stable``, ``diverged_at``, ``passive``, ``passive_known``, ``reason`` (flat arrays).
+    """
+    why = np.asarray(why, dtype=float).astype(np.int64)
+    scale = (np.abs(led["W_operator"]) + np.abs(led["W_motor"]) + led["D_brake"] + led["D_viscous"]
+             + led["D_coulomb"] + KE0)
+    tol = 1e-9 * np.maximum(scale, 0.0) + 1e-12
+    with np.errstate(invalid="ignore"):
+        shown = min_W >= -KE0 - tol
+        # runaway: outward growth in the last quarter, driven by the motor (module docstring of SimResult)
+        x_tail = np.maximum(np.abs(tail_hi - theta_w), np.abs(tail_lo - theta_w))
+        wm = led["W_motor"]
+        d_wm = wm - wm_t
+        d_wo = led["W_operator"] - wo_t
+        e_tol = 1e-9 * (np.abs(wm) + np.abs(wm_t) + np.abs(led["KE"])) + 1e-12
+        grows = x_tail > RUNAWAY_GROWTH * xpre + max(2.0 * q, 1e-6)
+        runaway = alive & grows & (d_wm > e_tol) & (d_wm > np.abs(d_wo)) & (wm > e_tol)
+    why = np.where(runaway, WHY_RUNAWAY, why)
+    stable = alive & ~runaway
+    diverged_at = np.where(runaway, duration, diverged_at)
+    # a blown-up member's ledger stops at the blow-up: only a violation already seen is a verdict
+    known = alive | ~shown
+    passive = shown & known
+    reason = np.full(alive.shape, "", dtype=object)
+    for i in np.nonzero(~stable)[0]:
+        c = int(why[i])
+        if c == WHY_RUNAWAY:
+            text = (f"runaway: over the last quarter of the run the motor put in {d_wm[i]:.4g} J while the "
+                    f"device went {x_tail[i]:.4g} rad from theta_w, beyond the {xpre[i]:.4g} rad of the first "
+                    "three quarters")
+        elif c == WHY_ENV:
+            text = f"the environment's reference torque is not finite at t = {diverged_at[i]:.6g} s (its state overflowed)"
+        elif c == WHY_NONFINITE:
+            text = f"the state or the energy ledger is not finite at t = {diverged_at[i]:.6g} s (overflow)"
+        else:
+            text = (f"|theta| > theta_limit = {theta_limit:g} rad or |omega| > omega_limit = {omega_limit:g} rad/s "
+                    f"at t = {diverged_at[i]:.6g} s")
+        if not known[i]:
+            text += "; passivity not judged: the run stopped before its end, the ledger covers only what came before"
+        reason[i] = text
+    return {"stable": stable, "diverged_at": diverged_at, "passive": passive, "passive_known": known,
+            "reason": reason}

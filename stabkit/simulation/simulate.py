@@ -43,10 +43,10 @@ from ..models.controllers import CONTROLLER_CODES
 from ..models.controllers import MotorOnly
 from ..models.environment import (ActiveSpring, FunctionEnvironment, LTIEnvironment,
                                   SpringDamperWall, UnilateralWall)
-from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator
+from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator, check_resolvable
 from . import linear as L
 from .control_laws import control_step
-from .result import LEDGER, SERIES, SimResult
+from .result import LEDGER, SERIES, WHY_ENV, WHY_LIMIT, WHY_NONFINITE, SimResult, verdicts
 
 __all__ = ["simulate", "estimate_memory", "BATCH_PARAMS"]
 
@@ -104,6 +104,20 @@ def _check_batch(name, v):
     if kind == "nonnegative" and np.any(a < 0):
         raise InputError(f"batch[{name!r}]", "values must be >= 0")
     return a
+
+
+def _check_initial_state(p, Jt, theta_limit, omega_limit, from_hand):
+    """A start beyond the divergence limits would 'diverge' before any energy is accounted: refuse it."""
+    src = " (the hand's theta_d(0), omega_d(0) unless theta0/omega0 are given)" if from_hand else ""
+    for name, lim, unit in (("theta0", theta_limit, "rad"), ("omega0", omega_limit, "rad/s")):
+        worst = float(np.max(np.abs(p[name])))
+        if not worst <= lim:
+            raise InputError(name, f"the initial state{src} has |{name}| = {worst:.4g} {unit}, beyond the "
+                             f"divergence limit {lim:g} {unit}")
+    with np.errstate(over="ignore"):
+        ke = 0.5 * Jt * p["omega0"] ** 2
+    if not np.all(np.isfinite(ke)):
+        raise InputError("omega0", f"the initial kinetic energy (J + m_h) omega0^2 / 2 overflows{src}")
 
 
 class _Events:
@@ -337,6 +351,8 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
                          f"J + m_h tiny against b, b_h, k_h or T), more than {MAX_SUBSTEPS}; use a larger J, "
                          "a shorter T or a softer hand")
     h = T / N
+    check_resolvable(operator, T, N, theta_limit, omega_limit)
+    _check_initial_state(p, Jt, theta_limit, omega_limit, isinstance(operator, ImpedanceOperator))
     # unique parameter sets share propagators
     key = np.stack([Jt, bt, p["k_h"], a_m], axis=1)
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
@@ -407,6 +423,10 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
 
     alive = np.ones(nb, dtype=bool)
     diverged_at = np.full(nb, np.inf)
+    why = np.zeros(nb)
+    xpre = np.zeros(nb)  # max |theta - theta_w| up to the tail's first sample (runaway test of _result)
+    wm_t = np.zeros(nb)  # W_motor, W_operator at the tail's first sample
+    wo_t = np.zeros(nb)
     min_W = np.zeros(nb)
     min_Em = np.zeros(nb)
     min_E = np.zeros(nb)
@@ -523,6 +543,11 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         if k >= tail_start:
             tail_lo = np.minimum(tail_lo, th)
             tail_hi = np.maximum(tail_hi, th)
+        if k <= tail_start:
+            xpre = np.maximum(xpre, np.abs(th - p["theta_w"]))
+            if k == tail_start:
+                wm_t = led["W_motor"].copy()
+                wo_t = led["W_operator"].copy()
         if ev is not None:
             ev.flag(tk, "contact", "contact", "release", contact, alive)
             ev.flag(tk, "msat", "motor_saturated", "motor_unsaturated",
@@ -562,10 +587,15 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
             led["W_operator"] += qi[:, 2] - 0.5 * kh * (th1 * th1 - th0 * th0) - bh * qi[:, 0]
             z = zn
         led["KE"] = 0.5 * Jt * z[:, L.I_OM] ** 2
-        bad = ~np.all(np.isfinite(z), axis=1) | (np.abs(z[:, L.I_TH]) > theta_limit) | (np.abs(z[:, L.I_OM]) > omega_limit)
-        bad |= ~np.isfinite(led["KE"])
-        newly = bad & alive
+        env_bad = ~(np.abs(tau_h) < np.inf)  # the environment's own state overflowed (e.g. an unstable H)
+        nonfinite = ~np.all(np.isfinite(z), axis=1) | ~np.isfinite(led["KE"])
+        nonfinite |= ~np.isfinite(led["W_operator"] + led["W_motor"] + led["D_brake"] + led["D_viscous"]
+                                  + led["D_coulomb"])
+        limit = (np.abs(z[:, L.I_TH]) > theta_limit) | (np.abs(z[:, L.I_OM]) > omega_limit)
+        code_now = np.where(env_bad, WHY_ENV, np.where(nonfinite, WHY_NONFINITE, np.where(limit, WHY_LIMIT, 0)))
+        newly = (code_now > 0) & alive
         if newly.any():
+            why[newly] = code_now[newly]
             diverged_at[newly] = (k + 1) * T
             alive &= ~newly
             if ev is not None:
@@ -582,7 +612,7 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         ledger = {k: rec[k].T for k in LEDGER}
     return _result(batch_shape, T, n_steps, N, cname, t_rec, series, ledger, alive, diverged_at, min_W,
                    min_Em, min_E, max_pen, tail_lo, tail_hi, led_err, led, KE0,
-                   ev.lists if ev is not None else None, p)
+                   ev.lists if ev is not None else None, p, why, xpre, wm_t, wo_t, q, theta_limit, omega_limit)
 
 
 def _use_numba(engine, ekind):
@@ -600,16 +630,15 @@ def _use_numba(engine, ekind):
 
 
 def _result(shape, T, n_steps, N, cname, t_rec, series, ledger, alive, diverged_at, min_W, min_Em, min_E,
-            max_pen, tail_lo, tail_hi, led_err, led, KE0, events, p):
+            max_pen, tail_lo, tail_hi, led_err, led, KE0, events, p, why, xpre, wm_t, wo_t, q, theta_limit,
+            omega_limit):
     """SimResult from flat (n_members,) summaries and (n_members, n_rec) series (both engines)."""
 
     def rs(a):
         return a.reshape(shape) if shape else a.reshape(())[()]
 
-    scale = (np.abs(led["W_operator"]) + np.abs(led["W_motor"]) + led["D_brake"] + led["D_viscous"]
-             + led["D_coulomb"] + KE0)
-    tol = 1e-9 * np.maximum(scale, 0.0) + 1e-12
-    passive = min_W >= -KE0 - tol
+    vd = verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, wm_t, wo_t, p["theta_w"], q,
+                 n_steps * T, theta_limit, omega_limit)
     if series is not None:
         n_rec = t_rec.size
         series = {k: v.reshape(shape + (n_rec,)) for k, v in series.items()}
@@ -617,12 +646,13 @@ def _result(shape, T, n_steps, N, cname, t_rec, series, ledger, alive, diverged_
     return SimResult(
         batch_shape=tuple(shape), T=T, duration=n_steps * T, substeps=N, controller=cname,
         t=t_rec, series=series, ledger=ledger,
-        stable=rs(alive.copy()), diverged_at=rs(diverged_at), passive=rs(passive),
+        stable=rs(vd["stable"]), diverged_at=rs(vd["diverged_at"]), passive=rs(vd["passive"]),
         min_operator_work=rs(min_W), min_motor_energy=rs(min_Em), min_observer=rs(min_E),
         max_penetration=rs(max_pen), tail_ptp=rs(tail_hi - tail_lo), ledger_error=rs(led_err),
         final_ledger={k: rs(v.copy()) for k, v in led.items()},
         events=events,
         params={k: rs(v) for k, v in p.items()},
+        passive_known=rs(vd["passive_known"]), reason=rs(vd["reason"]),
     )
 
 
@@ -799,7 +829,8 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
     S = KN
     res = _result(batch_shape, T, n_steps, N, cname, t_rec, series, ledger, summ[S.S_ALIVE] > 0.5,
                   summ[S.S_DIVAT].copy(), summ[S.S_MINW], summ[S.S_MINEM], summ[S.S_MINE], summ[S.S_MAXPEN],
-                  summ[S.S_TLO], summ[S.S_THI], summ[S.S_LEDERR], led, summ[S.S_KE0], ev_lists, p)
+                  summ[S.S_TLO], summ[S.S_THI], summ[S.S_LEDERR], led, summ[S.S_KE0], ev_lists, p,
+                  summ[S.S_WHY], summ[S.S_XPRE], summ[S.S_WMT], summ[S.S_WOT], q, theta_limit, omega_limit)
     if wm is not None:
         from . import kernel_wall as KW
 
