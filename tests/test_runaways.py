@@ -238,3 +238,14 @@ duration = 0.1
     assert d["diverged"] is True and d["stable"] is False
     assert d["passive"] is None and "not finite" in d["reason"]
     assert d["ledger_error"] is not None and all(v is not None for v in d["final_ledger"].values())
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_negative_spring_as_lti_is_measured_as_a_runaway(engine):
+    # the K = -100 wall, written as the (legitimate) active LTI element H = -100: the
+    # saturated motor drives the device at tau_max / b = 121 rad/s, 600 rad in 5 s (inside theta_limit)
+    res = simulate(DEV, MOTOR, None, None, NoOperator(theta0=0.01), LTIEnvironment(([-100.0], [1.0])), MotorOnly(),
+                   5.0, keep_series=False, engine=engine)
+    assert not res.stable and "runaway" in res.reason and res.passive_known
+    v = MOTOR.tau_max / DEV.b
+    assert res.final_ledger["W_motor"] == pytest.approx(MOTOR.tau_max * v * 5.0, rel=0.02)

@@ -196,8 +196,12 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
     max_memory : float
         Refuse (SimulationError) if the recorded series would exceed this [bytes].
     theta_limit, omega_limit : float
-        A member whose |theta| or |omega| exceeds these (or is not finite) is
-        declared diverged, frozen at its last finite state and flagged.
+        A member whose |theta| or |omega| exceeds these (or whose state, ledger
+        or environment torque is not finite) is declared diverged, frozen at
+        its last finite state and flagged; a runaway inside the limits is
+        flagged too (:class:`SimResult` ``stable``, ``reason``). The initial
+        state and the operator's intended motion must lie within them
+        (InputError otherwise).
     engine : {"auto", "numba", "numpy"}
         ``"numba"``: the JIT kernel of :mod:`stabkit.simulation.kernel_numba`
         (members in parallel threads, compiled once per machine and cached on
