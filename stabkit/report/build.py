@@ -176,7 +176,9 @@ def paper_section(study: Study) -> Section | None:
             break
     rows = []
     for name, res in study.validation.runs.items():
-        rows.append([name, study.spec.scenarios[name].controller_name, "yes" if bool(res.passive) else "no",
+        judged = res.passive_known is None or bool(res.passive_known)
+        rows.append([name, study.spec.scenarios[name].controller_name,
+                     ("yes" if bool(res.passive) else "no") if judged else "not judged (diverged)",
                      fmt(float(res.min_observer), "J"), fmt(float(res.max_penetration), "rad"),
                      fmt(float(res.ledger_error), "J")])
     if rows:
