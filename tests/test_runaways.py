@@ -249,3 +249,15 @@ def test_negative_spring_as_lti_is_measured_as_a_runaway(engine):
     assert not res.stable and "runaway" in res.reason and res.passive_known
     v = MOTOR.tau_max / DEV.b
     assert res.final_ledger["W_motor"] == pytest.approx(MOTOR.tau_max * v * 5.0, rel=0.02)
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_member_starting_beyond_the_limits_is_diverged_at_zero_without_a_verdict(engine):
+    # nothing is accounted for a start beyond theta_limit: no "passive: true" from an empty ledger;
+    # the other members of the batch are untouched
+    res = simulate(DEV, MOTOR, None, None, NoOperator(), SpringDamperWall(K=10.0), MotorOnly(), 0.05,
+                   batch={"theta0": [0.01, 2e3]}, engine=engine)
+    assert list(res.stable) == [True, False]
+    assert res.diverged_at[1] == 0.0 and not res.passive_known[1] and not res.passive[1]
+    assert "initial state" in res.reason[1] and res.reason[0] == ""
+    assert res.passive_known[0] and res.passive[0]

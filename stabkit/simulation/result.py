@@ -14,7 +14,7 @@ SERIES = ("theta", "omega", "theta_q", "omega_hat", "tau_h", "tau_m", "tau_b", "
 LEDGER = ("W_operator", "W_motor", "D_brake", "D_viscous", "D_coulomb", "KE", "U_operator")
 
 #: why a member diverged: the kernels' codes (kernel_numba.WHY_*) and the runaway found after the run
-WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV, WHY_RUNAWAY = range(5)
+WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV, WHY_RUNAWAY, WHY_START = range(6)
 #: runaway: the last quarter reaches this factor beyond the farthest |theta - theta_w| of the first three
 #: quarters (a drift at constant speed from theta_w gives 4/3; a settling or bounded motion gives <= 1)
 RUNAWAY_GROWTH = 1.2
@@ -50,6 +50,7 @@ class SimResult(Result):
         ``theta_limit`` / ``omega_limit``, when the state or the energy
         ledger is not finite, or when the environment's reference torque is
         not finite (its own state overflowed, e.g. an unstable H(z)). It
+        is diverged at t = 0 when it starts beyond those limits. It
         *runs away* when, over the last quarter of the run, the motor keeps
         putting energy in (its work over that quarter is positive, exceeds
         the operator's and its work since t = 0 is positive) while the
@@ -203,7 +204,7 @@ class SimResult(Result):
 
 
 def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, wm_t, wo_t, theta_w, q,
-             duration, theta_limit, omega_limit) -> dict:
+             duration, theta_limit, omega_limit, theta0, omega0) -> dict:
     """Stable / passive verdicts of flat (n_members,) kernel summaries (the rules of :class:`SimResult`).
 
     Parameters
@@ -221,6 +222,8 @@ def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, w
     theta_w, q : ndarray, float
         Environment position [rad]; encoder step [rad] (0: none).
     duration, theta_limit, omega_limit : float
+    theta0, omega0 : ndarray
+        Initial state: beyond the limits, the member diverged at t = 0 (nothing was accounted).
 
     Returns
     -------
@@ -242,8 +245,11 @@ def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, w
         grows = x_tail > RUNAWAY_GROWTH * xpre + max(2.0 * q, 1e-6)
         runaway = alive & grows & (d_wm > e_tol) & (d_wm > np.abs(d_wo)) & (wm > e_tol)
     why = np.where(runaway, WHY_RUNAWAY, why)
+    start = ~((np.abs(theta0) <= theta_limit) & (np.abs(omega0) <= omega_limit))
+    why = np.where(start, WHY_START, why)
+    alive = alive & ~start
     stable = alive & ~runaway
-    diverged_at = np.where(runaway, duration, diverged_at)
+    diverged_at = np.where(runaway, duration, np.where(start, 0.0, diverged_at))
     # a blown-up member's ledger stops at the blow-up: only a violation already seen is a verdict
     known = alive | ~shown
     passive = shown & known
@@ -254,6 +260,9 @@ def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, w
             text = (f"runaway: over the last quarter of the run the motor put in {d_wm[i]:.4g} J while the "
                     f"device went {x_tail[i]:.4g} rad from theta_w, beyond the {xpre[i]:.4g} rad of the first "
                     "three quarters")
+        elif c == WHY_START:
+            text = (f"the initial state (theta0 = {theta0[i]:.4g} rad, omega0 = {omega0[i]:.4g} rad/s) is beyond "
+                    f"theta_limit = {theta_limit:g} rad or omega_limit = {omega_limit:g} rad/s")
         elif c == WHY_ENV:
             text = f"the environment's reference torque is not finite at t = {diverged_at[i]:.6g} s (its state overflowed)"
         elif c == WHY_NONFINITE:

@@ -106,17 +106,15 @@ def _check_batch(name, v):
     return a
 
 
-def _check_initial_state(p, Jt, theta_limit, omega_limit, from_hand):
-    """A start beyond the divergence limits would 'diverge' before any energy is accounted: refuse it."""
-    src = " (the hand's theta_d(0), omega_d(0) unless theta0/omega0 are given)" if from_hand else ""
-    for name, lim, unit in (("theta0", theta_limit, "rad"), ("omega0", omega_limit, "rad/s")):
-        worst = float(np.max(np.abs(p[name])))
-        if not worst <= lim:
-            raise InputError(name, f"the initial state{src} has |{name}| = {worst:.4g} {unit}, beyond the "
-                             f"divergence limit {lim:g} {unit}")
+def _check_initial_state(p, Jt, from_hand):
+    """An initial kinetic energy that overflows leaves nothing to account: refuse it.
+
+    (A start merely beyond the divergence limits is a member diverged at t = 0, see ``verdicts``.)
+    """
     with np.errstate(over="ignore"):
         ke = 0.5 * Jt * p["omega0"] ** 2
     if not np.all(np.isfinite(ke)):
+        src = " (the hand's omega_d(0) unless omega0 is given)" if from_hand else ""
         raise InputError("omega0", f"the initial kinetic energy (J + m_h) omega0^2 / 2 overflows{src}")
 
 
@@ -199,9 +197,9 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         A member whose |theta| or |omega| exceeds these (or whose state, ledger
         or environment torque is not finite) is declared diverged, frozen at
         its last finite state and flagged; a runaway inside the limits is
-        flagged too (:class:`SimResult` ``stable``, ``reason``). The initial
-        state and the operator's intended motion must lie within them
-        (InputError otherwise).
+        flagged too (:class:`SimResult` ``stable``, ``reason``). A member that
+        starts beyond them is diverged at t = 0; an operator whose intended
+        motion leaves them is refused (InputError).
     engine : {"auto", "numba", "numpy"}
         ``"numba"``: the JIT kernel of :mod:`stabkit.simulation.kernel_numba`
         (members in parallel threads, compiled once per machine and cached on
@@ -356,7 +354,7 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
                          "a shorter T or a softer hand")
     h = T / N
     check_resolvable(operator, T, N, theta_limit, omega_limit)
-    _check_initial_state(p, Jt, theta_limit, omega_limit, isinstance(operator, ImpedanceOperator))
+    _check_initial_state(p, Jt, isinstance(operator, ImpedanceOperator))
     # unique parameter sets share propagators
     key = np.stack([Jt, bt, p["k_h"], a_m], axis=1)
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
@@ -642,7 +640,7 @@ def _result(shape, T, n_steps, N, cname, t_rec, series, ledger, alive, diverged_
         return a.reshape(shape) if shape else a.reshape(())[()]
 
     vd = verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, wm_t, wo_t, p["theta_w"], q,
-                 n_steps * T, theta_limit, omega_limit)
+                  n_steps * T, theta_limit, omega_limit, p["theta0"], p["omega0"])
     if series is not None:
         n_rec = t_rec.size
         series = {k: v.reshape(shape + (n_rec,)) for k, v in series.items()}
