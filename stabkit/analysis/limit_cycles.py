@@ -375,9 +375,10 @@ class LimitCycleResult(Result):
 
         if ax is None:
             _, ax = plt.subplots()
-        ax.plot(self.L.real, self.L.imag, "b-", lw=1.2, label="L(jw)" if self.T is None else "L(e^{jwT})")
+        ax.plot(self.L.real, self.L.imag, "b-", lw=1.2,
+                label=r"$L(j\omega)$" if self.T is None else r"$L(e^{j\omega T})$")
         m = np.isfinite(self.minus_inv_N)
-        ax.plot(self.minus_inv_N[m].real, self.minus_inv_N[m].imag, "r--", lw=1.2, label="-1/N(A)")
+        ax.plot(self.minus_inv_N[m].real, self.minus_inv_N[m].imag, "r--", lw=1.6, label=r"$-1/N(A)$")
         for c in self.cycles:
             ax.plot(
                 [c.point.real],
@@ -385,12 +386,20 @@ class LimitCycleResult(Result):
                 "o",
                 mfc="k" if c.stable else "w",
                 mec="k",
-                label=f"A={c.amplitude:.3g}, {c.frequency_hz:.4g} Hz, {'stable' if c.stable else 'unstable'}",
+                label=f"A = {c.amplitude:.3g}, {c.frequency_hz:.4g} Hz, {'stable' if c.stable else 'unstable'}",
             )
-        pts = [c.point for c in self.cycles] or [-1.0 + 0j]
-        span = 3.0 * max(abs(p) for p in pts)
-        ax.set_xlim(-span, span)
-        ax.set_ylim(-span, span)
+        # Scale to where the loci meet: the cycles and the finite part of -1/N(A)
+        # near them, so both loci and their crossing are visible.
+        pts = np.array([c.point for c in self.cycles] or [-1.0 + 0j])
+        r = max(float(np.max(np.abs(pts))), 1e-300)
+        near = self.minus_inv_N[m]
+        near = near[np.abs(near) <= 4 * r]
+        allp = np.concatenate([pts, near]) if near.size else pts
+        x0, x1 = float(np.min(allp.real)), float(np.max(allp.real))
+        half = max(0.75 * (x1 - x0), 0.6 * r)
+        xc = 0.5 * (x0 + x1)
+        ax.set_xlim(xc - half, xc + half)
+        ax.set_ylim(-0.75 * half, 0.75 * half)
         ax.axhline(0, color="0.6", lw=0.5)
         ax.axvline(0, color="0.6", lw=0.5)
         ax.set_xlabel("Re")

@@ -241,7 +241,7 @@ class RegionsResult(Result):
                     color=cmap(k / max(len(idx) - 1, 1)),
                     alpha=0.9,
                     lw=1.0,
-                    label="disk boundaries, low to high w" if k == 0 else None,
+                    label="disk boundaries, low to high ω" if k == 0 else None,
                 )
             )
         last = idx[-1]
@@ -249,13 +249,13 @@ class RegionsResult(Result):
                             color=cmap(1.0), alpha=0.15, lw=0))
         if self.mode == "active":
             scale = self.T / (2 * self.b)
-            ax.plot([-scale], [0.0], "k+", ms=10, label="-T/(2b)")
+            ax.plot([-scale], [0.0], "k+", ms=10, label="−T/(2b)")
         else:
             scale = 1.0 / (2 * self.b * self.omega[-1])
         pts = [0.0 + 0.0j, -scale + 0j]
         if self.locus is not None:
             fin = np.isfinite(self.locus)
-            lab = "locus -1/H(e^{jwT})" if self.mode == "active" else "locus -1/H_b (brake)"
+            lab = r"locus $-1/H(e^{j\omega T})$" if self.mode == "active" else r"locus $-1/H_b$ (brake)"
             loc = self.locus[fin]
             if np.ptp(loc.real) + np.ptp(loc.imag) < 1e-9 * max(np.max(np.abs(loc)), 1e-300):
                 ax.plot([loc[0].real], [loc[0].imag], "rs", ms=6, label=lab + " (a point: pure spring)")
@@ -276,7 +276,7 @@ class RegionsResult(Result):
         ax.axvline(0, color="0.6", lw=0.5)
         ax.set_xlabel("Re [rad/(N m)]")
         ax.set_ylabel("Im [rad/(N m)]")
-        title = "R_H*(w) (active, ZOH)" if self.mode == "active" else "V/(jw) (passive, brake)"
+        title = r"$R_H^*(\omega)$ (active, ZOH)" if self.mode == "active" else r"$V/(j\omega)$ (passive, brake)"
         ax.set_title(f"Nyquist regions: {title}")
         ax.legend(loc="best", fontsize="small")
         return ax

@@ -1,7 +1,11 @@
 """Study -> ReportDocument: tables, formulas and figures laid out (no computation).
 
 Every number shown comes from :class:`stabkit.validation.study.Study`; this
-module formats them and asks the result objects to draw themselves.
+module formats them and asks the result objects to draw themselves. Every
+unit goes through :class:`~.units.Units` (rotary or linear axis). Captions
+say "after the paper's Fig. N" only for the scenarios the study recognises
+as the paper's experiments (:func:`stabkit.validation.study.paper_scenarios`);
+on another device they name the scenario.
 """
 from __future__ import annotations
 
@@ -17,8 +21,9 @@ import numpy as np
 from ..validation.measure import first_after, wall_stiffness
 from ..validation.study import Study
 from . import figures as F
-from .document import Footer, ReportDocument, Section, Table, VerdictRow, fmt
+from .document import (Footer, HeadlineBox, HeadlineLine, ReportDocument, Section, Table, VerdictRow, fmt)
 from .formulas import formulas
+from .units import Units, units_of
 
 DEPENDENCIES = ("numpy", "scipy", "sympy", "control", "matplotlib", "jinja2", "numba")
 
@@ -29,69 +34,141 @@ def _value(v: Any, unit: str) -> str:
     return fmt(v, unit)
 
 
-def verdict_rows_of(verdicts) -> list[VerdictRow]:
+def verdict_rows_of(verdicts, units: Units | None = None) -> list[VerdictRow]:
     """Verdicts formatted for display (numbers with units)."""
-    return [VerdictRow(v.name, _value(v.predicted, v.unit), _value(v.measured, v.unit), v.tolerance, v.agree, v.detail)
+    u = units or Units()
+    return [VerdictRow(u.text(v.name), u.text(_value(v.predicted, v.unit)), u.text(_value(v.measured, v.unit)),
+                       u.text(v.tolerance), v.agree, u.text(v.detail), getattr(v, "status", ""),
+                       u.text(getattr(v, "reason", "")))
             for v in verdicts]
 
 
 def verdict_rows(study: Study) -> list[VerdictRow]:
-    return verdict_rows_of(study.verdicts)
+    return verdict_rows_of(study.verdicts, units_of(study.spec))
 
 
+# ----------------------------------------------------------------------------- headline
+def _headline_line(c: Any, h: Any, u: Units) -> HeadlineLine:
+    if not c.applies:
+        return HeadlineLine(c.name, False, "does not apply", "", c.reason)
+
+    def n(x: float, unit: str) -> str:
+        return fmt(x, unit, digits=3)
+
+    K = u.stiffness
+    th0 = n(h.theta0, u.position)
+    f = c.facts
+    if c.name == "with stiffness bounding":
+        value = f"{n(c.binding.K, K)} over ±{th0}"
+        if math.isfinite(f.get("theta_brake", math.nan)):
+            value = f"the spec's {n(f['wall_K'], K)} wall up to {n(f['theta_brake'], u.position)} past contact · " + value
+        binds = f"brake {u.effort} τ_b = {n(f['tau_b'], u.torque)}"
+        why = (f"The motor renders at most k_lim = {n(f['k_lim'], K)} ({c.reason}), the brake the rest while "
+               f"compressing; a brake only dissipates, so no sampling limit applies to its share.")
+        return HeadlineLine(c.name, True, value, binds, why)
+    small, lim = c.small_binding, c.binding
+    formula = f" {small.formula}" if small.formula else ""
+    stable = next((x for x in c.limits if x.key == "stability"), None)
+    others = [f"stable to {n(stable.K, K)} (exact)"] if stable is not None and stable is not small else []
+    others += [f"{x.label} {x.formula}: {n(x.K, K)}" for x in c.limits
+               if x is not small and x.key not in ("saturation", "stability")]
+    if lim.key == "saturation":
+        value = f"{n(small.K, K)} below {n(f['theta_linear'], u.position)} · {n(lim.K, K)} over ±{th0}"
+        binds = f"{small.label}{formula}, then motor saturation (τ_max = {n(f['tau_max'], u.torque)})"
+        others.append(f"the motor reaches τ_max at {n(f['theta_linear'], u.position)}")
+    else:
+        value = n(small.K, K)
+        binds = f"{small.label}{formula}"
+        others.append(f"the motor's {u.effort} suffices over ±{th0}")
+    why = "; ".join(others) + "."
+    if "B_brake" in f:
+        why = (f"B_brake = {n(f['B_brake'], u.damping)}, sized for the spec's {n(f['wall_K'], K)} wall "
+               f"(b + B_brake > TK/2, paper sec. 2), which the brake supplies up to {n(f['omega_max'], u.velocity)}; "
+               + why)
+    return HeadlineLine(c.name, True, value, binds, why[0].upper() + why[1:])
+
+
+def headline_box(study: Study) -> HeadlineBox | None:
+    h = study.headline
+    if h is None:
+        return None
+    u = units_of(study.spec)
+    lines = [_headline_line(c, h, u) for c in h.configurations]
+    if h.dynamic_range_db:
+        ranges = ", ".join(f"{edge} {v:.1f} dB" for edge, v in h.dynamic_range_db.items())
+        zw = f"Z-width dynamic range at {h.frequency_hz:g} Hz and ±{fmt(h.theta0, u.position)}: {ranges}."
+    else:
+        zw = "Z-width: no actuator, no range beyond the free device."
+    n_app = h.n_verdicts - h.n_not_applicable
+    na = f", {h.n_not_applicable} not applicable" if h.n_not_applicable else ""
+    if h.n_disagree == 0:
+        ver = f"Verdicts: {h.n_agree} of {n_app} predictions confirmed by simulation{na}."
+    else:
+        ver = f"Verdicts: {h.n_disagree} of {n_app} predictions NOT confirmed by simulation ({h.n_agree} confirmed{na})."
+    return HeadlineBox(lines, zw, ver, h.n_disagree == 0)
+
+
+# ----------------------------------------------------------------------------- sections
 def device_section(study: Study) -> Section:
     s = study.spec
     d = s.device
+    u = units_of(s)
     rows = [
-        ["inertia J", fmt(d.J, "kg m²"), ""],
-        ["viscous damping b", fmt(d.b, "N m s/rad"), f"k_lim = 2b/T = {fmt(d.k_lim, 'N m/rad')}"],
+        ["inertia J", fmt(d.J, u.inertia), ""],
+        ["viscous damping b", fmt(d.b, u.damping), f"k_lim = 2b/T = {fmt(d.k_lim, u.stiffness)}"],
         ["sampling period T", fmt(d.T, "s"), f"{fmt(1 / d.T, 'Hz')} loop"],
         ["computational delay d", f"{d.delay} samples", ""],
-        ["Coulomb friction f_c", fmt(d.coulomb, "N m"), ""],
+        ["Coulomb friction f_c", fmt(d.coulomb, u.torque), ""],
         ["δ = bT/J", fmt(d.delta), "dimensionless damping per sample"],
     ]
     if s.motor:
-        rows.append(["motor saturation τ_max", fmt(s.motor.tau_max, "N m"),
+        rows.append([f"motor saturation τ_max", fmt(s.motor.tau_max, u.torque),
                      f"current-loop lag {fmt(s.motor.current_lag, 's')}"])
     else:
         rows.append(["motor", "none", "passive-only device"])
     if s.brake:
-        rows.append(["brake torque τ_b,max", fmt(s.brake.tau_max, "N m"),
-                     f"residual {fmt(s.brake.residual, 'N m')}, viscous {fmt(s.brake.viscous, 'N m s/rad')}"])
+        rows.append([f"brake {u.effort} τ_b,max", fmt(s.brake.tau_max, u.torque),
+                     f"residual {fmt(s.brake.residual, u.torque)}, viscous {fmt(s.brake.viscous, u.damping)}"])
     else:
         rows.append(["brake", "none", "active-only device"])
     if s.encoder:
         counts = f"{s.encoder.counts_per_rev} counts/rev" if s.encoder.counts_per_rev else "linear scale"
-        rows.append(["encoder resolution Δ", fmt(s.encoder.resolution, "rad"), counts])
+        rows.append(["encoder resolution Δ", fmt(s.encoder.resolution, u.position), counts])
     else:
         rows.append(["encoder", "ideal", "no quantization"])
+    rows.append(["axis", s.axis, "units " + ", ".join((u.position, u.torque, u.stiffness, u.damping, u.inertia))])
     tables = [Table(["quantity", "value", "note"], rows, title="Hardware")]
     if s.scenarios:
         sc_rows = [[n, sc.operator_name, sc.environment_name, sc.controller_name, fmt(sc.duration, "s"),
-                    sc.description] for n, sc in s.scenarios.items()]
+                    u.text(sc.description)] for n, sc in s.scenarios.items()]
         tables.append(Table(["scenario", "operator", "environment", "controller", "duration", "description"],
                             sc_rows, title="Scenarios", numeric=(4,)))
-    return Section("device", "Device, actuators and assumptions", s.description or "", tables)
+    return Section("device", "Device, actuators and assumptions", u.text(s.description or ""), tables)
 
 
 def bounds_section(study: Study) -> Section:
     b = study.bounds
+    u = units_of(study.spec)
+    K, B = u.stiffness, u.damping
+    d = study.spec.device.delay
+    passive_formula = "2b/T" if d == 0 else "2b/((2d+1)T)"
     rows = [
-        ["k_lim = 2b/T", fmt(b.k_lim, "N m/rad"), "paper sec. 4.2"],
-        ["passive K_max (B = 0)", fmt(b.passive_K_max, "N m/rad"), "Colgate–Schenkel, with the device's delay"],
-        ["stable K_max (B = 0, no operator)", fmt(b.stable_K_max, "N m/rad"),
+        ["k_lim = 2b/T", fmt(b.k_lim, K), "paper sec. 4.2"],
+        [f"passive K_max (B = 0) = {passive_formula}", fmt(b.passive_K_max, K),
+         "Colgate–Schenkel, with the device's delay"],
+        ["stable K_max (B = 0, no operator)", fmt(b.stable_K_max, K),
          f"exact; lost through a {b.stable_crossing} crossing at {fmt(b.stable_omega / (2 * math.pi), 'Hz')}"],
     ]
     if b.K is not None:
-        rows.append([f"b_min for K = {fmt(b.K)}", fmt(b.b_min, "N m s/rad"), "least physical damping for passivity"])
-        rows.append([f"brake damping for K = {fmt(b.K)}", fmt(b.brake_damping_min, "N m s/rad"), "b + B_brake ≥ b_min"])
+        rows.append([f"b_min for K = {fmt(b.K, K)}", fmt(b.b_min, B), "least physical damping for passivity"])
+        rows.append([f"brake damping for K = {fmt(b.K, K)}", fmt(b.brake_damping_min, B), "b + B_brake ≥ b_min"])
     q = b.quantization_K_max
-    rows.append(["quantization K_max = 2 f_c/Δ", fmt(q, "N m/rad") if q is not None else "n/a",
+    rows.append(["quantization K_max = 2 f_c/Δ", fmt(q, K) if q is not None else "n/a",
                  "Abbott & Okamura 2005" if q is not None else
                  ("no Coulomb friction: the condition admits no K > 0" if b.resolution else "no encoder")])
     t1 = Table(["bound", "value", "note"], rows, title="Limits of the device")
-    rows2 = [[r.label, fmt(r.B, "N m s/rad"), fmt(r.b_total, "N m s/rad"), fmt(r.passive_K_max, "N m/rad"),
-              fmt(r.stable_K_max, "N m/rad")] for r in study.bounds_rows]
+    rows2 = [[u.text(r.label), fmt(r.B, B), fmt(r.b_total, B), fmt(r.passive_K_max, K),
+              fmt(r.stable_K_max, K)] for r in study.bounds_rows]
     t2 = Table(["configuration", "virtual damping B", "physical damping", "passive K_max", "stable K_max"], rows2,
                numeric=(1, 2, 3, 4),
                title="Passivity and stability side by side",
@@ -106,10 +183,15 @@ def regions_section(study: Study) -> Section | None:
     if study.regions_active is None:
         return None
     ra = study.regions_active
-    cap = (f"Paper Fig. 3. Left: the region R_H* of operator + device seen through the hold, and the locus −1/H of a "
+    u = units_of(study.spec)
+    d = study.spec.device.delay
+    bound = "K = 2b/T" if d == 0 else "K = 2b/((2d+1)T)"
+    fig_ref = "After the paper's Fig. 3. " if study.paper_scenarios else ""
+    right = " Right: brake rendering never meets V." if study.regions_passive is not None else ""
+    cap = (f"{fig_ref}Left: the region R_H* of operator + device seen through the hold, and the locus −1/H of a "
            f"spring 20 % above the passive limit; first contact at gain {ra.contact_gain:.3g} of it, i.e. "
-           f"K = 2b/((2d+1)T). Right: brake rendering never meets V.")
-    fig = F.regions_figure(ra, study.regions_passive, cap)
+           f"{bound}.{right}")
+    fig = F.regions_figure(ra, study.regions_passive, cap, u)
     return Section("regions", "Nyquist regions", "", figures=[fig])
 
 
@@ -117,19 +199,33 @@ def describing_section(study: Study) -> Section | None:
     lc = study.limit_cycles
     if lc is None:
         return None
+    u = units_of(study.spec)
     rows = [[f"{c.amplitude:.4g}", f"{c.frequency_hz:.4g}", "stable" if c.stable else "unstable"] for c in lc.cycles]
-    t = Table(["commanded-torque amplitude [N m]", "frequency [Hz]", "cycle"], rows, numeric=(0, 1),
+    t = Table([f"commanded-{u.effort} amplitude [{u.torque}]", "frequency [Hz]", "cycle"], rows, numeric=(0, 1),
               title="Predicted limit cycles: wall at 1.6 × stable K_max with motor saturation",
               note="Harmonic balance 1 + N(A) L(e^{jωT}) = 0 on the unit circle; verdicts above compare with simulation.")
     fig = F.from_plot("fig-df", lc, "Describing function: −1/N(A) of the motor saturation against the sampled loop "
-                      "L(e^{jωT}); intersections are predicted limit cycles.")
+                      "L(e^{jωT}); intersections are predicted limit cycles.", u)
     return Section("describing", "Describing functions and limit cycles", "", [t], figures=[fig])
 
 
 def zwidth_section(study: Study) -> Section:
-    figs = [F.from_plot("fig-zwidth", study.zwidth,
-                        f"Paper Fig. 1: impedance range of motor, brake and hybrid rendering at a displacement "
-                        f"amplitude of {study.zwidth.theta0:g} rad.", size=(6.8, 4.4))]
+    u = units_of(study.spec)
+    zw = study.zwidth
+    s = study.spec
+    fig_ref = "After the paper's Fig. 1: i" if study.paper_scenarios else "I"
+    parts = [f"{fig_ref}mpedance range of the device's rendering at a displacement amplitude of "
+             f"{fmt(zw.theta0, u.position)}: the free device is the lower edge of every band."]
+    if s.motor is not None:
+        parts.append("The motor's upper edge is the stiffest passive sampled spring after its saturation.")
+    if s.brake is not None:
+        parts.append(f"The brake's upper edge is dissipative: a brake slipping at full {u.effort} opposes the "
+                     f"velocity, so it resists motion but cannot render a spring alone (it stores no energy and "
+                     f"cannot push back).")
+    if s.motor is not None and s.brake is not None:
+        parts.append("The hybrid edge (dashed) adds the motor's spring to the brake; it lies just above the "
+                     "brake's, since at this amplitude the brake's torque dominates.")
+    figs = [F.zwidth_figure(zw, " ".join(parts), u)]
     kb = study.kb
     note = ""
     if kb.agreement:
@@ -140,22 +236,43 @@ def zwidth_section(study: Study) -> Section:
                 f"measured passivity (free response and imposed periodic motions up to the Nyquist frequency) "
                 f"and Colgate–Schenkel agree on {100 * a['passive']:.1f} % ({a['passive_analysis_only']} passive "
                 f"only by analysis, {a['passive_sim_only']} only by simulation).")
+        if a["stable_analysis_only"] or a["stable_sim_only"] or a["passive_analysis_only"] or a["passive_sim_only"]:
+            note += (" Squares ring the points where they disagree: they lie next to a boundary, where the "
+                     "decay or growth is so slow that one simulated second does not settle it (a run counts as "
+                     "stable only if the oscillation in contact falls below two encoder counts), and where "
+                     "encoder quantization and motor saturation, which the linear analysis leaves out, matter.")
     figs.append(F.kb_plane_figure(kb.region, kb.passive_B, kb.passive_K, kb.points,
-                                  "The (K, B) plane, the Z-width in Colgate & Brown's (1994) sense (the walls a device renders "
-                                  "passively): Colgate–Schenkel passivity boundary, exact stability boundary "
-                                  "and simulated walls (filled: stable and passive). " + note))
-    return Section("zwidth", "Z-width and the (K, B) plane", note, figures=figs)
+                                  "The (K, B) plane, the Z-width in Colgate & Brown's (1994) sense (the walls a device "
+                                  "renders passively): Colgate–Schenkel passivity boundary, exact stability boundary "
+                                  "and simulated walls (filled: stable and passive). " + note, u))
+    return Section("zwidth", "Z-width and the (K, B) plane", "", figures=figs)
+
+
+def _experiment(study: Study, name: str, fig: str) -> str:
+    """'After the paper's Fig. N (scenario 'x')' on the bench, 'Scenario 'x'' elsewhere."""
+    if name in study.paper_scenarios:
+        return f"After the paper's Fig. {fig} (scenario '{name}')"
+    return f"Scenario '{name}'"
 
 
 def paper_section(study: Study) -> Section | None:
+    u = units_of(study.spec)
     figs = []
     tables = []
     hit = study.run(EnergyBounding, ActiveSpring)
     if hit:
         name, res = hit
-        figs.append(F.fig8_figure(res.t, res.member(0), res.member_events(0),
-                                  f"Paper Fig. 8 (scenario '{name}'): active spring k2 = 10 k1 with energy bounding: "
-                                  f"reference, motor and brake torques, the motor's energy observer, S(u) and α(u)."))
+        m = res.member(0)
+        T = study.spec.device.T
+        smooth = {"S": study.running_mean(m["S"], T), "tau_m": study.running_mean(m["tau_m"], T),
+                  "tau_b_signed": study.running_mean(-np.sign(m["omega"]) * m["tau_b"], T)}
+        env = study.spec.scenarios[name].environment
+        figs.append(F.fig8_figure(res.t, m, smooth, res.member_events(0),
+                                  f"{_experiment(study, name, '8')}: active spring with energy bounding: the events "
+                                  f"(a mark for each), reference, motor and brake {u.effort}s, the motor's energy "
+                                  f"observer, S(u) and α(u). Where the controller switches every few samples, the "
+                                  f"thick lines are 5 ms means (the fraction of time on) over the thin raw signal.",
+                                  u))
     for ctrl in (EnergyStiffnessBounding, StiffnessBounding):
         hit = study.run(ctrl, UnilateralWall)
         if hit:
@@ -170,14 +287,15 @@ def paper_section(study: Study) -> Section | None:
             i0 = max(int(np.searchsorted(res.t, t_c)) - 20, 0)
             i1 = int(np.searchsorted(res.t, t_r)) if math.isfinite(t_r) else None
             figs.append(F.fig9_figure(res.member(0), env.theta_w, fits,
-                                      f"Paper Fig. 9 (scenario '{name}'): {env.K:g} N m/rad wall at {env.theta_w:g} rad "
-                                      f"with stiffness bounding; resisting torque against angle while compressing. "
-                                      f"The steps are the encoder's counts.", compression=slice(i0, i1)))
+                                      f"{_experiment(study, name, '9')}: {fmt(env.K, u.stiffness)} wall at "
+                                      f"{fmt(env.theta_w, u.position)} with stiffness bounding; resisting {u.effort} "
+                                      f"against {u.text('angle')} while compressing. The steps are the encoder's counts.",
+                                      compression=slice(i0, i1), units=u))
             break
     rows = []
     for name, res in study.validation.runs.items():
         rows.append([name, study.spec.scenarios[name].controller_name, "yes" if bool(res.passive) else "no",
-                     fmt(float(res.min_observer), "J"), fmt(float(res.max_penetration), "rad"),
+                     fmt(float(res.min_observer), "J"), fmt(float(res.max_penetration), u.position),
                      fmt(float(res.ledger_error), "J")])
     if rows:
         tables.append(Table(["scenario", "controller", "passive", "observer min", "max penetration", "ledger error"],
@@ -186,7 +304,8 @@ def paper_section(study: Study) -> Section | None:
                                  "kinetic energy; the ledger error is the largest imbalance."))
     if not figs and not tables:
         return None
-    return Section("paper", "The paper's experiments in simulation", "", tables, figures=figs)
+    title = "The paper's experiments in simulation" if study.paper_scenarios else "The scenarios in simulation"
+    return Section("paper", title, "", tables, figures=figs)
 
 
 def footer(study: Study, command: str, date: str) -> Footer:
@@ -213,4 +332,5 @@ def build_document(study: Study, command: str, date: str) -> ReportDocument:
         verdicts=verdict_rows(study),
         sections=[s for s in sections if s is not None],
         footer=footer(study, command, date),
+        headline=headline_box(study),
     )

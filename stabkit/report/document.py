@@ -51,6 +51,31 @@ class VerdictRow:
     tolerance: str
     agree: bool
     detail: str = ""
+    status: str = ""  # agree / disagree / not_applicable
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.status:
+            object.__setattr__(self, "status", "agree" if self.agree else "disagree")
+
+
+@dataclasses.dataclass(frozen=True)
+class HeadlineLine:
+    """One configuration of the hardware in the headline box."""
+
+    name: str
+    applies: bool
+    value: str  # the largest passive and stable stiffness, with its range
+    binds: str  # the limit that binds
+    why: str
+
+
+@dataclasses.dataclass(frozen=True)
+class HeadlineBox:
+    lines: Sequence[HeadlineLine]
+    zwidth: str
+    verdicts: str
+    verdicts_ok: bool
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +96,7 @@ class ReportDocument:
     verdicts: Sequence[VerdictRow]
     sections: Sequence[Section]
     footer: Footer
+    headline: HeadlineBox | None = None
 
 
 _SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")

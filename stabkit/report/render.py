@@ -17,14 +17,17 @@ def render_html(doc: ReportDocument) -> str:
     """Render the page. Spec strings are escaped; SVG and MathML are trusted output of stabkit."""
     css = resources.files("stabkit.report").joinpath("style.css").read_text("utf-8")
     template = _environment().get_template("report.html")
-    n_agree = sum(1 for v in doc.verdicts if v.agree)
+    n_agree = sum(1 for v in doc.verdicts if v.status == "agree")
+    n_na = sum(1 for v in doc.verdicts if v.status == "not_applicable")
     return template.render(
         title=doc.title,
         description=doc.description,
         spec_source=doc.spec_source,
         verdicts=doc.verdicts,
         n_agree=n_agree,
-        n_disagree=len(doc.verdicts) - n_agree,
+        n_disagree=len(doc.verdicts) - n_agree - n_na,
+        n_na=n_na,
+        headline=doc.headline,
         sections=doc.sections,
         footer=doc.footer,
         css=css,
@@ -37,6 +40,8 @@ def render_verdicts_html(verdicts) -> str:
 
     css = resources.files("stabkit.report").joinpath("style.css").read_text("utf-8")
     table = _environment().get_template("verdicts.html").render(verdicts=verdict_rows_of(verdicts))
-    n_ok = sum(1 for v in verdicts if v.agree)
-    return (f"<div class='stabkit'><style>{css}</style><p><strong>{n_ok} of {len(verdicts)} predictions "
-            f"confirmed</strong></p>{table}</div>")
+    status = [getattr(v, "status", "agree" if v.agree else "disagree") for v in verdicts]
+    n_na = status.count("not_applicable")
+    na = f", {n_na} not applicable" if n_na else ""
+    return (f"<div class='stabkit'><style>{css}</style><p><strong>{status.count('agree')} of "
+            f"{len(verdicts) - n_na} predictions confirmed{na}</strong></p>{table}</div>")

@@ -20,7 +20,7 @@ else:  # pragma: no cover
 from ..errors import InputError, SpecError
 from ..models import Brake, Device, Encoder, Motor
 from .study import Scenario, build_controller, build_environment, build_operator, build_scenarios
-from .schema import COLLECTIONS, HARDWARE_FIELDS, REQUIRED_FIELDS, SECTIONS, TOP_LEVEL_STRINGS, describe_value
+from .schema import AXES, COLLECTIONS, HARDWARE_FIELDS, REQUIRED_FIELDS, SECTIONS, TOP_LEVEL_STRINGS, describe_value
 
 DEFAULT_SPEC_NAME = "rossa2013"
 _MODEL_CLASSES = {"device": Device, "motor": Motor, "brake": Brake, "encoder": Encoder}
@@ -46,6 +46,9 @@ class Spec:
         Named model objects built from ``[operators.NAME]`` etc.
     scenarios : dict of Scenario
         Named, runnable scenarios (references resolved).
+    axis : str
+        ``"rotary"`` (default) or ``"linear"``: how the report names the
+        units (rad, N m, kg m^2 or m, N, kg); the numbers are the same.
     """
 
     name: str
@@ -61,6 +64,7 @@ class Spec:
     environments: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     controllers: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     scenarios: Mapping[str, Scenario] = dataclasses.field(default_factory=dict)
+    axis: str = "rotary"
 
     def scenario(self, name: str) -> Scenario:
         """The scenario ``name``; SpecError listing the valid names otherwise."""
@@ -127,11 +131,15 @@ def parse_spec(text: str, source: str = "<string>", name: str = "spec") -> Spec:
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(source, "", f"TOML syntax error: {exc}") from None
     for key, value in data.items():
-        if key in TOP_LEVEL_STRINGS:
+        if key == "axis":
+            if value not in AXES:
+                raise SpecError(source, "", f"'axis' must be one of {', '.join(repr(a) for a in AXES)}, "
+                                            f"got {describe_value(value)}")
+        elif key in TOP_LEVEL_STRINGS:
             if not isinstance(value, str):
                 raise SpecError(source, "", f"'{key}' must be a string, got {type(value).__name__}")
         elif key not in SECTIONS:
-            expected = ", ".join(TOP_LEVEL_STRINGS + SECTIONS)
+            expected = ", ".join(TOP_LEVEL_STRINGS + ("axis",) + SECTIONS)
             raise SpecError(source, "", f"unknown key or section '{key}' (expected one of: {expected})")
         elif not isinstance(value, dict):
             raise SpecError(source, "", f"'{key}' must be a table [{key}], got a {type(value).__name__}")
@@ -154,6 +162,7 @@ def parse_spec(text: str, source: str = "<string>", name: str = "spec") -> Spec:
         environments=environments,
         controllers=controllers,
         scenarios=scenarios,
+        axis=data.get("axis", "rotary"),
     )
 
 

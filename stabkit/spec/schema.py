@@ -26,6 +26,8 @@ REQUIRED_FIELDS: dict[str, tuple[str, ...]] = {
 COLLECTIONS = ("operators", "environments", "controllers", "scenarios")
 #: Top-level scalar keys.
 TOP_LEVEL_STRINGS = ("title", "description")
+#: ``axis = "rotary"`` (default: rad, N m, kg m^2) or ``"linear"`` (m, N, kg).
+AXES = ("rotary", "linear")
 SECTIONS = tuple(HARDWARE_FIELDS) + COLLECTIONS
 
 

@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .measure import contact_oscillation, first_after, wall_stiffness
-from .verdict import Verdict, relative_verdict
+from .verdict import Verdict, not_applicable, relative_verdict
 
 FIG8_ORDER = ("contact", "motor_saturated", "brake_on", "reversal", "brake_off", "observer_negative", "observer_nonnegative")
 
@@ -138,6 +138,9 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
         out.append(relative_verdict("Fig. 9: after motor saturation the brake carries the whole stiffness", K,
                                     fit.brake_after_saturation, 0.05, unit="N m/rad",
                                     detail="brake slope from motor saturation to the deepest point"))
+    else:
+        out.append(not_applicable("Fig. 9: after motor saturation the brake carries the whole stiffness",
+                                  "the motor did not saturate while compressing"))
     if motor_only is not None:
         q = resolution if resolution else 0.0
         osc_mo = contact_oscillation(motor_only.t, motor_only.member(0)["theta"], motor_only.member_events(0))

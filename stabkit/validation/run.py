@@ -27,6 +27,7 @@ from ..models.environment import ActiveSpring, UnilateralWall
 from ..simulation import simulate
 from ..spec import Spec
 from ..spec.study import Scenario
+from .applicability import not_applicable_verdicts
 from .limit_cycle_checks import (coulomb_limit_cycle_verdicts, quantization_limit_cycle_verdicts,
                                  saturation_limit_cycle_verdicts)
 from .linear_checks import forced_response_verdict, stability_limit_verdict
@@ -132,6 +133,7 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
         tasks.append((f"Fig. 9: {sb.name}", lambda runs, sb=sb, mo=mo, env=env, res=resolution: stiffness_bounding_verdicts(
             _get(runs, sb), _get(runs, mo), env.K, _controller_k_lim(sb.controller, dev), env.theta_w, res,
             spec.brake.tau_max, dev.delay)))
+    tasks.append(("not applicable", lambda runs: not_applicable_verdicts(spec)))
     for sc in spec.scenarios.values():
         tasks.append((f"scenario {sc.name}", lambda runs, sc=sc: [_bounded_verdict(sc, _get(runs, sc))]))
     return tasks

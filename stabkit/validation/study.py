@@ -20,6 +20,7 @@ from ..analysis.transfer import wall_tf
 from ..analysis.zwidth import zwidth
 from ..models.environment import SpringDamperWall, UnilateralWall
 from ..spec import Spec
+from .headline import Headline, headline
 from .run import ValidationRun, validate
 
 
@@ -59,10 +60,28 @@ class Study:
     zwidth: Any
     kb: KBMap
     validation: ValidationRun
+    headline: Headline | None = None
+    #: Scenarios that are the paper's experiments (see :func:`paper_scenarios`).
+    paper_scenarios: frozenset[str] = frozenset()
 
     @property
     def verdicts(self):
         return self.validation.verdicts
+
+    @staticmethod
+    def running_mean(x: Any, T: float, window: float = 5e-3) -> np.ndarray:
+        """Mean of ``x`` over ``window`` seconds of samples of period ``T``.
+
+        Fast switching (S(u) toggling between 0 and 1 every few samples) reads
+        as the fraction of time on; the report draws it beside the raw signal.
+        """
+        x = np.asarray(x, dtype=float)
+        n = max(1, int(round(window / T)))
+        if n == 1 or x.size < n:
+            return x.copy()
+        k = np.ones(n)
+        # centred window; near the ends the mean of the samples that exist
+        return np.convolve(x, k, mode="same") / np.convolve(np.ones_like(x), k, mode="same")
 
     def run(self, controller_type: type, environment_type: type) -> tuple[str, Any] | None:
         """The first simulated scenario with this controller and environment type."""
@@ -112,7 +131,32 @@ def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validat
     kb = _kb_map(spec, K_max)
     say("validation")
     val = validate(spec, progress=validation_progress)
-    return Study(spec, K_wall, bounds, tuple(rows), brake_B, regions_active, regions_passive, lc, zw, kb, val)
+    head = headline(spec, bounds.quantization_K_max, brake_B, K_wall, zw, val.verdicts)
+    return Study(spec, K_wall, bounds, tuple(rows), brake_B, regions_active, regions_passive, lc, zw, kb, val,
+                 head, paper_scenarios(spec))
+
+
+def paper_scenarios(spec: Spec) -> frozenset[str]:
+    """Names of ``spec``'s scenarios that are the paper's experiments.
+
+    A scenario is one when the hardware (device, motor, brake, encoder)
+    equals the embedded bench's (``analyses/rossa2013.toml``) and the bench
+    has a scenario of the same name with the same operator, environment,
+    controller and duration. Only those are captioned "after the paper's
+    Fig. 8/9"; on any other device the report names the scenario instead.
+    """
+    from ..spec import load_default
+
+    bench = load_default()
+    if (spec.device, spec.motor, spec.brake, spec.encoder) != (bench.device, bench.motor, bench.brake, bench.encoder):
+        return frozenset()
+    same = set()
+    for name, sc in spec.scenarios.items():
+        ref = bench.scenarios.get(name)
+        if ref is not None and (sc.operator, sc.environment, sc.controller, sc.duration) == (
+                ref.operator, ref.environment, ref.controller, ref.duration):
+            same.add(name)
+    return frozenset(same)
 
 
 def _kb_map(spec: Spec, K_max: float) -> KBMap:
@@ -128,6 +172,8 @@ def _kb_map(spec: Spec, K_max: float) -> KBMap:
         sw = run_sweep(spec, "virtual-wall", [f"K={0.05 * k_hi:.6g}:{k_hi:.6g}:14", f"B={B[0]:.6g}:{B[-1]:.6g}:10"],
                        duration=1.0, n_workers=1)
         points = {"K": np.asarray(sw.points["K"]), "B": np.asarray(sw.points["B"]),
-                  "stable": np.asarray(sw.points["stable"], bool), "passive": np.asarray(sw.points["passive"], bool)}
+                  "stable": np.asarray(sw.points["stable"], bool), "passive": np.asarray(sw.points["passive"], bool),
+                  "predicted_stable": np.asarray(sw.points["predicted_stable"], bool),
+                  "predicted_passive": np.asarray(sw.points["predicted_passive"], bool)}
         agreement = dict(sw.agreement)
     return KBMap(region, B, Kp, points, agreement)

@@ -6,6 +6,10 @@ import math
 from typing import Any
 
 
+AGREE, DISAGREE, NOT_APPLICABLE = "agree", "disagree", "not_applicable"
+STATUSES = (AGREE, DISAGREE, NOT_APPLICABLE)
+
+
 @dataclasses.dataclass(frozen=True)
 class Verdict:
     """One row of the validation table.
@@ -24,15 +28,35 @@ class Verdict:
         Unit of predicted / measured ("" for booleans).
     detail : str
         One sentence on how the measurement was made.
+    status : str
+        ``"agree"``, ``"disagree"`` or ``"not_applicable"``; by default
+        derived from ``agree``. When given, ``agree`` is derived from it
+        (a check that does not apply to the device is not a failure:
+        ``agree`` is True for ``"not_applicable"``).
+    reason : str
+        Why a check does not apply (for ``"not_applicable"``).
     """
 
     name: str
     predicted: Any
     measured: Any
     tolerance: str
-    agree: bool
+    agree: bool = True
     unit: str = ""
     detail: str = ""
+    status: str = ""
+    reason: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.status:
+            object.__setattr__(self, "status", AGREE if self.agree else DISAGREE)
+        elif self.status not in STATUSES:
+            raise ValueError(f"status must be one of {', '.join(STATUSES)}, got {self.status!r}")
+        object.__setattr__(self, "agree", self.status != DISAGREE)
+
+    @property
+    def applicable(self) -> bool:
+        return self.status != NOT_APPLICABLE
 
     def as_dict(self) -> dict[str, Any]:
         """The CLI contract's row: name, predicted, measured, tolerance, agree (+ unit, detail)."""
@@ -44,6 +68,8 @@ class Verdict:
             "agree": bool(self.agree),
             "unit": self.unit,
             "detail": self.detail,
+            "status": self.status,
+            "reason": self.reason,
         }
 
 
@@ -55,6 +81,11 @@ def relative_verdict(name: str, predicted: float, measured: float, rel_tol: floa
         and abs(measured - predicted) <= rel_tol * abs(predicted)
     )
     return Verdict(name, predicted, measured, f"{rel_tol * 100:g} % relative", ok, unit, detail)
+
+
+def not_applicable(name: str, reason: str) -> Verdict:
+    """A check the device does not support, listed so the table stays complete."""
+    return Verdict(name, "n/a", "n/a", "n/a", True, status=NOT_APPLICABLE, reason=reason)
 
 
 def _plain(v: Any) -> Any:

@@ -1,0 +1,44 @@
+"""Checks a spec does not support, listed as "not applicable" with the reason.
+
+:func:`stabkit.validation.run.validation_tasks` runs a check only when the
+device has what it needs; these rows keep the verdict table complete, so a
+reader sees what was not checked and why instead of a silent gap.
+"""
+from __future__ import annotations
+
+from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, StiffnessBounding
+from ..models.environment import ActiveSpring, UnilateralWall
+from ..spec import Spec
+from .verdict import Verdict, not_applicable
+
+
+def _has(spec: Spec, controllers: tuple[type, ...], environment: type) -> bool:
+    return any(type(s.controller) in controllers and isinstance(s.environment, environment)
+               for s in spec.scenarios.values())
+
+
+def not_applicable_verdicts(spec: Spec) -> list[Verdict]:
+    """One row per verdict group that ``validation_tasks`` skips for ``spec``."""
+    dev = spec.device
+    out: list[Verdict] = []
+    if spec.motor is None:
+        out.append(not_applicable("saturation limit cycle (describing function)", "no [motor]: nothing saturates"))
+    elif dev.coulomb > 0:
+        out.append(not_applicable("saturation limit cycle without friction (describing function)",
+                                  "the device has Coulomb friction: the Coulomb + saturation threshold is checked instead"))
+    if spec.encoder is None:
+        out.append(not_applicable("quantization limit cycles", "no [encoder]: ideal position sensor"))
+    elif dev.coulomb > 0:
+        out.append(not_applicable("quantization limit cycles without friction",
+                                  "the device has Coulomb friction, which the frictionless prediction leaves out"))
+    if dev.coulomb == 0:
+        out.append(not_applicable("Coulomb-friction growth threshold", "no Coulomb friction in [device]"))
+    hybrid = spec.motor is not None and spec.brake is not None
+    missing = "no [brake]" if spec.brake is None else "no [motor]" if spec.motor is None else ""
+    if not hybrid or not _has(spec, (EnergyBounding,), ActiveSpring):
+        out.append(not_applicable("energy bounding on an active spring (the paper's Fig. 8)",
+                                  missing or "no scenario runs energy bounding on an active spring"))
+    if not hybrid or not _has(spec, (StiffnessBounding, EnergyStiffnessBounding), UnilateralWall):
+        out.append(not_applicable("stiffness bounding on a unilateral wall (the paper's Fig. 9)",
+                                  missing or "no scenario runs stiffness bounding on a unilateral wall"))
+    return out
