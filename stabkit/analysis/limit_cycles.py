@@ -393,13 +393,16 @@ class LimitCycleResult(Result):
         pts = np.array([c.point for c in self.cycles] or [-1.0 + 0j])
         r = max(float(np.max(np.abs(pts))), 1e-300)
         near = self.minus_inv_N[m]
-        near = near[np.abs(near) <= 4 * r]
+        near = near[np.abs(near) <= 2.5 * r]
         allp = np.concatenate([pts, near]) if near.size else pts
         x0, x1 = float(np.min(allp.real)), float(np.max(allp.real))
-        half = max(0.75 * (x1 - x0), 0.6 * r)
+        half = max(0.7 * (x1 - x0), 0.6 * r)
         xc = 0.5 * (x0 + x1)
         ax.set_xlim(xc - half, xc + half)
-        ax.set_ylim(-0.75 * half, 0.75 * half)
+        inside = self.L[(self.L.real >= xc - half) & (self.L.real <= xc + half)]
+        y = max(float(np.max(np.abs(inside.imag))) * 1.4 if inside.size else 0.0, 0.2 * half,
+                float(np.max(np.abs(allp.imag))) * 1.4)
+        ax.set_ylim(-y, y)
         ax.axhline(0, color="0.6", lw=0.5)
         ax.axvline(0, color="0.6", lw=0.5)
         ax.set_xlabel("Re")

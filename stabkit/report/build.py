@@ -203,9 +203,9 @@ def describing_section(study: Study) -> Section | None:
     rows = [[f"{c.amplitude:.4g}", f"{c.frequency_hz:.4g}", "stable" if c.stable else "unstable"] for c in lc.cycles]
     t = Table([f"commanded-{u.effort} amplitude [{u.torque}]", "frequency [Hz]", "cycle"], rows, numeric=(0, 1),
               title="Predicted limit cycles: wall at 1.6 × stable K_max with motor saturation",
-              note="Harmonic balance 1 + N(A) L(e^{jωT}) = 0 on the unit circle; verdicts above compare with simulation.")
+              note="Harmonic balance 1 + N(A) L(e^(jωT)) = 0 on the unit circle; verdicts above compare with simulation.")
     fig = F.from_plot("fig-df", lc, "Describing function: −1/N(A) of the motor saturation against the sampled loop "
-                      "L(e^{jωT}); intersections are predicted limit cycles.", u)
+                      "L(e^(jωT)); intersections are predicted limit cycles.", u)
     return Section("describing", "Describing functions and limit cycles", "", [t], figures=[fig])
 
 
@@ -240,7 +240,8 @@ def zwidth_section(study: Study) -> Section:
             note += (" Squares ring the points where they disagree: they lie next to a boundary, where the "
                      "decay or growth is so slow that one simulated second does not settle it (a run counts as "
                      "stable only if the oscillation in contact falls below two encoder counts), and where "
-                     "encoder quantization and motor saturation, which the linear analysis leaves out, matter.")
+                     f"encoder quantization, motor saturation{' and Coulomb friction' if study.spec.device.coulomb > 0 else ''}, "
+                     "which the linear analysis leaves out, matter.")
     figs.append(F.kb_plane_figure(kb.region, kb.passive_B, kb.passive_K, kb.points,
                                   "The (K, B) plane, the Z-width in Colgate & Brown's (1994) sense (the walls a device "
                                   "renders passively): Colgate–Schenkel passivity boundary, exact stability boundary "
@@ -270,8 +271,9 @@ def paper_section(study: Study) -> Section | None:
         figs.append(F.fig8_figure(res.t, m, smooth, res.member_events(0),
                                   f"{_experiment(study, name, '8')}: active spring with energy bounding: the events "
                                   f"(a mark for each), reference, motor and brake {u.effort}s, the motor's energy "
-                                  f"observer, S(u) and α(u). Where the controller switches every few samples, the "
-                                  f"thick lines are 5 ms means (the fraction of time on) over the thin raw signal.",
+                                  f"observer, S(u) and α(u). The motor and brake {u.effort}s and S(u) are drawn as 5 ms "
+                                  f"means: where the controller switches every few samples (the dense marks of the "
+                                  f"event strip), S(u) reads as the fraction of time the motor is on.",
                                   u))
     for ctrl in (EnergyStiffnessBounding, StiffnessBounding):
         hit = study.run(ctrl, UnilateralWall)

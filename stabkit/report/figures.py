@@ -113,17 +113,19 @@ def fig8_figure(t: np.ndarray, m: Mapping[str, np.ndarray], smooth: Mapping[str,
     """Paper Fig. 8: events, angle, torques, the observer, S(u) and alpha(u).
 
     ``smooth`` holds running means (over ``window`` seconds) of the fast-
-    switching signals (``S``, ``tau_m``, ``tau_b_signed``): drawn thick over
-    the thin raw signal, they show the fraction of time on instead of a
-    solid block of toggles.
+    switching signals (``S``, ``tau_m``, ``tau_b_signed``): where the
+    controller toggles every few samples they show the fraction of time on,
+    not a solid block of toggles.
     """
     fig, axes = new_figure(8.6, 5, 1, sharex=True, height_ratios=(0.9, 1.4, 1.6, 1.2, 1.4))
     ev = axes[0]
     kinds = [(k, lab) for k, lab in FIG8_EVENTS if any(name == k for _, name in events)]
-    for row, (kind, _lab) in enumerate(kinds):
+    labels = []
+    for row, (kind, lab) in enumerate(kinds):
         ts = [tt for tt, name in events if name == kind]
-        ev.plot(ts, np.full(len(ts), row), "|", ms=9, mew=1.2, color="0.2")
-    ev.set_yticks(range(len(kinds)), [lab for _, lab in kinds])
+        ev.plot(ts, np.full(len(ts), row), "|", ms=8, mew=0.5, color="0.15")
+        labels.append(f"{lab} (×{len(ts)})" if len(ts) > 1 else lab)
+    ev.set_yticks(range(len(kinds)), labels)
     ev.set_ylim(len(kinds) - 0.5, -0.5)
     ev.set_title("events (one mark per occurrence)", loc="left")
     ev.grid(True, axis="x", alpha=0.3)
@@ -133,19 +135,16 @@ def fig8_figure(t: np.ndarray, m: Mapping[str, np.ndarray], smooth: Mapping[str,
     ax.set_ylabel("angle [rad]")
     ax = axes[2]
     ax.plot(t, m["tau_h"], color="k", lw=1.0, label=r"reference $\tau_h$")
-    ax.plot(t, m["tau_m"], color="#1f78b4", lw=0.4, alpha=0.45)
-    ax.plot(t, smooth["tau_m"], color="#1f78b4", lw=1.4, label=r"motor $\tau_m$ (5 ms mean; thin: raw)")
-    ax.plot(t, _signed_brake(m), color="#e66101", lw=0.4, alpha=0.45)
-    ax.plot(t, smooth["tau_b_signed"], color="#e66101", lw=1.4, label=r"brake $\tau_b$, signed (5 ms mean; thin: raw)")
+    ax.plot(t, smooth["tau_m"], color="#1f78b4", lw=1.3, label=r"motor $\tau_m$")
+    ax.plot(t, smooth["tau_b_signed"], color="#e66101", lw=1.3, label=r"brake $\tau_b$ (signed)")
     ax.set_ylabel("torque [N m]")
     ax = axes[3]
-    ax.plot(t, m["E"] * 1e3, color="#6a3d9a", lw=1.2, label="motor energy observer E")
+    ax.plot(t, m["E"] * 1e3, color="#6a3d9a", lw=1.2, label="observer E")
     ax.axhline(0, color="0.5", lw=0.8)
     ax.set_ylabel("E [mJ]")
     ax = axes[4]
-    ax.plot(t, m["S"], color="#1f78b4", lw=0.4, alpha=0.45)
-    ax.plot(t, smooth["S"], color="#1f78b4", lw=1.4, label="S(u) (eq. 10–11): 5 ms mean = fraction on; thin: raw")
-    ax.plot(t, m["alpha"], color="#33a02c", lw=1.2, ls="--", label="α(u) (eq. 12)")
+    ax.plot(t, smooth["S"], color="#1f78b4", lw=1.3, label="S(u), eq. 10–11")
+    ax.plot(t, m["alpha"], color="#33a02c", lw=1.2, ls="--", label="α(u), eq. 12")
     ax.set_ylim(-0.05, 1.1)
     ax.set_ylabel("ratio")
     ax.set_xlabel("time [s]")
