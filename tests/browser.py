@@ -244,6 +244,13 @@ class PageReport:
         Scroll width and height of the document in CSS pixels.
     elapsed : float
         Wall time of the inspection, in seconds (load + measure + screenshot).
+    headline_in_first_viewport : bool
+        A visible ``section.headline`` starts within the first viewport.
+    svg_text_overlaps : list of str
+        Pairs of text boxes (matplotlib ``text_*`` groups) of one figure's
+        SVG that overlap by more than a pixel each way.
+    legends_on_data : list of str
+        Legends (``legend_*``) lying on their axes' plotting area.
     """
 
     url: str
@@ -260,6 +267,13 @@ class PageReport:
     viewport: tuple[int, int]
     page_size: tuple[int, int]
     elapsed: float
+    headline_in_first_viewport: bool = False
+    svg_text_overlaps: list[str] = dataclasses.field(default_factory=list)
+    legends_on_data: list[str] = dataclasses.field(default_factory=list)
+
+    def graphic_widths(self) -> dict[str, float]:
+        """Rendered width of each figure's graphic (``"<figure id> svg"``)."""
+        return {b.id: b.width for b in self.figures if " " in b.id}
 
     def zero_size(self) -> list[str]:
         """Ids of figures or graphics whose rendered width or height is 0."""
@@ -370,8 +384,39 @@ _MEASURE_JS = r"""
       : t.rows.length - (t.tHead ? t.tHead.rows.length : 0);
     table = {x: x, y: y, w: r.width, h: r.height, shown: shown(t), rows: body};
   }
+  // The headline box (what the device renders), if the page has one.
+  let headline = null;
+  const hb = document.querySelector('section.headline');
+  if (hb && shown(hb)) {
+    const r = hb.getBoundingClientRect();
+    headline = {y: r.top + window.scrollY, h: r.height};
+  }
+  // Inside each figure's SVG (matplotlib's ids): text boxes that overlap
+  // each other, and legends that lie on an axes' plotting area.
+  const boxOf = (el) => el.getBoundingClientRect();
+  const cross = (a, b) => Math.min(a.right, b.right) - Math.max(a.left, b.left) > 1 &&
+                          Math.min(a.bottom, b.bottom) - Math.max(a.top, b.top) > 1;
+  const overlaps = [], onData = [];
+  document.querySelectorAll('figure').forEach((f, i) => {
+    const fid = f.id || `figure[${i}]`;
+    const svg = f.querySelector('svg');
+    if (!svg) return;
+    const texts = Array.from(svg.querySelectorAll('g[id^="text_"]'))
+      .map((g) => [g.id, boxOf(g)]).filter(([, r]) => r.width > 0 && r.height > 0);
+    for (let a = 0; a < texts.length; a++)
+      for (let c = a + 1; c < texts.length; c++)
+        if (cross(texts[a][1], texts[c][1])) overlaps.push(`${fid}: ${texts[a][0]} / ${texts[c][0]}`);
+    svg.querySelectorAll('g[id^="axes_"]').forEach((ax) => {
+      const bg = ax.querySelector(':scope > g[id^="patch_"]');
+      if (!bg) return;
+      const area = boxOf(bg);
+      ax.querySelectorAll('g[id^="legend_"]').forEach((lg) => {
+        if (cross(boxOf(lg), area)) onData.push(`${fid}: ${lg.id} on ${ax.id}`);
+      });
+    });
+  });
   return {figures: figures, ids: ids, bare: bare, table: table, pageW: pageW, pageH: pageH,
-          title: document.title};
+          title: document.title, headline: headline, overlaps: overlaps, onData: onData};
 }
 """
 
@@ -433,8 +478,13 @@ class HeadlessChromium:
         screenshot_path: str | os.PathLike[str],
         width: int = 1280,
         height: int = VIEWPORT_HEIGHT,
+        viewport_screenshot_path: str | os.PathLike[str] | None = None,
     ) -> PageReport:
-        """Open ``html_path`` and report what it looks like; see :func:`inspect_page`."""
+        """Open ``html_path`` and report what it looks like; see :func:`inspect_page`.
+
+        ``viewport_screenshot_path``, if given, also receives a PNG of the
+        first viewport (what a reader sees before scrolling).
+        """
         if self._browser is None:
             raise RuntimeError("browser is closed")
         t0 = time.perf_counter()
@@ -503,6 +553,8 @@ class HeadlessChromium:
             page.evaluate(_SETTLE_JS)
             m = page.evaluate(_MEASURE_JS)
             page.screenshot(path=str(shot), full_page=True)
+            if viewport_screenshot_path is not None:
+                page.screenshot(path=str(viewport_screenshot_path), full_page=False)
         finally:
             context.close()
 
@@ -536,6 +588,9 @@ class HeadlessChromium:
             viewport=(int(width), int(height)),
             page_size=(page_w, page_h),
             elapsed=time.perf_counter() - t0,
+            headline_in_first_viewport=bool(m["headline"] is not None and m["headline"]["y"] < height),
+            svg_text_overlaps=[str(x) for x in m["overlaps"]],
+            legends_on_data=[str(x) for x in m["onData"]],
         )
 
 

@@ -43,15 +43,45 @@ class _Tags(HTMLParser):
         self.tags.append((tag, dict(attrs)))
 
 
-def test_default_report_in_a_browser(default_report, chromium):
-    rep = chromium.inspect(default_report, browser.artifact_path("report-rossa2013.png"))
+def _reads_well(rep, min_figures):
     assert rep.console_errors == []
     assert rep.external_requests == []
-    assert rep.verdict_table_visible and rep.verdict_table_in_first_viewport
-    assert rep.n_figures() >= 6
+    assert rep.headline_in_first_viewport  # what the device renders, before scrolling
+    assert rep.verdict_table_visible
+    assert rep.n_figures() >= min_figures
     assert rep.zero_size() == []
     assert rep.page_size[0] <= 1280  # nothing forces horizontal scrolling
-    rep.assert_ok(min_figures=6)
+    assert rep.svg_text_overlaps == []  # no label printed over another
+    assert rep.legends_on_data == []  # every legend outside the plotting area
+    widths = set(rep.graphic_widths().values())
+    assert len(widths) == 1, rep.graphic_widths()  # one rendered width for every figure
+    rep.assert_ok(min_figures=min_figures)
+
+
+def _one_font_scale(html):
+    """Every SVG has the same viewBox width: at one rendered width, one font scale."""
+    widths = {float(w) for w in re.findall(r'<svg[^>]*viewBox="0 0 ([0-9.]+) [0-9.]+"', html)}
+    assert len(widths) == 1, widths
+
+
+def test_default_report_in_a_browser(default_report, chromium):
+    rep = chromium.inspect(default_report, browser.artifact_path("report-rossa2013.png"),
+                           viewport_screenshot_path=browser.artifact_path("report-rossa2013-first-viewport.png"))
+    _reads_well(rep, 6)
+    _one_font_scale(default_report.read_text())
+
+
+def test_other_device_report_in_a_browser(tmp_path, chromium):
+    """A device unlike the bench (linear, 1 kHz, delay 1, motor only): same checks, its own wording."""
+    out = tmp_path / "desktop1khz.html"
+    assert main(["report", str(ROOT / "analyses" / "desktop1khz.toml"), "-o", str(out), "--quiet"]) == 0
+    rep = chromium.inspect(out, browser.artifact_path("report-desktop1khz.png"),
+                           viewport_screenshot_path=browser.artifact_path("report-desktop1khz-first-viewport.png"))
+    _reads_well(rep, 4)
+    html = out.read_text()
+    _one_font_scale(html)
+    assert "the paper's Fig." not in html and "Paper Fig." not in html  # not the paper's experiment
+    assert "with the brake as damper" in html and "no [brake]" in html  # said, not silently left out
 
 
 def test_default_report_is_self_contained_and_complete(default_report):
@@ -68,7 +98,8 @@ def test_default_report_is_self_contained_and_complete(default_report):
     for needle in ("Verdicts", "Analytic bounds", "Nyquist regions", "Z-width", "Fig. 8", "Fig. 9",
                    "SHA-256", "numpy", "kg m²", "N m/rad", "ASSUMPTION"):
         assert needle in html, needle
-    assert html.index("id=\"verdicts\"") < html.index("id=\"device\"")  # verdicts first
+    assert html.index("id=\"headline\"") < html.index("id=\"verdicts\"") < html.index("id=\"device\"")
+    assert "After the paper's Fig. 8" in html and "After the paper's Fig. 9" in html  # the bench is the paper's
     assert "NOT confirmed" not in html
     spec = load_spec()
     assert spec.sha256 in html

@@ -1,0 +1,61 @@
+"""Units of the axis: ``axis = "linear"`` in a spec, and every report label in m, N, N/m, N s/m, kg."""
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from stabkit.errors import SpecError
+from stabkit.report.units import Units
+from stabkit.spec import load_default, parse_spec
+
+SMALL = "[device]\nJ = 0.1\nb = 0.5\nT = 1e-3\n[motor]\ntau_max = 4.0\n"
+
+
+def test_axis_defaults_to_rotary_and_accepts_linear():
+    assert parse_spec(SMALL).axis == "rotary"
+    assert load_default().axis == "rotary"
+    assert parse_spec('axis = "linear"\n' + SMALL).axis == "linear"
+    assert parse_spec('axis = "rotary"\n' + SMALL).axis == "rotary"
+
+
+@pytest.mark.parametrize("value", ['"angular"', '"Linear"', "1", "true", '["linear"]'])
+def test_axis_other_values_are_a_spec_error(value):
+    with pytest.raises(SpecError) as e:
+        parse_spec(f"axis = {value}\n" + SMALL, source="knob.toml")
+    msg = str(e.value)
+    assert "knob.toml" in msg and "'axis' must be one of 'rotary', 'linear'" in msg
+
+
+def test_linear_units_replace_every_rotary_unit():
+    u = Units("linear")
+    assert (u.position, u.torque, u.stiffness, u.damping, u.inertia, u.velocity) == ("m", "N", "N/m", "N s/m", "kg", "m/s")
+    text = u.text("K = 3 N m/rad, B = 2 N m s/rad, J = 1 kg m², tau 4 N m at 0.1 rad; torque against angle")
+    assert text == "K = 3 N/m, B = 2 N s/m, J = 1 kg, tau 4 N at 0.1 m; force against position"
+    assert u.text("lost at 40 rad/s") == "lost at 40 rad/s"  # an angular frequency stays
+    r = Units()
+    assert r.text("3 N m/rad at 0.1 rad") == "3 N m/rad at 0.1 rad"
+
+
+def test_linear_report_shows_no_rotary_unit():
+    """The desktop device's report (analyses/desktop1khz.toml, axis = "linear") outside formulas and SVG paths."""
+    from pathlib import Path
+
+    from stabkit.report import make_report_html
+    from stabkit.spec import load_spec
+    from stabkit.validation.study import run_study
+
+    root = Path(__file__).resolve().parents[1]
+    spec = load_spec(root / "analyses" / "desktop1khz.toml")
+    assert spec.axis == "linear"
+    html = make_report_html(run_study(spec), date="2026-01-01 00:00 UTC")
+    # text a reader sees: drop SVG bodies (labels are paths, their <title> is the caption) and MathML
+    visible = re.sub(r"<svg.*?</svg>|<math.*?</math>|<style>.*?</style>", " ", html, flags=re.S)
+    for unit in (r"N m/rad", r"N m s/rad", r"kg m²", r"N m\b", r"\brad\b(?!/s)"):  # rad/s: angular frequency
+        hit = re.search(unit, visible)
+        assert hit is None, (unit, visible[max(0, hit.start() - 120):hit.end() + 40])
+    for unit in ("N/m", "N s/m", " kg", " m"):
+        assert unit in visible
+    # the figure titles (accessible captions) too
+    for title in re.findall(r"<title>(.*?)</title>", html, flags=re.S)[1:]:
+        assert not re.search(r"N m\b|\brad\b(?!/s)", title), title
