@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import re
 import sys
+from html import unescape
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -80,8 +81,9 @@ def test_other_device_report_in_a_browser(tmp_path, chromium):
     _reads_well(rep, 4)
     html = out.read_text()
     _one_font_scale(html)
-    assert "the paper's Fig." not in html and "Paper Fig." not in html  # not the paper's experiment
-    assert "with the brake as damper" in html and "no [brake]" in html  # said, not silently left out
+    text = unescape(html)
+    assert "the paper's Fig." not in text and "Paper Fig." not in text  # not the paper's experiment
+    assert "with the brake as damper" in text and "no [brake]" in text  # said, not silently left out
 
 
 def test_default_report_is_self_contained_and_complete(default_report):
@@ -99,7 +101,8 @@ def test_default_report_is_self_contained_and_complete(default_report):
                    "SHA-256", "numpy", "kg m²", "N m/rad", "ASSUMPTION"):
         assert needle in html, needle
     assert html.index("id=\"headline\"") < html.index("id=\"verdicts\"") < html.index("id=\"device\"")
-    assert "After the paper's Fig. 8" in html and "After the paper's Fig. 9" in html  # the bench is the paper's
+    text = unescape(html)
+    assert "After the paper's Fig. 8" in text and "After the paper's Fig. 9" in text  # the bench is the paper's
     assert "NOT confirmed" not in html
     spec = load_spec()
     assert spec.sha256 in html

@@ -35,7 +35,7 @@ def test_checks_a_device_lacks_are_listed_not_applicable():
     bench = [v.name for v in not_applicable_verdicts(load_default())]
     assert bench == ["Coulomb-friction growth threshold"]  # the bench has everything but friction
     desk = {v.name: v.reason for v in not_applicable_verdicts(parse_spec(DESK.replace("delay = 1", "coulomb = 0.02")))}
-    assert any("Fig. 8" in n for n in desk) and any("Fig. 9" in n for n in desk)
+    assert "energy bounding on an active spring" in desk and "stiffness bounding on a unilateral wall" in desk
     assert all(r for r in desk.values())
     assert "quantization limit cycles" in desk  # no [encoder]
 

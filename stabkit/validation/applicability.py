@@ -36,9 +36,9 @@ def not_applicable_verdicts(spec: Spec) -> list[Verdict]:
     hybrid = spec.motor is not None and spec.brake is not None
     missing = "no [brake]" if spec.brake is None else "no [motor]" if spec.motor is None else ""
     if not hybrid or not _has(spec, (EnergyBounding,), ActiveSpring):
-        out.append(not_applicable("energy bounding on an active spring (the paper's Fig. 8)",
+        out.append(not_applicable("energy bounding on an active spring",
                                   missing or "no scenario runs energy bounding on an active spring"))
     if not hybrid or not _has(spec, (StiffnessBounding, EnergyStiffnessBounding), UnilateralWall):
-        out.append(not_applicable("stiffness bounding on a unilateral wall (the paper's Fig. 9)",
+        out.append(not_applicable("stiffness bounding on a unilateral wall",
                                   missing or "no scenario runs stiffness bounding on a unilateral wall"))
     return out
