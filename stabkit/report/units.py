@@ -12,6 +12,7 @@ import re
 
 # Longest first: "N m s/rad" before "N m/rad" before "N m".
 _LINEAR = (
+    (re.compile(r"rad/\(N m\)"), "m/N"),  # an admittance (Nyquist regions)
     (re.compile(r"N m s/rad"), "N s/m"),
     (re.compile(r"N m/rad"), "N/m"),
     (re.compile(r"kg m(?:²|\^2)"), "kg"),
