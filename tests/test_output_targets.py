@@ -124,10 +124,13 @@ class FifoReader(threading.Thread):
     def run(self):
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
+            # Look at the flag before the pipe: a select that timed out before the writer came says
+            # nothing about data written since (this thread may run again only after finish()).
+            done = self.writer_done.is_set()
             ready, _, _ = select.select([self.fd], [], [], 0.05)
             chunk = os.read(self.fd, 1 << 16) if ready else b""
             self.data += chunk
-            if not chunk and self.writer_done.is_set():
+            if not chunk and done:
                 break
         os.close(self.fd)
 
