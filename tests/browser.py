@@ -19,16 +19,13 @@ Requests to anything but ``file:`` URLs are aborted before they reach the
 network, so a report that references a CDN fails fast and deterministically
 instead of hanging on a sandboxed machine.
 
-Typical use in a test module (one browser launch per module)::
+Typical use in a test module, with the ``chromium`` fixture of ``conftest.py``
+(one browser launch per module) and the ``browser`` mark::
 
     import pytest
-    from browser import artifact_path, launch_browser
+    from browser import artifact_path
 
-    @pytest.fixture(scope="module")
-    def chromium():
-        with launch_browser() as b:
-            yield b
-
+    @pytest.mark.browser
     def test_report_renders(chromium, tmp_path):
         html = write_report(tmp_path)          # however the report is made
         rep = chromium.inspect(html, artifact_path("report.png"))

@@ -19,31 +19,21 @@ from __future__ import annotations
 import io
 import re
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import browser  # noqa: E402
-from browser import (  # noqa: E402
+import browser  # tests/browser.py, on pytest's pythonpath (pyproject.toml)
+from browser import (
     ARTIFACT_DIR,
     ChromiumNotFound,
     artifact_path,
     chromium_path,
     inspect_page,
-    launch_browser,
     require_chromium,
 )
-
-
-@pytest.fixture(scope="module")
-def chromium():
-    with launch_browser() as b:
-        yield b
 
 
 def _png_data_uri(w: int, h: int, rgb: tuple[float, float, float]) -> str:
@@ -134,6 +124,7 @@ def _write(tmp_path: Path, name: str, text: str) -> Path:
 # --------------------------------------------------------------------------
 # Locating the browser
 # --------------------------------------------------------------------------
+@pytest.mark.browser
 def test_chromium_found_and_matches_launched_version(chromium):
     exe = require_chromium()
     assert exe == chromium_path()
@@ -161,6 +152,7 @@ def test_missing_chromium_is_an_error_not_a_skip(monkeypatch, tmp_path):
     assert not issubclass(ChromiumNotFound, pytest.skip.Exception)
 
 
+@pytest.mark.browser
 def test_chromium_env_var_wins(monkeypatch, tmp_path):
     real = chromium_path()
     fake = tmp_path / "my-chromium"
@@ -182,6 +174,7 @@ def test_artifact_dir_is_repo_root_test_artifacts():
 # --------------------------------------------------------------------------
 # A good page
 # --------------------------------------------------------------------------
+@pytest.mark.browser
 def test_good_page_is_clean_with_css_sizes(chromium, tmp_path):
     html = _write(
         tmp_path, "good.html",
@@ -222,6 +215,7 @@ def test_good_page_is_clean_with_css_sizes(chromium, tmp_path):
     assert _count(img, (0, 255, 0)) == 20 * 10
 
 
+@pytest.mark.browser
 def test_width_parameter_sets_the_viewport(chromium, tmp_path):
     html = _write(
         tmp_path, "narrow.html",
@@ -243,6 +237,7 @@ def test_width_parameter_sets_the_viewport(chromium, tmp_path):
     assert rep.problems(require_verdicts=False) == []
 
 
+@pytest.mark.browser
 def test_inspect_page_launches_its_own_browser(tmp_path):
     html = _write(tmp_path, "own.html", GOOD.format(style=STYLE, png=_png_data_uri(20, 10, (0, 1, 0))))
     t0 = time.perf_counter()
@@ -256,6 +251,7 @@ def test_inspect_page_launches_its_own_browser(tmp_path):
 # --------------------------------------------------------------------------
 # A broken page: the harness must fail it
 # --------------------------------------------------------------------------
+@pytest.mark.browser
 def test_broken_page_is_flagged(chromium, tmp_path):
     html = _write(tmp_path, "broken.html", BROKEN.format(style=STYLE))
     shot = artifact_path("browser-harness-broken.png")
@@ -284,6 +280,7 @@ def test_broken_page_is_flagged(chromium, tmp_path):
     assert shot.is_file()            # the screenshot is saved even for a bad page
 
 
+@pytest.mark.browser
 def test_external_resources_are_recorded_and_blocked(chromium, tmp_path):
     (tmp_path / "sibling.css").write_text("body { color: #000; }")
     html = _write(
@@ -330,6 +327,7 @@ _TABLE = ("<table class='verdicts' style='{css}'><thead><tr><th>case</th></tr></
           "<tbody><tr><td>a</td></tr><tr><td>b</td></tr></tbody></table>")
 
 
+@pytest.mark.browser
 @pytest.mark.parametrize(
     "before, css, visible, first",
     [

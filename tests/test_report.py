@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import re
-import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -13,11 +12,11 @@ from stabkit.report import make_report_html
 from stabkit.spec import load_spec, parse_spec
 from stabkit.validation.study import run_study
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import browser  # noqa: E402  (tests/browser.py, the Chromium harness)
+import browser  # tests/browser.py, the Chromium harness (on pytest's pythonpath)
+from devices import SMALL_DEVICE_TOML
 
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = "[device]\nJ = 2e-4\nb = 4e-3\nT = 5e-4\n[motor]\ntau_max = 0.5\n[encoder]\ncounts_per_rev = 4000\n"
+SMALL = SMALL_DEVICE_TOML + "[motor]\ntau_max = 0.5\n[encoder]\ncounts_per_rev = 4000\n"
 
 
 @pytest.fixture(scope="module")
@@ -26,12 +25,6 @@ def default_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "rossa2013.html"
     assert main(["report", "-o", str(out), "--quiet"]) == 0
     return out
-
-
-@pytest.fixture(scope="module")
-def chromium():
-    with browser.launch_browser() as b:
-        yield b
 
 
 class _Tags(HTMLParser):
@@ -43,6 +36,7 @@ class _Tags(HTMLParser):
         self.tags.append((tag, dict(attrs)))
 
 
+@pytest.mark.browser
 def test_default_report_in_a_browser(default_report, chromium):
     rep = chromium.inspect(default_report, browser.artifact_path("report-rossa2013.png"))
     assert rep.console_errors == []
