@@ -17,7 +17,10 @@ from stabkit.analysis.quantization import quantization_bound, quantization_K_max
 from stabkit.analysis.transfer import wall_tf
 from stabkit.errors import InputError
 
-b, T = 2.5e-3, 2e-4  # default bench (analyses/rossa2013.toml)
+from devices import BENCH, BRAKE, ENCODER
+
+b, T = BENCH.b, BENCH.T
+COUNTS = ENCODER.counts_per_rev  # 500 ppr x4
 
 
 def brute_sup_spring(K, T, d, n=200_000):
@@ -59,18 +62,18 @@ def test_motor_K_max_with_brake_is_tight(d):
 
 def test_brake_damping_result_paper_numbers():
     # paper sec. 5: K = 85 N m/rad obstacle, k_lim = 25 N m/rad; brake 2 N m (Lord RD-2078)
-    r = brake_damping(85.0, b, T, brake_tau_max=2.0)
+    r = brake_damping(85.0, b, T, brake_tau_max=BRAKE.tau_max)
     assert r.K_max_motor_alone == pytest.approx(25.0)
-    assert r.B_brake_min == pytest.approx(85.0 * 2e-4 / 2 - 2.5e-3)  # 6e-3 N m s/rad
-    assert r.omega_max == pytest.approx(2.0 / 6e-3)
+    assert r.B_brake_min == pytest.approx(85.0 * T / 2 - b)  # 6e-3 N m s/rad
+    assert r.omega_max == pytest.approx(BRAKE.tau_max / 6e-3)
     assert r.passive is None and r.B_brake is None
-    r2 = brake_damping(85.0, b, T, B_brake=6e-3, brake_tau_max=2.0)
+    r2 = brake_damping(85.0, b, T, B_brake=6e-3, brake_tau_max=BRAKE.tau_max)
     assert r2.passive is True
     assert r2.K_max_with_brake == pytest.approx(85.0)
-    assert r2.omega_max == pytest.approx(2.0 / 6e-3)
+    assert r2.omega_max == pytest.approx(BRAKE.tau_max / 6e-3)
     r3 = brake_damping(85.0, b, T, B_brake=5e-3)
     assert r3.passive is False and r3.omega_max is None
-    assert brake_damping(10.0, b, T, brake_tau_max=2.0).omega_max == math.inf
+    assert brake_damping(10.0, b, T, brake_tau_max=BRAKE.tau_max).omega_max == math.inf
     d = r2.as_dict()
     assert d["B_brake_min"] == r2.B_brake_min and d["delay"] == 0
 
@@ -93,31 +96,31 @@ def test_brake_bad_input():
 # quantization (Abbott & Okamura 2005)
 # ---------------------------------------------------------------------------
 def test_quantization_hand_numbers():
-    delta = 2 * math.pi / 2000  # 500 ppr x4
-    r = quantization_bound(b, T, coulomb=0.02, counts_per_rev=2000)
+    delta = 2 * math.pi / COUNTS
+    r = quantization_bound(b, T, coulomb=0.02, counts_per_rev=COUNTS)
     assert r.Delta == pytest.approx(3.14159265e-3, rel=1e-8)
     assert r.k_lim == pytest.approx(25.0)
     assert r.quantization_K_max == pytest.approx(40.0 / math.pi)  # 2 * 0.02 / (pi/1000) = 12.73
     assert r.K_max == pytest.approx(40.0 / math.pi) and r.limiting == "quantization"
     assert r.coulomb_needed == pytest.approx(25.0 * delta / 2)  # 0.0393 N m
-    r = quantization_bound(b, T, coulomb=0.05, counts_per_rev=2000)
+    r = quantization_bound(b, T, coulomb=0.05, counts_per_rev=COUNTS)
     assert r.quantization_K_max == pytest.approx(100.0 / math.pi)  # 31.8 > 25
     assert r.K_max == pytest.approx(25.0) and r.limiting == "sampling"
-    assert quantization_K_max(0.05, 2000) == pytest.approx(100.0 / math.pi)
+    assert quantization_K_max(0.05, COUNTS) == pytest.approx(100.0 / math.pi)
 
 
 def test_quantization_edge_cases():
-    r = quantization_bound(b, T, coulomb=0.0, counts_per_rev=2000)
+    r = quantization_bound(b, T, coulomb=0.0, counts_per_rev=COUNTS)
     assert r.quantization_K_max == 0.0 and r.K_max == 0.0 and not r.passive_possible
     r = quantization_bound(b, T, coulomb=0.0, counts_per_rev=None)
     assert r.quantization_K_max == math.inf and r.K_max == pytest.approx(25.0)
     assert r.Delta is None and r.limiting == "sampling" and r.passive_possible
-    r = quantization_bound(b, T, coulomb=1.0, counts_per_rev=2000, B=1e-3)
+    r = quantization_bound(b, T, coulomb=1.0, counts_per_rev=COUNTS, B=1e-3)
     assert r.k_lim == pytest.approx(2 * (b - 1e-3) / T)
-    r = quantization_bound(b, T, coulomb=1.0, counts_per_rev=2000, B=-3e-3)
+    r = quantization_bound(b, T, coulomb=1.0, counts_per_rev=COUNTS, B=-3e-3)
     assert r.k_lim == 0.0 and not r.passive_possible
     with pytest.raises(InputError) as e:
-        quantization_bound(b, T, coulomb=-1.0, counts_per_rev=2000)
+        quantization_bound(b, T, coulomb=-1.0, counts_per_rev=COUNTS)
     assert e.value.field == "coulomb"
     with pytest.raises(InputError) as e:
         quantization_bound(b, T, coulomb=0.1, counts_per_rev=0)
@@ -143,7 +146,7 @@ def quantized_cycle_energy(K, f_c, delta, b, T, amp_frac=0.2, cycles=200):
 
 @pytest.mark.parametrize("f_c", [0.005, 0.02, 0.1])
 def test_quantization_bound_by_energy(f_c):
-    r = quantization_bound(0.0, T, coulomb=f_c, counts_per_rev=2000)
+    r = quantization_bound(0.0, T, coulomb=f_c, counts_per_rev=COUNTS)
     # b = 0 isolates the quantization mode (viscous term would only add dissipation)
     Kq = r.quantization_K_max
     delta = r.Delta
@@ -152,10 +155,7 @@ def test_quantization_bound_by_energy(f_c):
 
 
 def test_quantization_plot_and_brake_plot_run():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    ax = quantization_bound(b, T, coulomb=0.02, counts_per_rev=2000).plot()
+    ax = quantization_bound(b, T, coulomb=0.02, counts_per_rev=COUNTS).plot()
     assert ax.get_xlabel()
     ax = brake_damping(85.0, b, T, B_brake=6e-3).plot()
     assert ax.get_xlabel()

@@ -1,11 +1,10 @@
-"""`stabkit bounds`: the CLI contract of issue #2, checked against independent numbers."""
+"""`stabkit bounds`: the CLI contract (README, "Command line: `stabkit bounds`"), checked against independent numbers."""
 from __future__ import annotations
 
 import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import control
 import numpy as np
@@ -13,7 +12,9 @@ import pytest
 
 from stabkit.cli.main import main
 
-ROOT = Path(__file__).resolve().parents[1]
+from devices import ANALYSES, BENCH, DESKTOP, DESKTOP_SPEC, SMALL_DEVICE_TOML
+
+J, b, T = BENCH.J, BENCH.b, BENCH.T  # what `stabkit bounds` runs on without a spec
 KEYS = {"k_lim", "passive_K_max", "stable_K_max", "b_min", "brake_damping_min", "quantization_K_max"}
 
 
@@ -55,47 +56,49 @@ def test_default_bench_keys_and_values(capsys):
     assert out["passive_K_max"] == pytest.approx(25.0, rel=1e-9)  # eq. (1) with B = 0
     assert out["b_min"] is None and out["brake_damping_min"] is None  # need --K
     assert out["quantization_K_max"] is None  # the bench has no Coulomb friction
-    ref = control_K_max(1e-4, 2.5e-3, 2e-4, 0.0, 0, hi=60.0)
+    ref = control_K_max(J, b, T, 0.0, 0, hi=60.0)
     assert out["stable_K_max"] == pytest.approx(ref, rel=1e-6)
 
 
 def test_paper_wall_K85_needs_brake_damping(capsys):
     out = run_json(capsys, "--K", "85")
     # b + B_brake > TK/2 (paper sec. 2): TK/2 = 8.5e-3, b = 2.5e-3 -> 6e-3
-    assert out["brake_damping_min"] == pytest.approx(2e-4 * 85 / 2 - 2.5e-3, rel=1e-12)
-    assert out["b_min"] == pytest.approx(brute_b_min(85, 0, 2e-4, 0), rel=1e-6)
+    assert out["brake_damping_min"] == pytest.approx(T * 85 / 2 - b, rel=1e-12)
+    assert out["b_min"] == pytest.approx(brute_b_min(85, 0, T, 0), rel=1e-6)
 
 
-@pytest.mark.parametrize("B, d", [(2.5e-3, 0), (-1e-3, 0), (1e-3, 1), (0.0, 2), (-5e-4, 3)])
+@pytest.mark.parametrize("B, d", [(b, 0), (-1e-3, 0), (1e-3, 1), (0.0, 2), (-5e-4, 3)])
 def test_flags_override_and_match_independent_numbers(capsys, B, d):
     out = run_json(capsys, "--B", str(B), "--delay", str(d), "--K", "10")
-    ref = control_K_max(1e-4, 2.5e-3, 2e-4, B, d, hi=200.0)
+    ref = control_K_max(J, b, T, B, d, hi=200.0)
     assert out["stable_K_max"] == pytest.approx(ref, rel=1e-6)
-    assert out["b_min"] == pytest.approx(brute_b_min(10, B, 2e-4, d), rel=1e-6)
+    assert out["b_min"] == pytest.approx(brute_b_min(10, B, T, d), rel=1e-6)
     K_p = out["passive_K_max"]
     if K_p is None:  # no passive K: even K = 0 violates the bound
-        assert brute_b_min(0.0, B, 2e-4, d) > 2.5e-3
+        assert brute_b_min(0.0, B, T, d) > b
     else:
         above = max(1.001 * K_p, K_p + 1e-3)  # K_p may be exactly 0 (|B| = b)
-        assert brute_b_min(0.999 * K_p, B, 2e-4, d) <= 2.5e-3 * (1 + 1e-9) and brute_b_min(above, B, 2e-4, d) > 2.5e-3
+        assert brute_b_min(0.999 * K_p, B, T, d) <= b * (1 + 1e-9) and brute_b_min(above, B, T, d) > b
 
 
 def test_second_spec_and_quantization(capsys):
-    out = run_json(capsys, str(ROOT / "analyses" / "desktop1khz.toml"))
+    out = run_json(capsys, str(ANALYSES / "desktop1khz.toml"))
     assert out["k_lim"] == pytest.approx(1000.0)
-    assert out["quantization_K_max"] == pytest.approx(2 * 0.02 / 1e-5)  # Abbott-Okamura 2 f_c / Delta
-    assert out["passive_K_max"] == pytest.approx(2 * 0.5 / (3 * 1e-3), rel=1e-9)  # d = 1: 2b/(3T)
+    Delta = DESKTOP_SPEC.encoder.resolution
+    assert out["quantization_K_max"] == pytest.approx(2 * DESKTOP.coulomb / Delta)  # Abbott-Okamura 2 f_c / Delta
+    assert DESKTOP.delay == 1
+    assert out["passive_K_max"] == pytest.approx(2 * DESKTOP.b / (3 * DESKTOP.T), rel=1e-9)  # d = 1: 2b/(3T)
     out = run_json(capsys, "--coulomb", "0.01", "--counts-per-rev", "1000")
     assert out["quantization_K_max"] == pytest.approx(2 * 0.01 / (2 * math.pi / 1000))
 
 
 def test_arbitrary_tf(capsys):
     # A spring K = 20 behind a first-order low-pass (pole 0.5): H = 20 * 0.5 z / (z - 0.5)
-    out = run_json(capsys, "--tf", "10,0", "1,-0.5", "--T", "2e-4", "--b", "2.5e-3")
-    assert out["b_min"] == pytest.approx(_brute_tf([10, 0], [1, -0.5], 2e-4), rel=1e-6)
-    assert out["passive"] is (out["b_min"] <= 2.5e-3)
-    out = run_json(capsys, "--tf", "40", "1", "--T", "2e-4", "--b", "2.5e-3")
-    assert out["passive"] is False and out["b_min"] == pytest.approx(40 * 2e-4 / 2)
+    out = run_json(capsys, "--tf", "10,0", "1,-0.5", "--T", str(T), "--b", str(b))
+    assert out["b_min"] == pytest.approx(_brute_tf([10, 0], [1, -0.5], T), rel=1e-6)
+    assert out["passive"] is (out["b_min"] <= b)
+    out = run_json(capsys, "--tf", "40", "1", "--T", str(T), "--b", str(b))
+    assert out["passive"] is False and out["b_min"] == pytest.approx(40 * T / 2)
 
 
 def _brute_tf(num, den, T):
@@ -140,7 +143,7 @@ def test_bad_input_one_line_exit_2(capsys, argv, needle):
 
 def test_bad_spec_file_through_the_real_command(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text("[device]\nJ = 1e-4\nb = 2.5e-3\nT = 2e-4\nfoo = 1\n")
+    bad.write_text(SMALL_DEVICE_TOML + "foo = 1\n")
     p = subprocess.run([sys.executable, "-m", "stabkit", "bounds", str(bad)], capture_output=True, text=True)
     assert p.returncode == 2 and p.stdout == ""
     assert p.stderr.strip() == f"error: {bad}: [device]: unknown field 'foo' (expected one of: J, b, T, delay, coulomb)"
@@ -150,5 +153,5 @@ def test_bad_spec_file_through_the_real_command(tmp_path):
 def test_brake_damping_makes_the_wall_passive(capsys, K, B, d):
     """b + B_brake must reach the brute-force b_min of (K, B, d); 0 when b already suffices."""
     out = run_json(capsys, "--K", str(K), "--B", str(B), "--delay", str(d))
-    need = brute_b_min(K, B, 2e-4, d)
-    assert out["brake_damping_min"] == pytest.approx(max(0.0, need - 2.5e-3), rel=1e-6, abs=1e-12)
+    need = brute_b_min(K, B, T, d)
+    assert out["brake_damping_min"] == pytest.approx(max(0.0, need - b), rel=1e-6, abs=1e-12)

@@ -1,18 +1,15 @@
-"""`stabkit simulate` and `stabkit validate`: the CLI contract of the simulator issue."""
+"""`stabkit simulate` and `stabkit validate`: the CLI contract (README, "Simulation" and "Validation")."""
 from __future__ import annotations
 
 import csv
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from stabkit.cli.main import main
-from stabkit.spec import load_spec
 
-ROOT = Path(__file__).resolve().parents[1]
-BENCH = load_spec()
+from devices import ANALYSES, BENCH, BENCH_SPEC
 
 
 def run(capsys, *argv):
@@ -28,26 +25,26 @@ def test_simulate_stiffness_bounding_json(capsys):
     for key in ("stable", "passive", "min_motor_energy", "max_penetration", "events",
                 "motor_stiffness", "brake_stiffness", "total_stiffness"):
         assert key in d
-    env = BENCH.environments["wall-85"]
+    env = BENCH_SPEC.environments["wall-85"]
     # The spec's wall stiffness and the bench's k_lim = 2b/T (paper sec. 5.2): 85 = 25 + 60.
     assert d["total_stiffness"] == pytest.approx(env.K, rel=0.02)
-    assert d["motor_stiffness"] <= BENCH.device.k_lim * (1 + 1e-9)
-    assert d["brake_stiffness"] == pytest.approx(env.K - BENCH.device.k_lim, rel=0.05)
+    assert d["motor_stiffness"] <= BENCH_SPEC.device.k_lim * (1 + 1e-9)
+    assert d["brake_stiffness"] == pytest.approx(env.K - BENCH_SPEC.device.k_lim, rel=0.05)
     assert d["stable"] and d["passive"]
     names = [e["name"] for e in d["events"]]
     assert names.index("contact") < names.index("motor_saturated")
     # the penetration is where hand and wall torques balance: k_h (theta_d - theta) = K (theta - theta_w)
-    op = BENCH.operators["hand-push-wall"]
+    op = BENCH_SPEC.operators["hand-push-wall"]
     k_h, th_d = op.k_h, op.trajectory.theta_end
     x = (k_h * (th_d - env.theta_w)) / (k_h + env.K)
-    assert d["max_penetration"] == pytest.approx(x, abs=2 * BENCH.encoder.resolution)
+    assert d["max_penetration"] == pytest.approx(x, abs=2 * BENCH_SPEC.encoder.resolution)
 
 
 def test_simulate_motor_only_wall_is_not_stable(capsys):
     code, out, _ = run(capsys, "simulate", "--scenario", "motor-only-wall", "--json")
     d = json.loads(out)
     assert code == 0 and d["stable"] is False and d["sustained_oscillation"] is True
-    assert d["contact_oscillation_ptp"] > 2 * BENCH.encoder.resolution
+    assert d["contact_oscillation_ptp"] > 2 * BENCH_SPEC.encoder.resolution
 
 
 def test_simulate_csv_and_text(capsys, tmp_path):
@@ -57,9 +54,9 @@ def test_simulate_csv_and_text(capsys, tmp_path):
     assert "stable: True" in out and "passive" in out
     rows = list(csv.reader(f.open()))
     assert rows[0][:3] == ["t", "theta", "omega"]
-    assert len(rows) == 1 + round(0.05 / BENCH.device.T) + 1
+    assert len(rows) == 1 + round(0.05 / BENCH_SPEC.device.T) + 1
     t = np.array([float(r[0]) for r in rows[1:]])
-    assert np.allclose(np.diff(t), BENCH.device.T)
+    assert np.allclose(np.diff(t), BENCH_SPEC.device.T)
 
 
 @pytest.mark.parametrize(
@@ -69,7 +66,7 @@ def test_simulate_csv_and_text(capsys, tmp_path):
         (["simulate", "--scenario", "virtual-wall", "--duration", "-1"], "--duration: must be > 0"),
         (["simulate", "--scenario", "virtual-wall", "--duration", "1e6"], "GiB"),
         (["simulate"], "the following arguments are required: --scenario"),
-        (["simulate", str(ROOT / "analyses" / "desktop1khz.toml"), "--scenario", "energy-bounding"],
+        (["simulate", str(ANALYSES / "desktop1khz.toml"), "--scenario", "energy-bounding"],
          "expected one of: virtual-wall"),
     ],
 )
@@ -91,7 +88,7 @@ def test_simulate_csv_unwritable_leaves_nothing(capsys, tmp_path):
 
 
 def test_bad_scenario_tables_name_table_and_field(tmp_path):
-    base = (ROOT / "analyses" / "desktop1khz.toml").read_text()
+    base = (ANALYSES / "desktop1khz.toml").read_text()
     cases = [
         ("[environments.spring-damper]", "[environments.spring-damper]\nfoo = 1", "[environments.spring-damper]: unknown field 'foo'"),
         ('type = "motor-only"', 'type = "magic"', "[controllers.motor-only]: type: unknown type 'magic' (expected one of: motor-only"),
@@ -109,7 +106,7 @@ def test_bad_scenario_tables_name_table_and_field(tmp_path):
         assert needle in str(info.value), str(info.value)
 
 
-@pytest.mark.parametrize("spec", [None, ROOT / "analyses" / "desktop1khz.toml"])
+@pytest.mark.parametrize("spec", [None, ANALYSES / "desktop1khz.toml"])
 def test_validate_all_verdicts_agree(capsys, spec):
     argv = ["validate", "--json", "--quiet"] + ([str(spec)] if spec else [])
     code, out, err = run(capsys, *argv)
@@ -124,9 +121,8 @@ def test_validate_all_verdicts_agree(capsys, spec):
         assert "Fig. 8" in names and "Fig. 9" in names
 
 
-def test_validate_device_only_spec_and_a_failing_prediction(capsys, tmp_path, monkeypatch):
-    f = tmp_path / "dev.toml"
-    f.write_text("[device]\nJ = 2e-4\nb = 4e-3\nT = 5e-4\n")
+def test_validate_device_only_spec_and_a_failing_prediction(capsys, small_device_file, monkeypatch):
+    f = small_device_file
     import stabkit.validation.linear_checks as lc
 
     real = lc.stability_boundary
@@ -150,7 +146,7 @@ def test_validate_undamped_device(capsys, tmp_path):
     then see every scanned run grow, and B > 0 still has a finite, simulated limit."""
     import control
 
-    J, T = 1e-4, 2e-4
+    J, T = BENCH.J, BENCH.T
     G = control.c2d(control.tf([1.0], [J, 0.0, 0.0]), T, "zoh")
     for K in (0.5, 5.0, 50.0):
         assert np.max(np.abs(control.poles(control.feedback(G, K)))) > 1.0

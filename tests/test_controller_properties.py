@@ -42,7 +42,7 @@ deterministic test shows that the claim fails without it).
    test ``test_energy_stiffness_bounding_stiff_active_spring_regression`` in
    test_sim_controllers.py).
 
-3. Stiffness bounding (eq. 13, 14, division-free form of DESIGN.md): the
+3. Stiffness bounding (eq. 13, 14, division-free form of docs/conventions.md): the
    motor's torque never changes by more than ``k_lim |delta theta*|`` between
    samples, for any environment (walls up to 500 N m/rad), delay, encoder
    and filter. With energy and stiffness bounding the bound holds at every
@@ -50,9 +50,8 @@ deterministic test shows that the claim fails without it).
    would inject]: motor off) nor the release reset (tau_h = 0: tau_sb = 0)
    engaged or let go.
 
-The bench is the paper's: J = 1e-4 kg m^2, b = 2.5e-3 N m s/rad, T = 2e-4 s,
-2000 counts/rev, motor 0.302 N m, brake 2 N m; other members use random
-devices.
+The bench is the paper's (the embedded default spec, analyses/rossa2013.toml,
+read through tests/devices.py); other members use random devices.
 """
 import math
 
@@ -60,14 +59,15 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from stabkit.models.actuators import Brake, Device, Encoder, Motor
+from stabkit.models.actuators import Device, Encoder
 from stabkit.models.controllers import (EnergyBounding, EnergyStiffnessBounding, PowerSharing,
                                         StiffnessBounding)
 from stabkit.models.environment import ActiveSpring, LTIEnvironment, SpringDamperWall, UnilateralWall
 from stabkit.models.operator import ImpedanceOperator, NoOperator, PushRelease, Sinusoid
 from stabkit.simulation import simulate
 
-BENCH = dict(J=1e-4, b=2.5e-3, T=2e-4, tau_max=0.302, brake=2.0, counts=2000)
+from devices import BENCH, BRAKE, ENCODER, MOTOR
+
 N = 6            # members per simulate call
 DURATION = 0.3   # s of device time per run
 SETTINGS = dict(deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
@@ -91,10 +91,10 @@ def devices(draw):
     Either the paper's bench (all members) or random devices.
     """
     if draw(st.booleans()):
-        T = BENCH["T"]
-        m = dict(J=np.full(N, BENCH["J"]), b=np.full(N, BENCH["b"]),
-                 tau_max=np.full(N, BENCH["tau_max"]), brake_tau_max=np.full(N, BENCH["brake"]))
-        enc = draw(st.sampled_from([Encoder(BENCH["counts"]), None]))
+        T = BENCH.T
+        m = dict(J=np.full(N, BENCH.J), b=np.full(N, BENCH.b),
+                 tau_max=np.full(N, MOTOR.tau_max), brake_tau_max=np.full(N, BRAKE.tau_max))
+        enc = draw(st.sampled_from([ENCODER, None]))
         return T, m, enc
     T = draw(st.sampled_from([1e-4, 2e-4, 5e-4]))
     m = dict(J=draw(_arr(3e-5, 3e-4, log=True)), b=draw(_arr(1e-3, 1e-2, log=True)),
@@ -196,7 +196,7 @@ def test_power_sharing_passive_unilateral_wall_keeps_interface_passive(dev, data
     K = frac * 2.0 * (m["b"] - B) / T * (1 - 1e-9)
     coulomb = np.zeros(N) if enc is None else K * enc.resolution / 2 * data.draw(_arr(1.0, 1.5))
     op, hb = data.draw(hands(theta_w), label="hand")
-    res = simulate(Device(J=1e-4, b=2.5e-3, T=T), Motor(0.302), Brake(2.0), enc, op,
+    res = simulate(Device(J=BENCH.J, b=BENCH.b, T=T), MOTOR, BRAKE, enc, op,
                    UnilateralWall(K=1.0, theta_w=theta_w), PowerSharing(), DURATION, substeps=2,
                    batch=dict(m, K=K, B=B, coulomb=coulomb, **hb))
     _assert_passive(res)
@@ -236,7 +236,7 @@ def test_power_sharing_passive_lti_environment_keeps_interface_passive(dev, data
         env = LTIEnvironment((num, den), theta_w=theta_w)
         extra = {}
     b = bmin * data.draw(_arr(1.02, 3.0)) + 1e-5
-    res = simulate(Device(J=1e-4, b=2.5e-3, T=T, delay=d), Motor(0.302), Brake(2.0), None, op, env,
+    res = simulate(Device(J=BENCH.J, b=BENCH.b, T=T, delay=d), MOTOR, BRAKE, None, op, env,
                    PowerSharing(), DURATION, substeps=2, batch=dict(m, b=b, **extra, **hb))
     _assert_passive(res)
 
@@ -249,8 +249,7 @@ def test_power_sharing_is_not_passive_above_the_sampled_bound():
     The motor renders sat(tau_h) (restoring phase: S = 1) and its ZOH creates energy."""
     op = ImpedanceOperator(Sinusoid(0.02, 15.0, 0.11, -math.pi / 2), m_h=1e-5, b_h=0.0, k_h=20.0)
     K = np.array([20.0, 100.0, 200.0])
-    res = simulate(Device(**{k: BENCH[k] for k in ("J", "b", "T")}), Motor(BENCH["tau_max"]),
-                   Brake(BENCH["brake"]), None, op, UnilateralWall(K=20.0, theta_w=0.1), PowerSharing(),
+    res = simulate(BENCH, MOTOR, BRAKE, None, op, UnilateralWall(K=20.0, theta_w=0.1), PowerSharing(),
                    DURATION, substeps=2, batch={"K": K})
     port, scale = _port_energy(res)
     worst = port.min(axis=-1)
@@ -280,7 +279,7 @@ def active_spring_runs(draw, controller, stiff_first=False):
         k2[0] = k1[0] + k_lim[0] * draw(st.floats(1.5, 6.0))
     op, hb = draw(hands(theta_w, depth=(0.02, 0.5)))
     vf = draw(st.sampled_from([None, 50.0, 200.0]))
-    res = simulate(Device(J=1e-4, b=2.5e-3, T=T), Motor(0.302), Brake(2.0), enc, op,
+    res = simulate(Device(J=BENCH.J, b=BENCH.b, T=T), MOTOR, BRAKE, enc, op,
                    ActiveSpring(k1=1.0, k2=2.0, theta_w=theta_w), controller, DURATION, substeps=2,
                    velocity_filter_hz=vf, batch=dict(m, k1=k1, k2=k2, **hb))
     return res, m, T
@@ -339,7 +338,7 @@ def stiff_runs(draw, controller):
         k_lim = draw(_arr(0.0, 100.0))
         eb["k_lim"] = k_lim
     vf = draw(st.sampled_from([None, 100.0]))
-    res = simulate(Device(J=1e-4, b=2.5e-3, T=T, delay=d), Motor(0.302), Brake(2.0), enc, op, env,
+    res = simulate(Device(J=BENCH.J, b=BENCH.b, T=T, delay=d), MOTOR, BRAKE, enc, op, env,
                    controller, DURATION, substeps=2, velocity_filter_hz=vf, batch=dict(m, **eb, **hb))
     return res, k_lim, d
 

@@ -27,10 +27,13 @@ from stabkit.analysis.limit_cycles import (
 )
 from stabkit.errors import InputError
 
+from devices import BENCH, ENCODER, MOTOR
+
 NT = 2**16
 TT = (np.arange(NT) + 0.5) * (2 * np.pi / NT)  # midpoints: never exactly on a threshold
-J, b, T = 1e-4, 2.5e-3, 2e-4
-Q = 2 * np.pi / 2000
+J, b, T = BENCH.J, BENCH.b, BENCH.T
+Q = 2 * np.pi / ENCODER.counts_per_rev
+TAU = MOTOR.tau_max
 
 
 def fourier_N(y, A):
@@ -192,7 +195,7 @@ def test_discrete_tends_to_continuous_limit():
 
 
 def _bench_saturation_loop():
-    return wall_saturation_loop(J, b, T, K=40.0, tau_max=0.302)
+    return wall_saturation_loop(J, b, T, K=40.0, tau_max=TAU)
 
 
 def test_discrete_wall_vs_frd_and_python_control_bug():
@@ -205,14 +208,14 @@ def test_discrete_wall_vs_frd_and_python_control_bug():
     w = np.geomspace(1.0, np.pi / T * 0.999, 3000)
     resp = loop.system(np.exp(1j * w * T))
     frd = control.frd(resp, w, smooth=True)
-    F = control.saturation_nonlinearity(0.302)
+    F = control.saturation_nonlinearity(TAU)
     amps = np.geomspace(0.31, 30, 300)
     ref = control.describing_function_response(frd, F, amps, w, refine=False)
     (a_ref, w_ref), = ref.intersections
     assert np.isclose(c.omega, w_ref, rtol=1e-4)
     assert np.isclose(c.amplitude, a_ref, rtol=1e-3)
     # our solver on the same FRD agrees too
-    r2 = predict_limit_cycles(frd, "saturation", T=T, params={"limit": 0.302})
+    r2 = predict_limit_cycles(frd, "saturation", T=T, params={"limit": TAU})
     assert np.isclose(r2.cycles[0].omega, c.omega, rtol=1e-4)
     # (c) python-control 0.10.2 on the discrete system: wrong frequency (sin(wT) taken as w)
     with warnings.catch_warnings():
@@ -246,7 +249,7 @@ def test_harmonic_balance_residual_independent():
             elif loop.nonlinearity == "quantizer":
                 y = loop.params["q"] * np.round(x / loop.params["q"])
             else:
-                y = np.clip(x, -0.302, 0.302)
+                y = np.clip(x, -TAU, TAU)
             Nn = fourier_N(y, c.amplitude)
             assert abs(1 + Nn * L) < 2e-3
             assert np.isclose(c.frequency_hz, c.omega / (2 * np.pi))
@@ -298,9 +301,6 @@ def test_coulomb_cycle_and_complex_solver():
 
 
 def test_loop_models_and_plot():
-    import matplotlib
-
-    matplotlib.use("Agg")
     loop = wall_loop(J, b, T, 20.0)
     assert isinstance(loop, LoopModel)
     w = np.array([10.0, 100.0, 1000.0])

@@ -19,18 +19,17 @@ from stabkit.analysis.limit_cycles import (predict_limit_cycles, wall_coulomb_lo
                                            wall_saturation_loop)
 from stabkit.analysis.transfer import wall_tf
 from stabkit.errors import InputError
-from stabkit.models.actuators import Device, Encoder, Motor
-from stabkit.spec.loader import load_spec
+from stabkit.models.actuators import Device
 from stabkit.validation.limit_cycle_checks import (coulomb_limit_cycle_verdicts, coulomb_saturation_cycles,
                                                    measure_oscillation, python_control_discrete_cycles,
                                                    quantization_limit_cycle_verdicts,
                                                    saturation_limit_cycle_verdicts)
 from stabkit.validation.verdict import Verdict
 
-J, b, T = 1e-4, 2.5e-3, 2e-4
-BENCH = Device(J, b, T)
-MOTOR = Motor(0.302)
-Q = 2 * np.pi / 2000
+from devices import BENCH, ENCODER, MOTOR
+
+J, b, T = BENCH.J, BENCH.b, BENCH.T
+Q = 2 * np.pi / ENCODER.counts_per_rev
 NT = 2**14
 TT = (np.arange(NT) + 0.5) * (2 * np.pi / NT)
 
@@ -98,7 +97,7 @@ def test_measure_too_short_and_bad_input():
 
 # ------------------------------------------------------------------ combined harmonic balance
 def test_combined_balance_vs_fourier_projection():
-    K, fc, tm = 40.0, 0.003, 0.302
+    K, fc, tm = 40.0, 0.003, MOTOR.tau_max
     cycles = coulomb_saturation_cycles(J, b, T, K, coulomb=fc, tau_max=tm)
     assert [c.stable for c in cycles] == [False, True]
     hn, hd = wall_tf(K, 0.0, T, 0)
@@ -128,11 +127,11 @@ def test_combined_balance_vs_fourier_projection():
 
 
 def test_python_control_discrete_frequency_is_sin_wT():
-    loop = wall_saturation_loop(J, b, T, 40.0, tau_max=0.302)
+    loop = wall_saturation_loop(J, b, T, 40.0, tau_max=MOTOR.tau_max)
     (c,) = predict_limit_cycles(loop).cycles
     assert np.isclose(c.omega, phase_crossover(loop.system), rtol=1e-6)
     w = np.geomspace(1e-2, np.pi / T * 0.999, 1500)
-    pc = python_control_discrete_cycles(loop.system, control.saturation_nonlinearity(0.302),
+    pc = python_control_discrete_cycles(loop.system, control.saturation_nonlinearity(MOTOR.tau_max),
                                         np.geomspace(0.31, 30, 150), w, refine=False)
     assert len(pc) == 1
     a_pc, w_pc = pc[0]
@@ -149,7 +148,7 @@ def bench_saturation():
 
 @pytest.fixture(scope="module")
 def bench_quantization():
-    return quantization_limit_cycle_verdicts(BENCH, Encoder(2000), motor=MOTOR)
+    return quantization_limit_cycle_verdicts(BENCH, ENCODER, motor=MOTOR)
 
 
 @pytest.fixture(scope="module")
@@ -157,19 +156,14 @@ def bench_coulomb():
     return coulomb_limit_cycle_verdicts(BENCH, 40.0, 0.003, MOTOR)
 
 
-@pytest.fixture(scope="module")
-def desktop():
-    return load_spec("analyses/desktop1khz.toml")
-
-
 def test_bench_saturation_cycle(bench_saturation):
     check_rows(bench_saturation, 3)
     torque, pos, freq = bench_saturation
     assert torque.unit == "N m" and pos.unit == "rad" and freq.unit == "Hz"
-    loop = wall_saturation_loop(J, b, T, 40.0, tau_max=0.302)
+    loop = wall_saturation_loop(J, b, T, 40.0, tau_max=MOTOR.tau_max)
     assert np.isclose(2 * np.pi * freq.predicted, phase_crossover(loop.system), rtol=1e-6)
     # saturated: commanded amplitude above tau_max
-    assert torque.predicted > 0.302 and torque.measured > 0.302
+    assert torque.predicted > MOTOR.tau_max and torque.measured > MOTOR.tau_max
     assert "python-control" in freq.detail and "refine=False" in freq.detail
 
 
@@ -195,16 +189,16 @@ def test_bench_coulomb_threshold_and_stable_cycle(bench_coulomb):
     assert f_thr.predicted > f_s.predicted  # friction's phase lead raises the threshold cycle's frequency
 
 
-def test_desktop_spec_coulomb_saturation_encoder(desktop):
+def test_desktop_spec_coulomb_saturation_encoder(desktop_spec):
     """The spec's own Coulomb friction, motor saturation and linear encoder, delay 1 at 1 kHz."""
-    rows = coulomb_limit_cycle_verdicts(desktop.device, motor=desktop.motor, encoder=desktop.encoder)
+    rows = coulomb_limit_cycle_verdicts(desktop_spec.device, motor=desktop_spec.motor, encoder=desktop_spec.encoder)
     check_rows(rows, 4)
     assert "d=1" in rows[0].name and "f_c=0.02" in rows[0].name
 
 
-def test_desktop_spec_quantization(desktop):
-    dev = dataclasses.replace(desktop.device, coulomb=0.0)
-    rows = quantization_limit_cycle_verdicts(dev, desktop.encoder, motor=desktop.motor, max_cycles=1)
+def test_desktop_spec_quantization(desktop_spec):
+    dev = dataclasses.replace(desktop_spec.device, coulomb=0.0)
+    rows = quantization_limit_cycle_verdicts(dev, desktop_spec.encoder, motor=desktop_spec.motor, max_cycles=1)
     check_rows(rows, 2)
     assert np.isclose(rows[0].predicted / 1e-5, 1.05, rtol=0.05)
 
@@ -217,7 +211,7 @@ def test_no_cycle_gives_failing_verdict():
     (v,) = coulomb_limit_cycle_verdicts(BENCH, 10.0, 0.003)
     assert not v.agree
     # gain margin 2 > 4/pi: the quantizer DF never reaches it
-    (v,) = quantization_limit_cycle_verdicts(BENCH, Encoder(2000), K=12.5)
+    (v,) = quantization_limit_cycle_verdicts(BENCH, ENCODER, K=12.5)
     assert not v.agree
 
 
@@ -225,7 +219,7 @@ def test_input_errors():
     with pytest.raises(InputError, match="device"):
         saturation_limit_cycle_verdicts(Device(J, b, T, coulomb=0.01), 40.0)
     with pytest.raises(InputError, match="device"):
-        quantization_limit_cycle_verdicts(Device(J, b, T, coulomb=0.01), Encoder(2000))
+        quantization_limit_cycle_verdicts(Device(J, b, T, coulomb=0.01), ENCODER)
     with pytest.raises(InputError, match="encoder"):
         quantization_limit_cycle_verdicts(BENCH, None)
     with pytest.raises(InputError, match="coulomb"):

@@ -31,6 +31,8 @@ from stabkit.analysis.passivity import (
 from stabkit.analysis.transfer import wall_tf
 from stabkit.errors import InputError
 
+from devices import BENCH
+
 RNG_SEED = 20240611
 
 
@@ -173,9 +175,6 @@ def test_bad_input(kwargs, field):
 
 
 def test_plot_runs():
-    import matplotlib
-
-    matplotlib.use("Agg")
     res = colgate_schenkel(wall_tf(10.0, 0.001, 1e-3, 1), 1e-3, b=0.02)
     ax = res.plot()
     assert ax.get_xlabel()
@@ -220,8 +219,9 @@ def test_numeric_wall_polynomials_equal_sympy_derivation(d):
 
 def test_numeric_passivity_path_does_not_import_sympy():
     """wall_b_min / passive_K_range (what a sweep's predictions call) must not pay sympy's import."""
+    b, T = BENCH.b, BENCH.T
     code = ("import sys; from stabkit.analysis.passivity import passive_K_range, wall_b_min; "
-            "passive_K_range(2.5e-3, 1e-4, 2e-4, 2); wall_b_min(10.0, 1e-4, 2e-4, 3); "
+            f"passive_K_range({b!r}, 1e-4, {T!r}, 2); wall_b_min(10.0, 1e-4, {T!r}, 3); "
             "print('sympy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
@@ -250,7 +250,8 @@ def test_wall_b_min_literature_d0(K, B, T):
 
 
 def test_wall_b_min_d1_pure_spring():
-    assert wall_b_min(25.0, 0.0, 2e-4, 1) == pytest.approx(1.5 * 25.0 * 2e-4, rel=1e-12)
+    T = BENCH.T
+    assert wall_b_min(25.0, 0.0, T, 1) == pytest.approx(1.5 * 25.0 * T, rel=1e-12)
     assert wall_b_min(-1.0, 0.0, 1e-3, 0) == math.inf
 
 
@@ -260,7 +261,7 @@ def test_wall_b_min_d1_pure_spring():
 @pytest.mark.parametrize("d", [0, 1, 2, 3])
 @pytest.mark.parametrize("B", [-6e-4, 0.0, 6e-4, 1.5e-3])
 def test_passive_K_max_is_tight(d, B):
-    b, T = 2.5e-3, 2e-4
+    b, T = BENCH.b, BENCH.T
     Kmax = passive_K_max(b, B, T, d)
     assert math.isfinite(Kmax) and Kmax > 0
     below = colgate_schenkel(wall_tf(0.999 * Kmax, B, T, d), T, b=b)
@@ -274,7 +275,7 @@ def test_passive_K_max_is_tight(d, B):
 
 
 def test_passive_K_max_literature():
-    b, T = 2.5e-3, 2e-4
+    b, T = BENCH.b, BENCH.T
     assert passive_K_max(b, 0.0, T, 0) == pytest.approx(2 * b / T, rel=1e-12)  # k_lim = 25
     assert k_lim(b, T) == pytest.approx(25.0)
     assert passive_K_max(b, 1e-3, T, 0) == pytest.approx(2 * (b - 1e-3) / T, rel=1e-12)
@@ -288,7 +289,7 @@ def test_passive_K_max_literature():
 
 @pytest.mark.parametrize("d", [0, 1, 2, 3])
 def test_passive_B_range_is_tight(d):
-    b, T, K = 2.5e-3, 2e-4, 4.0
+    b, T, K = BENCH.b, BENCH.T, 4.0
     lo, hi = passive_B_range(b, K, T, d)
     assert lo < hi
     span = hi - lo
@@ -324,7 +325,7 @@ def port_energy(K, B, T, d, b, theta, N=4000, phase=0.3):
 @pytest.mark.parametrize("d", [0, 1, 2])
 @pytest.mark.parametrize("B", [-5e-4, 0.0, 5e-4])
 def test_energy_sign_changes_at_K_max(d, B):
-    b, T, N = 2.5e-3, 2e-4, 4000
+    b, T, N = BENCH.b, BENCH.T, 4000
     Kmax = passive_K_max(b, B, T, d)
     # worst frequency of the wall just above K_max, snapped to whole periods in N samples
     res = colgate_schenkel(wall_tf(1.05 * Kmax, B, T, d), T, b=b)
@@ -343,7 +344,7 @@ def test_long_delays_keep_their_precision(d):
     """Power-basis coefficients of p_d, q_d grow like 2^d; the bounds must not. References written here:
     B = 0 gives b_min = (2d + 1) K T / 2, i.e. K_max = 2 b / ((2d + 1) T); for B != 0 a dense sweep of the
     Colgate-Schenkel ratio (T/2) Re{(1 - e^{-j t}) e^{-j d t} H} / (1 - cos t)."""
-    b, T = 2.5e-3, 2e-4
+    b, T = BENCH.b, BENCH.T
     assert passive_K_max(b, 0.0, T, d) == pytest.approx(2 * b / ((2 * d + 1) * T), rel=1e-9)
     def ratio(th, K, B):
         # (1 - e^{-jt}) / (1 - cos t) = j e^{-jt/2} / sin(t/2): no cancellation as t -> 0, where the

@@ -12,7 +12,9 @@ from stabkit.analysis.regions import min_contact_stiffness, nyquist_regions
 from stabkit.analysis.transfer import wall_tf
 from stabkit.errors import InputError
 
-J, b, T = 1e-4, 2.5e-3, 2e-4
+from devices import BENCH
+
+J, b, T = BENCH.J, BENCH.b, BENCH.T
 rng = np.random.default_rng(7)
 
 
@@ -145,9 +147,6 @@ def test_brake_locus_in_left_half_plane():
 
 
 def test_plot_and_result_api():
-    import matplotlib
-
-    matplotlib.use("Agg")
     r = nyquist_regions(J, b, T, H=wall_tf(30.0, 0.0, T))
     ax = r.plot()
     assert ax.get_xlabel().startswith("Re") and ax.get_ylabel().startswith("Im")

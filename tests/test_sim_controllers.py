@@ -1,18 +1,19 @@
-"""The paper's controllers on the default bench (J=1e-4, b=2.5e-3, T=2e-4,
-2000 counts/rev, motor 0.302 N m, brake 2 N m), checked against the ledger and
+"""The paper's controllers on the default bench (analyses/rossa2013.toml: an MR
+brake beside a DC motor, 2000-count encoder), checked against the ledger and
 against bounds derived from the algorithms' definitions."""
 import numpy as np
 import pytest
 
-from stabkit.models.actuators import Brake, Device, Encoder, Motor
 from stabkit.models.controllers import (EnergyBounding, EnergyStiffnessBounding, KimRyuEnergyBounding,
                                         MotorOnly, PassivityController, PowerSharing, StiffnessBounding)
 from stabkit.models.environment import ActiveSpring, UnilateralWall, high_stiffness_wall
 from stabkit.models.operator import ImpedanceOperator, PushRelease
 from stabkit.simulation import simulate
 
-DEV = Device(J=1e-4, b=2.5e-3, T=2e-4)
-MOTOR, BRAKE, ENC = Motor(0.302), Brake(2.0), Encoder(2000)
+from devices import BENCH, BRAKE, ENCODER, MOTOR
+
+DEV = BENCH
+ENC = ENCODER
 Q = ENC.resolution
 
 

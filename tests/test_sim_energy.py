@@ -4,13 +4,15 @@ import math
 import numpy as np
 import pytest
 
-from stabkit.models.actuators import Brake, Device, Encoder, Motor
+from stabkit.models.actuators import Brake, Device, Motor
 from stabkit.models.controllers import BrakeOnly, MotorOnly, PowerSharing
 from stabkit.models.environment import ActiveSpring, UnilateralWall
 from stabkit.models.operator import ImpedanceOperator, NoOperator, PushRelease, TorqueOperator
 from stabkit.simulation import simulate
 
-J, b, T = 1e-4, 2.5e-3, 2e-4
+from devices import BENCH, BRAKE, ENCODER, MOTOR
+
+J, b, T = BENCH.J, BENCH.b, BENCH.T
 
 
 def _scale(fl):
@@ -20,8 +22,8 @@ def _scale(fl):
 def test_ledger_closes_with_every_nonlinearity_on():
     dev = Device(J=J, b=b, T=T, delay=1, coulomb=0.005)
     op = ImpedanceOperator(PushRelease(0.0, 0.35, 0.02, 0.12, 0.05, 0.12), m_h=5e-4, b_h=0.05, k_h=20.0)
-    res = simulate(dev, Motor(0.302, current_lag=1e-4), Brake(2.0, residual=0.01, viscous=1e-3),
-                   Encoder(2000), op, ActiveSpring(k1=2.0, theta_w=0.1), PowerSharing(), 0.35,
+    res = simulate(dev, Motor(MOTOR.tau_max, current_lag=1e-4), Brake(BRAKE.tau_max, residual=0.01, viscous=1e-3),
+                   ENCODER, op, ActiveSpring(k1=2.0, theta_w=0.1), PowerSharing(), 0.35,
                    substeps=4, batch={"k1": [1.0, 3.0]})
     for i in range(2):
         led = {k: v[i] for k, v in res.ledger.items()}
@@ -65,7 +67,7 @@ def test_brake_holds_below_its_command_and_slips_above():
     J w' = 0.2 - b w (closed form)."""
     dev = Device(J=J, b=b, T=T)
     op = TorqueOperator(lambda t: 0.5 * np.ones_like(t))
-    res = simulate(dev, None, Brake(2.0), None, op, None, BrakeOnly(), 0.02, substeps=2,
+    res = simulate(dev, None, BRAKE, None, op, None, BrakeOnly(), 0.02, substeps=2,
                    batch={"residual": [0.8, 0.3]})
     assert np.all(res.series["theta"][0] == 0.0) and np.all(res.series["omega"][0] == 0.0)
     a = b / J
@@ -83,7 +85,7 @@ def test_brake_is_passive_and_sticks_at_reversal():
     delivers energy (D_brake monotone) and the operator is passive."""
     dev = Device(J=J, b=b, T=T)
     op = ImpedanceOperator(PushRelease(0.0, 0.4, 0.01, 0.1, 0.05, 0.1), m_h=2e-4, b_h=0.02, k_h=10.0)
-    res = simulate(dev, None, Brake(2.0), Encoder(2000), op, UnilateralWall(K=50.0, theta_w=0.1),
+    res = simulate(dev, None, BRAKE, ENCODER, op, UnilateralWall(K=50.0, theta_w=0.1),
                    BrakeOnly(), 0.3, substeps=4)
     # passive judged here (paper eq. 3): the operator never got back more than the device's initial energy
     L = res.ledger
@@ -105,7 +107,7 @@ def test_light_device_ledger_in_every_engine():
     for J in (1e-6, 1e-8):
         runs = {}
         for eng in ("numpy", "numba"):
-            r = simulate(Device(J=J, b=2.5e-3, T=2e-4), Motor(0.3), Brake(2.0), None, NoOperator(omega0=1.0),
+            r = simulate(Device(J=J, b=b, T=T), Motor(0.3), BRAKE, None, NoOperator(omega0=1.0),
                          SpringDamperWall(K=10.0), PowerSharing(), duration=4e-3, engine=eng)
             led = r.final_ledger
             ke0 = 0.5 * J * 1.0
@@ -121,11 +123,11 @@ def test_light_device_ledger_in_every_engine():
 def test_divergence_limits_and_substep_cap_are_checked():
     from stabkit.errors import InputError
 
-    dev = Device(J=1e-4, b=2.5e-3, T=2e-4)
+    dev = BENCH
     for kw in ({"theta_limit": -1.0}, {"omega_limit": float("nan")}, {"theta_limit": "big"}):
         with pytest.raises(InputError) as ei:
             simulate(dev, Motor(0.3), duration=0.01, **kw)
         assert ei.value.field in kw
     simulate(dev, Motor(0.3), duration=0.001, theta_limit=float("inf"))  # inf: no limit
     with pytest.raises(InputError, match="sub-steps"):  # b T / J = 5e4 > cap with friction's 0.5 per sub-step
-        simulate(Device(J=1e-11, b=2.5e-3, T=2e-4), Motor(0.3), Brake(2.0), duration=0.001)
+        simulate(Device(J=1e-11, b=b, T=T), Motor(0.3), BRAKE, duration=0.001)

@@ -9,18 +9,20 @@ import sys
 import numpy as np
 import pytest
 
-from stabkit.models.actuators import Brake, Device, Encoder, Motor
+from stabkit.models.actuators import Device, Motor
 from stabkit.models.controllers import EnergyBounding, MotorOnly
 from stabkit.models.environment import LTIEnvironment, SpringDamperWall, UnilateralWall
 from stabkit.models.operator import NoOperator, TorqueOperator
 from stabkit.simulation import LEDGER, SERIES, simulate
 
+from devices import BENCH, BRAKE, ENCODER, MOTOR
+
 importlib.import_module("stabkit.simulation.simulate")
 SIM = sys.modules["stabkit.simulation.simulate"]  # the module (the package exports the function)
 KW = importlib.import_module("stabkit.simulation.kernel_wall")
 
-J, b, T = 1e-4, 2.5e-3, 2e-4
-ENC = Encoder(2000)
+J, b, T = BENCH.J, BENCH.b, BENCH.T
+ENC = ENCODER
 RTOL = 1e-12
 SUMMARIES = ("min_operator_work", "min_motor_energy", "min_observer", "max_penetration", "tail_ptp",
              "ledger_error")
@@ -95,11 +97,11 @@ def _three(monkeypatch, *args, **kw):
 
 # (name, delay, motor, encoder, quantizer, keep_series, record_every, events, velocity filter)
 CASES = [
-    ("d0-round-keep", 0, Motor(0.302), ENC, "round", True, 1, True, None),
-    ("d1-floor-rec7", 1, Motor(0.302), ENC, "floor", True, 7, True, None),
-    ("d2-noenc-summ", 2, Motor(0.302), None, "round", False, 1, False, None),
+    ("d0-round-keep", 0, MOTOR, ENC, "round", True, 1, True, None),
+    ("d1-floor-rec7", 1, MOTOR, ENC, "floor", True, 7, True, None),
+    ("d2-noenc-summ", 2, MOTOR, None, "round", False, 1, False, None),
     ("d1-big-motor-diverging", 1, Motor(1e9), ENC, "round", True, 3, True, None),
-    ("d0-filter-floor-summ-events", 0, Motor(0.302), ENC, "floor", False, 1, True, 300.0),
+    ("d0-filter-floor-summ-events", 0, MOTOR, ENC, "floor", False, 1, True, 300.0),
 ]
 
 
@@ -131,7 +133,7 @@ def test_unilateral_wall_and_lti(monkeypatch):
                        (LTIEnvironment(([40.0], [2.0])), {"omega0": np.array([0.0, 1.0, -3.0])}),
                        # viscous damping without a brake model (batch override): D_brake = visc int w^2
                        (SpringDamperWall(K=30.0), {"viscous": np.array([0.0, 1e-3]), "b": np.array([1e-3, 2e-3])})):
-        rf, rg, rn = _three(monkeypatch, dev, Motor(0.302), None, ENC, NoOperator(theta0=0.01), env, MotorOnly(),
+        rf, rg, rn = _three(monkeypatch, dev, MOTOR, None, ENC, NoOperator(theta0=0.01), env, MotorOnly(),
                             0.1, batch=batch, keep_series=True, record_every=2, events=True)
         what = type(env).__name__
         _same(rf, rn, what + " fast/numpy")
@@ -143,7 +145,7 @@ def test_odd_batch_and_chunks(monkeypatch):
     dev = Device(J=J, b=b, T=T)
     K = np.linspace(1.0, 60.0, 11)
     monkeypatch.setattr(SIM, "_MAX_EVENT_BYTES", 9 * 20 * 5)  # 5 members per chunk
-    rf, rg, rn = _three(monkeypatch, dev, Motor(0.302), None, ENC, NoOperator(theta0=0.01), SpringDamperWall(K=1.0),
+    rf, rg, rn = _three(monkeypatch, dev, MOTOR, None, ENC, NoOperator(theta0=0.01), SpringDamperWall(K=1.0),
                         MotorOnly(), 0.05, batch={"K": K}, keep_series=True, events=True, max_events=20)
     _same(rf, rn, "chunks fast/numpy")
     _same(rf, rg, "chunks fast/general")
@@ -155,10 +157,10 @@ def test_dispatch_only_for_the_shape(monkeypatch):
     monkeypatch.setattr(KW, "run_wall", lambda *a, **k: calls.append(1) or orig(*a, **k))
     dev = Device(J=J, b=b, T=T)
     wall = SpringDamperWall(K=10.0)
-    other = [dict(brake=Brake(2.0)), dict(controller=EnergyBounding()), dict(operator=TorqueOperator(lambda t: 0 * t)),
-             dict(motor=Motor(0.302, current_lag=1e-4)), dict(device=Device(J=J, b=b, T=T, coulomb=0.01)),
+    other = [dict(brake=BRAKE), dict(controller=EnergyBounding()), dict(operator=TorqueOperator(lambda t: 0 * t)),
+             dict(motor=Motor(MOTOR.tau_max, current_lag=1e-4)), dict(device=Device(J=J, b=b, T=T, coulomb=0.01)),
              dict(substeps=2), dict(environment=LTIEnvironment(([1.0, 0.0, 0.0], [1.0, 0.1, 0.0])))]
-    base = dict(device=dev, motor=Motor(0.302), brake=None, encoder=ENC, operator=NoOperator(theta0=0.01),
+    base = dict(device=dev, motor=MOTOR, brake=None, encoder=ENC, operator=NoOperator(theta0=0.01),
                 environment=wall, controller=MotorOnly())
     other.append(dict(theta_limit=1e200))  # the kernel relies on bounded states for its exactly-zero terms
     for o in other:

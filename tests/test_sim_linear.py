@@ -12,7 +12,9 @@ from stabkit.models.environment import LTIEnvironment, SpringDamperWall
 from stabkit.models.operator import ImpedanceOperator, NoOperator, SampledTrajectory, TorqueOperator
 from stabkit.simulation import simulate
 
-J, b, T = 1e-4, 2.5e-3, 2e-4
+from devices import BENCH
+
+J, b, T = BENCH.J, BENCH.b, BENCH.T
 BIG = Motor(tau_max=1e9)  # never saturates
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from stabkit.analysis.transfer import delayed, wall_tf
 from stabkit.errors import InputError
-from stabkit.models.actuators import Brake, Device, Encoder, Motor
+from stabkit.models.actuators import Brake, Device, Motor
 from stabkit.models.controllers import (BrakeDamping, BrakeOnly, EnergyBounding, EnergyStiffnessBounding,
                                         KimRyuEnergyBounding, MotorOnly, PassivityController, PowerSharing,
                                         StiffnessBounding)
@@ -16,9 +16,11 @@ from stabkit.models.environment import (ActiveSpring, FunctionEnvironment, LTIEn
 from stabkit.models.operator import ImpedanceOperator, NoOperator, PushRelease, TorqueOperator
 from stabkit.simulation import LEDGER, SERIES, simulate
 
-J, b, T = 1e-4, 2.5e-3, 2e-4
-DEV = Device(J=J, b=b, T=T)
-MOTOR, BRAKE, ENC = Motor(0.302), Brake(2.0), Encoder(2000)
+from devices import BENCH, BRAKE, ENCODER, MOTOR
+
+J, b, T = BENCH.J, BENCH.b, BENCH.T
+DEV = BENCH
+ENC = ENCODER
 BIG = Motor(tau_max=1e9)
 RTOL = 1e-12  # states and torques
 # the ledger sums per-sub-step integrals whose terms cancel (e.g. int f w dt against
@@ -157,7 +159,7 @@ def test_friction_substeps_coulomb_brake_and_current_lag():
     # everything on: lag, Coulomb, brake residual + viscous, delay, operator, encoder
     dev = Device(J=J, b=b, T=T, delay=1, coulomb=0.005)
     op = ImpedanceOperator(PushRelease(0.0, 0.35, 0.02, 0.12, 0.05, 0.12), m_h=5e-4, b_h=0.05, k_h=20.0)
-    rn, rj = both(dev, Motor(0.302, current_lag=1e-4), Brake(2.0, residual=0.01, viscous=1e-3), ENC, op,
+    rn, rj = both(dev, Motor(MOTOR.tau_max, current_lag=1e-4), Brake(BRAKE.tau_max, residual=0.01, viscous=1e-3), ENC, op,
                   ActiveSpring(k1=2.0, theta_w=0.1), PowerSharing(), 0.35, substeps=4, batch={"k1": [1.0, 3.0]})
     assert np.any(rj.series["omega"] == 0.0)  # it stuck
     # brake-only passive device pushed into a wall: reversals stick
@@ -176,7 +178,7 @@ def test_whole_sample_fast_path_hybrid_without_operator():
         assert rj.substeps == 8
     assert np.any(rj.series["omega"] == 0.0)
     # with a current lag the stuck shaft may break away inside a sample: still equal
-    both(Device(J=J, b=b, T=T, coulomb=0.002), Motor(0.302, current_lag=3e-4), BRAKE, ENC,
+    both(Device(J=J, b=b, T=T, coulomb=0.002), Motor(MOTOR.tau_max, current_lag=3e-4), BRAKE, ENC,
          NoOperator(theta0=0.01, omega0=1.0), SpringDamperWall(K=30.0), StiffnessBounding(), 0.2)
 
 

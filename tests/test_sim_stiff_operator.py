@@ -7,13 +7,15 @@ ledger's own balance.
 """
 import numpy as np
 
-from stabkit.models import Device, Motor
+from stabkit.models import Motor
 from stabkit.models.controllers import MotorOnly
 from stabkit.models.environment import SpringDamperWall
 from stabkit.models.operator import ImpedanceOperator, SampledTrajectory
 from stabkit.simulation import simulate
 
-DEV = Device(J=1e-4, b=2.5e-3, T=2e-4)
+from devices import BENCH
+
+DEV = BENCH
 
 
 def _run(substeps=None, engine="auto"):

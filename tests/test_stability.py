@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import control
-import matplotlib
 import mpmath as mp
 import numpy as np
 import pytest
@@ -19,9 +18,9 @@ from stabkit.analysis import stability as st
 from stabkit.analysis.zoh import derive_zoh, zoh_plant
 from stabkit.errors import InputError
 
-matplotlib.use("Agg")
+from devices import BENCH
 
-J0, b0, T0 = 1e-4, 2.5e-3, 2e-4  # default bench
+J0, b0, T0 = BENCH.J, BENCH.b, BENCH.T  # default bench
 
 
 # ----------------------------------------------------------------- references
@@ -160,8 +159,7 @@ def test_closed_loop_poles_match_control():
 # ----------------------------------------------------------------- K_max vs control
 
 def _param_sets():
-    J = 1e-4
-    T = 2e-4
+    J, T = J0, T0
     out = []
     deltas = np.logspace(-4, 0, 5)
     for i, delta in enumerate(deltas):
@@ -171,17 +169,17 @@ def _param_sets():
             out.append((J, b, T, B, d, None))
     # damping comparable to b and larger, with and without operator
     out += [
-        (J, 2.5e-3, T, 2.5e-3, 0, None),
-        (J, 2.5e-3, T, 0.1, 1, None),
-        (J, 2.5e-3, T, -2e-3, 2, None),
-        (J, 2.5e-3, T, 0.0, 6, None),
+        (J, b0, T, b0, 0, None),
+        (J, b0, T, 0.1, 1, None),
+        (J, b0, T, -2e-3, 2, None),
+        (J, b0, T, 0.0, 6, None),
         (J, 0.0, T, 1e-3, 0, None),
-        (J, 2.5e-3, T, 0.0, 0, (1e-4, 5e-3, 0.0)),
-        (J, 2.5e-3, T, 0.0, 1, (0.0, 0.0, 10.0)),
-        (J, 2.5e-3, T, -3e-3, 1, (0.0, 0.0, 1000.0)),
-        (J, 2.5e-3, T, 7.5e-4, 2, (2e-4, 1e-2, 100.0)),
-        (J, 2.5e-3, T, -7.5e-4, 3, (5e-5, 2e-3, 30.0)),
-        (J, 2.5e-3, T, 0.3, 0, (1e-4, 1e-2, 100.0)),
+        (J, b0, T, 0.0, 0, (1e-4, 5e-3, 0.0)),
+        (J, b0, T, 0.0, 1, (0.0, 0.0, 10.0)),
+        (J, b0, T, -3e-3, 1, (0.0, 0.0, 1000.0)),
+        (J, b0, T, 7.5e-4, 2, (2e-4, 1e-2, 100.0)),
+        (J, b0, T, -7.5e-4, 3, (5e-5, 2e-3, 30.0)),
+        (J, b0, T, 0.3, 0, (1e-4, 1e-2, 100.0)),
         (J, 2.5e-2, 1e-3, 5e-3, 1, (1e-4, 0.0, 5.0)),
         (3e-3, 1e-2, 1e-3, -2e-3, 0, (1e-3, 5e-3, 20.0)),
         (3e-3, 1e-2, 1e-3, 0.0, 3, (1e-3, 5e-3, 20.0)),
@@ -300,13 +298,10 @@ def test_stability_region_and_plots():
     for B_, K in zip(Bs, reg.K_max):
         assert K == st.stability_boundary(J0, b0, T0, float(B_), 1).K_max
     assert reg.K_max[0] == 0.0 and np.all(np.diff(reg.K_max[1:]) > 0)
-    import matplotlib.pyplot as plt
-
     ax = reg.plot()
     assert ax is not None
     ax2 = st.stability_boundary(J0, b0, T0, 0.0, 2).plot()
     assert ax2 is not None
-    plt.close("all")
     assert "K_max" in st.stability_boundary(J0, b0, T0)._repr_html_()
 
 

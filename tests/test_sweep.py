@@ -1,4 +1,4 @@
-"""Sweep engine and ``stabkit sweep`` (issue #5).
+"""Sweep engine and ``stabkit sweep`` (README, "Sweeps").
 
 Independent references: the grid order against numpy.meshgrid; the
 predictions against paper eq. (1) written out here and against
@@ -22,13 +22,14 @@ import pytest
 from stabkit.cli import main as cli_main
 from stabkit.errors import InputError
 from stabkit.models.actuators import Motor
-from stabkit.spec import load_spec
 from stabkit.sweep import (Axis, estimate_sweep_memory, make_grid, parse_param, run_sweep,
                            virtual_wall_scenario)
 from stabkit.sweep.run import _per_member_bytes, plan_chunks
 
-SPEC = load_spec(None)
-DEV = SPEC.device  # J = 1e-4, b = 2.5e-3, T = 2e-4 -> 2b/T = 25 N m/rad
+from devices import BENCH, BENCH_SPEC
+
+SPEC = BENCH_SPEC
+DEV = BENCH  # the paper's bench: 2b/T = 25 N m/rad
 
 
 def cli(argv, capsys):
@@ -415,7 +416,7 @@ def test_cli_unknown_scenario(capsys):
 
 
 # ------------------------------------------------------------------ memory planning
-def test_memory_plan_of_the_issue_grid_fits():
+def test_memory_plan_of_the_readme_grid_fits():
     setup = virtual_wall_scenario(SPEC)
     n_steps = int(round(2.0 / DEV.T))
     per = _per_member_bytes(setup, n_steps)

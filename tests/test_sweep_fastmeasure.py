@@ -17,17 +17,18 @@ import numpy as np
 import pytest
 
 from stabkit.errors import InputError
-from stabkit.models.actuators import Brake, Device, Encoder, Motor
+from stabkit.models.actuators import Device, Encoder, Motor
 from stabkit.models.controllers import MotorOnly
 from stabkit.models.environment import LTIEnvironment, SpringDamperWall
 from stabkit.models.operator import NoOperator
 from stabkit.simulation import simulate
-from stabkit.spec import load_spec
 from stabkit.sweep import run_sweep, virtual_wall_scenario
 from stabkit.sweep.scenario import measure_released
 
-SPEC = load_spec(None)
-DEV = SPEC.device  # J = 1e-4, b = 2.5e-3, T = 2e-4: 2b/T = 25 N m/rad; tau_max 0.302 N m
+from devices import BENCH, BENCH_SPEC, BRAKE, ENCODER, MOTOR
+
+SPEC = BENCH_SPEC
+DEV = BENCH  # the paper's bench: 2b/T = 25 N m/rad
 
 
 def _grid():
@@ -78,7 +79,7 @@ def test_kernel_measures_delay_filter_floor_and_tau_max():
     dev = Device(J=DEV.J, b=DEV.b, T=DEV.T, delay=2)
     setup = dataclasses.replace(virtual_wall_scenario(SPEC), device=dev, encoder=Encoder(counts_per_rev=500))
     K = np.repeat([1.0, 10.0, 40.0, 120.0], 3)
-    pts = {"K": K, "B": np.tile([0.0, 0.002, -0.003], 4), "tau_max": np.tile([0.0, 0.1, 0.302], 4),
+    pts = {"K": K, "B": np.tile([0.0, 0.002, -0.003], 4), "tau_max": np.tile([0.0, 0.1, MOTOR.tau_max], 4),
            "theta0": np.linspace(0.01, 0.2, 12)}
     _, _, a, b = _both(setup, pts, 0.3, 5, velocity_filter_hz=300.0, quantizer="floor")
     _same(a, b)
@@ -124,14 +125,14 @@ def test_scenario_falls_back_to_series_when_kernel_cannot():
 
 @pytest.mark.parametrize("kw", [
     dict(engine="numpy"),
-    dict(brake=Brake(2.0)),
+    dict(brake=BRAKE),
     dict(environment=LTIEnvironment(([1.0, 0.0], [1.0, 0.0]))),
     dict(substeps=2),
-    dict(motor=Motor(0.302, current_lag=1e-4)),
+    dict(motor=Motor(MOTOR.tau_max, current_lag=1e-4)),
     dict(wall_measures="yes"),
 ])
 def test_wall_measures_rejected_off_the_fast_path(kw):
-    base = dict(motor=Motor(0.302), brake=None, encoder=Encoder(2000), operator=NoOperator(theta0=0.05),
+    base = dict(motor=MOTOR, brake=None, encoder=ENCODER, operator=NoOperator(theta0=0.05),
                 environment=SpringDamperWall(K=10.0), controller=MotorOnly(), duration=0.01,
                 keep_series=False, wall_measures=True)
     base.update(kw)

@@ -17,12 +17,14 @@ from stabkit.models.controllers import MotorOnly
 from stabkit.models.environment import SpringDamperWall
 from stabkit.models.operator import ImpedanceOperator, SampledTrajectory
 from stabkit.simulation import simulate
-from stabkit.spec import load_spec
 from stabkit.sweep import run_sweep, virtual_wall_scenario
 from stabkit.sweep.probe import PERIODS, imposed_motion_work, probe_wall_work
 
-SPEC = load_spec(None)
-J, b, T = SPEC.device.J, SPEC.device.b, SPEC.device.T
+from devices import BENCH, BENCH_SPEC, BRAKE, ENCODER, MOTOR
+
+SPEC = BENCH_SPEC
+J, b, T = BENCH.J, BENCH.b, BENCH.T
+COUNTS, TAU = ENCODER.counts_per_rev, MOTOR.tau_max
 
 
 def cs_ratio(K, B, d, theta):
@@ -45,9 +47,9 @@ def test_linear_probe_margin_is_one_minus_ratio_over_b(d):
 
 
 # (K, B, d, encoder counts, current-loop lag [s], brake residual [N m], brake viscous [N m s/rad])
-LEDGER_CASES = [(30.0, 0.001, 1, 2000, 0.0, 0.0, 0.0), (60.0, -0.002, 0, 2000, 0.0, 0.0, 0.0),
+LEDGER_CASES = [(30.0, 0.001, 1, COUNTS, 0.0, 0.0, 0.0), (60.0, -0.002, 0, COUNTS, 0.0, 0.0, 0.0),
                 (10.0, 0.004, 2, 500, 0.0, 0.0, 0.0), (5.0, 0.0, 0, 0, 0.0, 0.0, 0.0),
-                (40.0, 0.002, 1, 2000, 3 * T, 0.0, 0.0), (30.0, 0.003, 0, 2000, 0.0, 0.004, 0.002)]
+                (40.0, 0.002, 1, COUNTS, 3 * T, 0.0, 0.0), (30.0, 0.003, 0, COUNTS, 0.0, 0.004, 0.002)]
 
 
 @pytest.mark.parametrize("K, B, d, counts, lag, residual, viscous", LEDGER_CASES)
@@ -56,19 +58,19 @@ def test_probe_work_equals_the_simulators_ledger(K, B, d, counts, lag, residual,
     with a current loop, with an off brake's residual and viscous torque)."""
     dev = Device(J=J, b=b, T=T, delay=d)
     enc = Encoder(counts_per_rev=counts) if counts else None
-    brake = Brake(tau_max=2.0, residual=residual, viscous=viscous) if (residual or viscous) else None
+    brake = Brake(tau_max=BRAKE.tau_max, residual=residual, viscous=viscous) if (residual or viscous) else None
     P, reps, k0 = 6, 30, 12
     k = np.arange(k0 + P * reps + 2)
     x = 0.02 * np.cos(2 * np.pi * (k % P) / P) + 0.0013
     w = 10 * 2 * np.pi / T
     op = ImpedanceOperator(SampledTrajectory(k * T, x), m_h=0.0, b_h=2 * J * w, k_h=J * w * w, theta0=x[0],
                            omega0=(x[1] - x[0]) / T)
-    r = simulate(dev, Motor(0.302, current_lag=lag), brake, enc, op, SpringDamperWall(K=K, B=B), MotorOnly(),
+    r = simulate(dev, Motor(TAU, current_lag=lag), brake, enc, op, SpringDamperWall(K=K, B=B), MotorOnly(),
                  (k0 + P * reps) * T, events=False)
     led = r.ledger
     k1 = k0 + P * reps
     W_sim = led["W_operator"][k1] - led["W_operator"][k0] - (led["KE"][k1] - led["KE"][k0])
-    W, D = imposed_motion_work(x[None, k0 - d - 1:k1 + 1], K, B, b + viscous, 0.302, 0.0, T, d,
+    W, D = imposed_motion_work(x[None, k0 - d - 1:k1 + 1], K, B, b + viscous, TAU, 0.0, T, d,
                                enc.resolution if enc else 0.0, coulomb=residual, current_lag=lag)
     # linear motion between samples dissipates least: the real (tracked) motion a little more
     assert W_sim >= W[0] - 1e-9 * D[0]
@@ -78,8 +80,8 @@ def test_probe_work_equals_the_simulators_ledger(K, B, d, counts, lag, residual,
 def test_one_period_is_the_periodic_steady_state():
     """Floor quantizer with the wall on a count boundary (where cos at k and k + P differ in the last bit):
     the probe's margin equals the work of a long, exactly periodic motion summed sample by sample here."""
-    q = Encoder(counts_per_rev=2000).resolution
-    K, B, d, tau_max = 5.0, 0.002, 2, 0.302
+    q = ENCODER.resolution
+    K, B, d, tau_max = 5.0, 0.002, 2, TAU
     r = probe_wall_work({"K": np.array([K]), "B": B, "b": b, "tau_max": tau_max, "theta_w": 0.0}, T, d, q,
                         "floor", amplitude_ref=0.01)
     P, A = int(r["probe_period"][0]), float(r["probe_amplitude"][0])
@@ -99,9 +101,9 @@ def test_one_period_is_the_periodic_steady_state():
 
 def test_amplitude_scales_do_not_depend_on_the_release_distance_alone():
     """A saturated wall generates energy in small motions; a release at the wall still gets probed."""
-    q = Encoder(counts_per_rev=2000).resolution
+    q = ENCODER.resolution
     pts = {"K": np.array([0.0, 100.0, 100.0, 10.0]), "B": np.array([0.02, 0.02, 0.02, 0.0]), "b": b,
-           "tau_max": np.array([0.302, 0.302, 0.302, 0.0]), "theta_w": 0.0}
+           "tau_max": np.array([TAU, TAU, TAU, 0.0]), "theta_w": 0.0}
     r = probe_wall_work(pts, T, 0, q, amplitude_ref=np.array([0.05, 0.0, 0.05, 0.05]))
     # B = 8 b renders energy at Nyquist until the motor saturates: a 2-count motion shows it
     assert not r["probe_passive"][0] and r["probe_amplitude"][0] < 0.01

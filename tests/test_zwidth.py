@@ -23,11 +23,11 @@ from stabkit.analysis.zwidth import hold_factor, zwidth
 from stabkit.errors import InputError
 from stabkit.models import Brake, Device, Motor
 
-J, b, T = 1e-4, 2.5e-3, 2e-4
-TAU_M, TAU_B = 0.302, 2.0
-DEV = Device(J, b, T)
-MOTOR = Motor(TAU_M)
-BRAKE = Brake(TAU_B)
+from devices import BENCH, BRAKE, MOTOR
+
+J, b, T = BENCH.J, BENCH.b, BENCH.T
+TAU_M, TAU_B = MOTOR.tau_max, BRAKE.tau_max
+DEV = BENCH
 
 NT = 2**15
 TT = (np.arange(NT) + 0.5) * (2 * np.pi / NT)  # one period of the phase wt, midpoints
@@ -213,8 +213,5 @@ def test_bad_input():
 
 
 def test_plot_draws_bands():
-    import matplotlib
-
-    matplotlib.use("Agg")
     ax = zwidth(DEV, MOTOR, BRAKE).plot()
     assert len(ax.get_lines()) == 4
