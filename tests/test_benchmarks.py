@@ -12,6 +12,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # each runs a benchmark script (about 7 s and 110 s measured)
+
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 ROWS = ("stabkit simulate (numba", "stabkit simulate (numpy", "python-control input_output_response",
         "plain Python per-step loop", "hand-written compiled loop", "(numba, general kernel")

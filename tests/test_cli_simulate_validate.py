@@ -106,7 +106,7 @@ def test_bad_scenario_tables_name_table_and_field(tmp_path):
         assert needle in str(info.value), str(info.value)
 
 
-@pytest.mark.parametrize("spec", [None, ANALYSES / "desktop1khz.toml"])
+@pytest.mark.parametrize("spec", [pytest.param(None, marks=pytest.mark.slow), ANALYSES / "desktop1khz.toml"])
 def test_validate_all_verdicts_agree(capsys, spec):
     argv = ["validate", "--json", "--quiet"] + ([str(spec)] if spec else [])
     code, out, err = run(capsys, *argv)
@@ -121,6 +121,7 @@ def test_validate_all_verdicts_agree(capsys, spec):
         assert "Fig. 8" in names and "Fig. 9" in names
 
 
+@pytest.mark.slow
 def test_validate_device_only_spec_and_a_failing_prediction(capsys, small_device_file, monkeypatch):
     f = small_device_file
     import stabkit.validation.linear_checks as lc

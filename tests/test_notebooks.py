@@ -8,6 +8,7 @@ from nbclient import NotebookClient
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["quickstart.ipynb", "zwidth.ipynb", "sweep.ipynb"])
 def test_notebook_runs(name, tmp_path):
     nb = nbformat.read(EXAMPLES / name, as_version=4)

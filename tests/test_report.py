@@ -37,6 +37,7 @@ class _Tags(HTMLParser):
 
 
 @pytest.mark.browser
+@pytest.mark.slow
 def test_default_report_in_a_browser(default_report, chromium):
     rep = chromium.inspect(default_report, browser.artifact_path("report-rossa2013.png"))
     assert rep.console_errors == []
@@ -68,6 +69,7 @@ def test_default_report_is_self_contained_and_complete(default_report):
     assert spec.sha256 in html
 
 
+@pytest.mark.slow
 def test_escaping_of_spec_strings(tmp_path):
     evil = tmp_path / "evil.toml"
     evil.write_text('title = "<script>alert(1)</script> & <b>bold</b>"\n' + SMALL)
@@ -78,6 +80,7 @@ def test_escaping_of_spec_strings(tmp_path):
     assert "&lt;script&gt;alert(1)&lt;/script&gt; &amp; &lt;b&gt;bold&lt;/b&gt;" in html
 
 
+@pytest.mark.slow
 def test_same_inputs_same_bytes_except_the_footer_date():
     study = run_study(parse_spec(SMALL, source="small.toml", name="small"))
     a = make_report_html(study, date="2026-01-01 00:00 UTC")
@@ -91,6 +94,7 @@ def test_same_inputs_same_bytes_except_the_footer_date():
         assert "2026-01-01" not in svg and "dc:date" not in svg
 
 
+@pytest.mark.slow
 def test_default_output_path_and_folder_created(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     spec = tmp_path / "mydev.toml"
@@ -145,6 +149,7 @@ def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["r.html"]
 
 
+@pytest.mark.slow
 def test_diverging_scenario_is_a_failed_verdict_not_a_crash(tmp_path):
     spec = tmp_path / "div.toml"
     spec.write_text((SMALL + """

@@ -61,6 +61,7 @@ def test_coulomb_coast_down_matches_closed_form():
     np.testing.assert_allclose(fl["D_viscous"] + fl["D_coulomb"], 0.5 * J * w0**2, rtol=1e-11)
 
 
+@pytest.mark.slow
 def test_brake_holds_below_its_command_and_slips_above():
     """Karnopp: a constant 0.5 N m operator torque against a brake residual of
     0.8 N m never moves the shaft; against 0.3 N m it slides with

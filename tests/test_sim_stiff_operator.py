@@ -6,6 +6,7 @@ reference here is the same run with many more sub-steps (converged), and the
 ledger's own balance.
 """
 import numpy as np
+import pytest
 
 from stabkit.models import Motor
 from stabkit.models.controllers import MotorOnly
@@ -28,6 +29,7 @@ def _run(substeps=None, engine="auto"):
                     duration=800 * DEV.T, substeps=substeps, engine=engine, events=False)
 
 
+@pytest.mark.slow
 def test_stiff_hand_ledger_converges_with_default_substeps():
     ref = _run(substeps=256, engine="numpy")
     for engine in ("numpy", "numba"):
