@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import re
-import sys
 from html import unescape
 from html.parser import HTMLParser
 from pathlib import Path
@@ -14,11 +13,11 @@ from stabkit.report import make_report_html
 from stabkit.spec import load_spec, parse_spec
 from stabkit.validation.study import run_study
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import browser  # noqa: E402  (tests/browser.py, the Chromium harness)
+import browser  # tests/browser.py, the Chromium harness (on pytest's pythonpath)
+from devices import SMALL_DEVICE_TOML
 
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = "[device]\nJ = 2e-4\nb = 4e-3\nT = 5e-4\n[motor]\ntau_max = 0.5\n[encoder]\ncounts_per_rev = 4000\n"
+SMALL = SMALL_DEVICE_TOML + "[motor]\ntau_max = 0.5\n[encoder]\ncounts_per_rev = 4000\n"
 
 
 @pytest.fixture(scope="module")
@@ -27,12 +26,6 @@ def default_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "rossa2013.html"
     assert main(["report", "-o", str(out), "--quiet"]) == 0
     return out
-
-
-@pytest.fixture(scope="module")
-def chromium():
-    with browser.launch_browser() as b:
-        yield b
 
 
 class _Tags(HTMLParser):
@@ -65,6 +58,8 @@ def _one_font_scale(html):
     assert len(widths) == 1, widths
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 def test_default_report_in_a_browser(default_report, chromium):
     rep = chromium.inspect(default_report, browser.artifact_path("report-rossa2013.png"),
                            viewport_screenshot_path=browser.artifact_path("report-rossa2013-first-viewport.png"))
@@ -72,6 +67,8 @@ def test_default_report_in_a_browser(default_report, chromium):
     _one_font_scale(default_report.read_text())
 
 
+@pytest.mark.browser
+@pytest.mark.slow
 def test_other_device_report_in_a_browser(tmp_path, chromium):
     """A device unlike the bench (linear, 1 kHz, delay 1, motor only): same checks, its own wording."""
     out = tmp_path / "desktop1khz.html"
@@ -108,6 +105,7 @@ def test_default_report_is_self_contained_and_complete(default_report):
     assert spec.sha256 in html
 
 
+@pytest.mark.slow
 def test_escaping_of_spec_strings(tmp_path):
     evil = tmp_path / "evil.toml"
     evil.write_text('title = "<script>alert(1)</script> & <b>bold</b>"\n' + SMALL)
@@ -118,6 +116,7 @@ def test_escaping_of_spec_strings(tmp_path):
     assert "&lt;script&gt;alert(1)&lt;/script&gt; &amp; &lt;b&gt;bold&lt;/b&gt;" in html
 
 
+@pytest.mark.slow
 def test_same_inputs_same_bytes_except_the_footer_date():
     study = run_study(parse_spec(SMALL, source="small.toml", name="small"))
     a = make_report_html(study, date="2026-01-01 00:00 UTC")
@@ -131,6 +130,7 @@ def test_same_inputs_same_bytes_except_the_footer_date():
         assert "2026-01-01" not in svg and "dc:date" not in svg
 
 
+@pytest.mark.slow
 def test_default_output_path_and_folder_created(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     spec = tmp_path / "mydev.toml"
@@ -185,6 +185,7 @@ def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["r.html"]
 
 
+@pytest.mark.slow
 def test_diverging_scenario_is_a_failed_verdict_not_a_crash(tmp_path):
     spec = tmp_path / "div.toml"
     spec.write_text((SMALL + """

@@ -6,14 +6,17 @@ reference here is the same run with many more sub-steps (converged), and the
 ledger's own balance.
 """
 import numpy as np
+import pytest
 
-from stabkit.models import Device, Motor
+from stabkit.models import Motor
 from stabkit.models.controllers import MotorOnly
 from stabkit.models.environment import SpringDamperWall
 from stabkit.models.operator import ImpedanceOperator, SampledTrajectory
 from stabkit.simulation import simulate
 
-DEV = Device(J=1e-4, b=2.5e-3, T=2e-4)
+from devices import BENCH
+
+DEV = BENCH
 
 
 def _run(substeps=None, engine="auto"):
@@ -26,6 +29,7 @@ def _run(substeps=None, engine="auto"):
                     duration=800 * DEV.T, substeps=substeps, engine=engine, events=False)
 
 
+@pytest.mark.slow
 def test_stiff_hand_ledger_converges_with_default_substeps():
     ref = _run(substeps=256, engine="numpy")
     for engine in ("numpy", "numba"):
