@@ -21,7 +21,7 @@ import dataclasses
 import math
 from typing import Any
 
-from .._checks import as_float, nonnegative
+from .._checks import as_float, nonnegative, within
 from ..models import Device, Encoder
 from ._result import Result
 from .passivity import colgate_schenkel, passive_K_max, wall_b_min
@@ -137,6 +137,11 @@ def _num(x: Any) -> str:
     return f"{x:.6g}"
 
 
+#: Valid range (lo, hi, unit) of the virtual wall K + B(1 - z^-1)/T: far beyond
+#: any renderable wall, small enough that the stability polynomial stays finite.
+WALL_RANGES = {"K": (0.0, 1e9, "N m/rad"), "B": (-1e6, 1e6, "N m s/rad")}
+
+
 def device_bounds(device: Device, encoder: Encoder | None = None, K: float | None = None, B: float = 0.0) -> DeviceBounds:
     """Every analytic limit of ``device`` for the wall (K, B) (see module docstring).
 
@@ -149,9 +154,9 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
     B : float
         Virtual damping [N m s/rad], any sign.
     """
-    B = as_float("B", B)
+    B = within("B", as_float("B", B), *WALL_RANGES["B"])
     if K is not None:
-        K = nonnegative("K", K)
+        K = within("K", nonnegative("K", K), *WALL_RANGES["K"])
     d = device.delay
     k_passive = passive_K_max(device.b, B, device.T, d)
     stab = stability_boundary(device.J, device.b, device.T, B=B, delay=d)

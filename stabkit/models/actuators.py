@@ -1,6 +1,6 @@
 """The hardware: device mechanism, motor, brake and encoder.
 
-All values in SI units (DESIGN.md, "Conventions"). Objects are frozen and
+All values in SI units, inside the ranges of :data:`RANGES`. Objects are frozen and
 validate themselves on construction, raising :class:`~stabkit.errors.InputError`
 with the field name; the spec loader turns that into a ``SpecError`` naming
 the file and section.
@@ -10,8 +10,36 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .._checks import nonnegative, nonnegative_int, positive, positive_int
+from .._checks import nonnegative, nonnegative_int, positive, positive_int, within
 from ..errors import InputError
+
+#: Largest computational delay accepted [samples]. The analyses' cost grows
+#: with the delay (the characteristic polynomial has degree d + 2 or more).
+MAX_DELAY_SAMPLES = 1000
+
+#: Valid range (lo, hi, unit) of every hardware field, keyed by section and
+#: spec field name, SI units. Wide enough for every realistic device (a 20 kHz
+#: knob of 1e-7 kg m^2 to a 1 kHz robot joint or a linear axis of 100 kg) with
+#: room; beyond it the zero-order-hold plant and the simulator lose precision
+#: or overflow. The README's "Valid ranges" table is this one.
+RANGES: dict[str, dict[str, tuple[float, float, str]]] = {
+    "device": {
+        "J": (1e-12, 1e6, "kg m^2"),
+        "b": (0.0, 1e6, "N m s/rad"),
+        "T": (1e-7, 1.0, "s"),
+        "delay": (0, MAX_DELAY_SAMPLES, "samples"),
+        "coulomb": (0.0, 1e6, "N m"),
+    },
+    # up to 1e12 N m: the validation's ideal, never-saturating motor
+    "motor": {"tau_max": (1e-9, 1e12, "N m"), "current_lag": (0.0, 1.0, "s")},
+    "brake": {"tau_max": (1e-9, 1e12, "N m"), "residual": (0.0, 1e6, "N m"), "viscous": (0.0, 1e6, "N m s/rad")},
+    "encoder": {"counts_per_rev": (1, 10**12, "counts"), "resolution": (1e-12, 1.0, "rad")},
+}
+
+
+def _ranged(section: str, field: str, x: float) -> float:
+    lo, hi, unit = RANGES[section][field]
+    return within(field, x, lo, hi, unit)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,11 +67,11 @@ class Device:
     coulomb: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "J", positive("J", self.J))
-        object.__setattr__(self, "b", nonnegative("b", self.b))
-        object.__setattr__(self, "T", positive("T", self.T))
-        object.__setattr__(self, "delay", nonnegative_int("delay", self.delay))
-        object.__setattr__(self, "coulomb", nonnegative("coulomb", self.coulomb))
+        object.__setattr__(self, "J", _ranged("device", "J", positive("J", self.J)))
+        object.__setattr__(self, "b", _ranged("device", "b", nonnegative("b", self.b)))
+        object.__setattr__(self, "T", _ranged("device", "T", positive("T", self.T)))
+        object.__setattr__(self, "delay", _ranged("device", "delay", nonnegative_int("delay", self.delay)))
+        object.__setattr__(self, "coulomb", _ranged("device", "coulomb", nonnegative("coulomb", self.coulomb)))
 
     @property
     def k_lim(self) -> float:
@@ -72,8 +100,8 @@ class Motor:
     current_lag: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tau_max", positive("tau_max", self.tau_max))
-        object.__setattr__(self, "current_lag", nonnegative("current_lag", self.current_lag))
+        object.__setattr__(self, "tau_max", _ranged("motor", "tau_max", positive("tau_max", self.tau_max)))
+        object.__setattr__(self, "current_lag", _ranged("motor", "current_lag", nonnegative("current_lag", self.current_lag)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,9 +123,9 @@ class Brake:
     viscous: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tau_max", positive("tau_max", self.tau_max))
-        object.__setattr__(self, "residual", nonnegative("residual", self.residual))
-        object.__setattr__(self, "viscous", nonnegative("viscous", self.viscous))
+        object.__setattr__(self, "tau_max", _ranged("brake", "tau_max", positive("tau_max", self.tau_max)))
+        object.__setattr__(self, "residual", _ranged("brake", "residual", nonnegative("residual", self.residual)))
+        object.__setattr__(self, "viscous", _ranged("brake", "viscous", nonnegative("viscous", self.viscous)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,9 +150,9 @@ class Encoder:
         if (self.counts_per_rev is None) == (self.quantum is None):
             raise InputError("encoder", "give exactly one of counts_per_rev or resolution")
         if self.counts_per_rev is not None:
-            object.__setattr__(self, "counts_per_rev", positive_int("counts_per_rev", self.counts_per_rev))
+            object.__setattr__(self, "counts_per_rev", _ranged("encoder", "counts_per_rev", positive_int("counts_per_rev", self.counts_per_rev)))
         else:
-            object.__setattr__(self, "quantum", positive("resolution", self.quantum))
+            object.__setattr__(self, "quantum", _ranged("encoder", "resolution", positive("resolution", self.quantum)))
 
     @property
     def resolution(self) -> float:
