@@ -1,4 +1,4 @@
-"""Load a TOML spec into validated model objects (DESIGN.md, "Spec files").
+"""Load a TOML spec into validated model objects (README, "Spec files").
 
 Every problem is a :class:`~stabkit.errors.SpecError` naming the file, the
 section and the field, and saying what was expected.
@@ -114,7 +114,8 @@ def load_spec(path: str | Path | None = None) -> Spec:
     except OSError as exc:
         raise SpecError(str(p), "", f"cannot read: {exc.strerror or exc}") from None
     try:
-        text = raw.decode("utf-8")
+        # utf-8-sig: some editors start a UTF-8 file with a byte-order mark
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise SpecError(str(p), "", "is not UTF-8 text (expected a TOML file)") from None
     return parse_spec(text, source=str(p), name=p.stem)
@@ -122,10 +123,24 @@ def load_spec(path: str | Path | None = None) -> Spec:
 
 def parse_spec(text: str, source: str = "<string>", name: str = "spec") -> Spec:
     """Validate spec ``text`` (TOML) and build the model objects."""
+    if text.startswith("\ufeff"):  # a byte-order mark is not TOML, but harmless
+        text = text[1:]
+    try:
+        return _parse(text, source, name)
+    except RecursionError:
+        # tomllib parses nested arrays and inline tables recursively
+        raise SpecError(source, "", "nested too deeply (arrays or inline tables inside one another "
+                        "hundreds of levels deep)") from None
+
+
+def _parse(text: str, source: str, name: str) -> Spec:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(source, "", f"TOML syntax error: {exc}") from None
+    except ValueError as exc:  # tomllib's int() refuses more than sys.get_int_max_str_digits() digits
+        what = "an integer with too many digits" if "digits" in str(exc) else str(exc).split(";")[0]
+        raise SpecError(source, "", f"unreadable value: {what}") from None
     for key, value in data.items():
         if key in TOP_LEVEL_STRINGS:
             if not isinstance(value, str):
@@ -142,7 +157,7 @@ def parse_spec(text: str, source: str = "<string>", name: str = "spec") -> Spec:
     operators = {n: build_operator(source, n, t) for n, t in tables["operators"].items()}
     environments = {n: build_environment(source, n, t) for n, t in tables["environments"].items()}
     controllers = {n: build_controller(source, n, t) for n, t in tables["controllers"].items()}
-    scenarios = build_scenarios(source, tables["scenarios"], operators, environments, controllers)
+    scenarios = build_scenarios(source, tables["scenarios"], operators, environments, controllers, models["device"].T)
     return Spec(
         name=name,
         source=source,

@@ -1,7 +1,7 @@
 """What a spec file may contain: sections, fields, and their meaning.
 
-The tables ``[device]``, ``[motor]``, ``[brake]`` and ``[encoder]`` are fixed by
-DESIGN.md. Studies add named tables of tables (``[operators.NAME]``,
+The tables ``[device]``, ``[motor]``, ``[brake]`` and ``[encoder]`` are fixed (README,
+"Spec files"). Studies add named tables of tables (``[operators.NAME]``,
 ``[environments.NAME]``, ``[controllers.NAME]``, ``[scenarios.NAME]``) whose
 fields are checked by the simulation layer that interprets them.
 """
@@ -39,4 +39,6 @@ def describe_value(value: Any) -> str:
         return "a table"
     if isinstance(value, list):
         return "an array"
+    if isinstance(value, int) and abs(value) >= 10**15:
+        return f"an integer of {len(str(abs(value)))} digits"
     return f"{type(value).__name__} {value!r}"

@@ -75,7 +75,10 @@ class Scenario:
 def _number(v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise InputError("", f"expected a number, got {describe_value(v)}")
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:  # an integer beyond the range of a float
+        raise InputError("", f"expected a finite number, got {describe_value(v)}") from None
     if not math.isfinite(x):
         raise InputError("", f"expected a finite number, got {v!r}")
     return x
@@ -159,6 +162,31 @@ _SCENARIO_FIELDS = {
     "operator": _string, "environment": _string, "controller": _string, "duration": _number,
     "velocity_filter_hz": _number, "quantizer": _string, "substeps": _integer, "description": _string,
 }
+
+#: Longest run accepted, in samples of the device (10^8: an hour at 20 kHz
+#: with room); the simulator's memory guard bounds what it records.
+MAX_DURATION_SAMPLES = 10**8
+#: Most sub-steps per sample, as the simulator's ``MAX_SUBSTEPS``.
+MAX_SUBSTEPS = 10_000
+#: Highest corner frequency of the velocity filter [Hz] (above any sampling rate in range).
+MAX_FILTER_HZ = 1e9
+
+
+def check_duration(field: str, duration: float, T: float) -> float:
+    """``duration`` [s] between one and :data:`MAX_DURATION_SAMPLES` samples of period ``T``.
+
+    ``field`` is how the caller names the value (``"duration"``, ``"--duration"``).
+    """
+    if not duration > 0:
+        raise InputError(field, f"must be > 0, got {duration:g}")
+    n = duration / T
+    if n > MAX_DURATION_SAMPLES:
+        raise InputError(field, f"must be at most {MAX_DURATION_SAMPLES:.0e} samples "
+                         f"({MAX_DURATION_SAMPLES * T:g} s at T = {T:g} s), got {duration:g} s")
+    if round(n) < 1:
+        raise InputError(field, f"must be at least one sample (T = {T:g} s), got {duration:g} s")
+    return duration
+
 
 ENVIRONMENT_TYPES = tuple(_ENVIRONMENTS)
 CONTROLLER_TYPES = tuple(_CONTROLLERS)
@@ -274,8 +302,13 @@ def build_scenarios(
     operators: Mapping[str, Any],
     environments: Mapping[str, Any],
     controllers: Mapping[str, Any],
+    T: float | None = None,
 ) -> dict[str, Scenario]:
-    """``[scenarios.NAME]`` tables, with references resolved by name."""
+    """``[scenarios.NAME]`` tables, with references resolved by name.
+
+    ``T`` (the device's sampling period [s]) bounds each ``duration`` to
+    between one and :data:`MAX_DURATION_SAMPLES` samples.
+    """
     out: dict[str, Scenario] = {}
     for name, table in tables.items():
         ctx = _Ctx(source, f"scenarios.{name}")
@@ -295,13 +328,19 @@ def build_scenarios(
                 raise ctx.error(f"{field}: unknown {field} {ref!r} (expected one of: {valid})")
         if not kw["duration"] > 0:
             raise ctx.error(f"duration: must be > 0, got {kw['duration']:g}")
+        if T is not None:
+            try:
+                check_duration("duration", kw["duration"], T)
+            except InputError as exc:
+                raise ctx.error(f"duration: {exc.message}") from None
         options = {k: kw[k] for k in ("velocity_filter_hz", "quantizer", "substeps") if k in kw}
         if "quantizer" in options and options["quantizer"] not in ("round", "floor"):
             raise ctx.error(f"quantizer: expected 'round' or 'floor', got {options['quantizer']!r}")
-        if "velocity_filter_hz" in options and not options["velocity_filter_hz"] > 0:
-            raise ctx.error("velocity_filter_hz: must be > 0")
-        if "substeps" in options and options["substeps"] < 1:
-            raise ctx.error("substeps: must be an integer >= 1")
+        if "velocity_filter_hz" in options and not 0 < options["velocity_filter_hz"] <= MAX_FILTER_HZ:
+            raise ctx.error(f"velocity_filter_hz: must be > 0 and at most {MAX_FILTER_HZ:g} Hz, "
+                            f"got {options['velocity_filter_hz']:g}")
+        if "substeps" in options and not 1 <= options["substeps"] <= MAX_SUBSTEPS:
+            raise ctx.error(f"substeps: must be an integer from 1 to {MAX_SUBSTEPS}, got {describe_value(options['substeps'])}")
         out[name] = Scenario(
             name=name,
             operator=operators[op_name] if op_name else O.NoOperator(),
