@@ -10,7 +10,7 @@ import argparse
 import sys
 
 from ..errors import InputError
-from .common import add_hardware_flags, add_spec_argument, dump_json, number, spec_with_overrides
+from .common import add_hardware_flags, add_spec_argument, dump_json, located, number, spec_with_overrides
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -57,9 +57,11 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError("--tf", f"conflicts with --{flag}: H(z) already defines the environment")
         num = _coefficients("--tf NUM", args.tf[0])
         den = _coefficients("--tf DEN", args.tf[1])
-        result = tf_bounds((num, den), spec.device)
+        with located(spec, args=args):
+            result = tf_bounds((num, den), spec.device)
     else:
-        result = device_bounds(spec.device, spec.encoder, K=args.K, B=args.B if args.B is not None else 0.0)
+        with located(spec, args=args):
+            result = device_bounds(spec.device, spec.encoder, K=args.K, B=args.B if args.B is not None else 0.0)
     if args.json:
         sys.stdout.write(dump_json(result.as_dict()) + "\n")
     else:

@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
-from typing import Any
+from typing import Any, Iterator
 
-from ..errors import InputError, SpecError
+from ..errors import InputError, SimulationError, SpecError
 from ..spec import Spec, load_spec
 
 
@@ -26,7 +27,20 @@ def integer(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
+
+
+#: Longest wait for a dask scheduler [s] (--connect-timeout).
+MAX_CONNECT_TIMEOUT = 3600.0
+
+
+def check_seconds(flag: str, value: float, hi: float) -> float:
+    """A flag's duration in seconds: > 0 and at most ``hi``."""
+    if not value > 0:
+        raise InputError(flag, f"must be > 0, got {value:g}")
+    if value > hi:
+        raise InputError(flag, f"must be at most {hi:g} s, got {value:g}")
+    return value
 
 
 def add_spec_argument(p: argparse.ArgumentParser) -> None:
@@ -72,6 +86,55 @@ def spec_with_overrides(args: argparse.Namespace) -> Spec:
     return spec
 
 
+#: Model field (as InputError names it) -> spec section, when no flag set it.
+_FIELD_SECTION = {
+    "J": "device", "b": "device", "T": "device", "delay": "device", "coulomb": "device",
+    "current_lag": "motor", "residual": "brake", "viscous": "brake",
+    "counts_per_rev": "encoder", "resolution": "encoder",
+}
+_SCENARIO_FIELDS = ("duration", "substeps", "velocity_filter_hz", "quantizer")
+
+
+def locate(exc: InputError | SimulationError, spec: Spec, scenario: Any = None,
+           args: argparse.Namespace | None = None) -> InputError | SpecError:
+    """Say where the value that a computation rejected came from, in the CLI's terms.
+
+    A library ``InputError`` names a model field (``"J"``, ``"duration"``); on
+    the command line the user set either a flag (``--J``) or a spec field
+    (``FILE: [device]: J``). ``scenario`` is the scenario being run, if any.
+    """
+    if isinstance(exc, SimulationError):
+        # the run as a whole does not fit: its length is what the user can change
+        field, message = "duration", _cli_advice(str(exc))
+    else:
+        field, message = exc.field, exc.message
+    if field.startswith("--") or field.startswith("<"):
+        return exc if isinstance(exc, InputError) else InputError(field, message)
+    flag = field.replace("_", "-")
+    if args is not None and getattr(args, field, None) is not None:
+        return InputError(f"--{flag}", message)
+    if field in _FIELD_SECTION:
+        return SpecError(spec.source, _FIELD_SECTION[field], f"{field}: {message}")
+    if scenario is not None:
+        return SpecError(spec.source, f"scenarios.{scenario.name}", f"{field}: {message}" if field else message)
+    return SpecError(spec.source, "", f"{field}: {message}" if field else message)
+
+
+def _cli_advice(message: str) -> str:
+    # the simulator's advice names Python arguments; on the command line the duration is what to change
+    head, sep, _ = message.partition("; use keep_series=False")
+    return head + "; shorten the duration" if sep else message
+
+
+@contextlib.contextmanager
+def located(spec: Spec, scenario: Any = None, args: argparse.Namespace | None = None) -> Iterator[None]:
+    """Run a computation on ``spec``; its InputError/SimulationError are re-raised by :func:`locate`."""
+    try:
+        yield
+    except (InputError, SimulationError) as exc:
+        raise locate(exc, spec, scenario, args) from None
+
+
 def dump_json(obj: Any, compact: bool = False) -> str:
     """JSON with inf/nan written as null (JSON has neither); ``compact`` for large outputs."""
     if compact:
@@ -94,4 +157,4 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-__all__ = ["number", "integer", "add_spec_argument", "add_hardware_flags", "spec_with_overrides", "dump_json", "SpecError"]
+__all__ = ["number", "integer", "check_seconds", "located", "locate", "add_spec_argument", "add_hardware_flags", "spec_with_overrides", "dump_json", "SpecError"]

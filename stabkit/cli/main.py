@@ -1,7 +1,9 @@
 """The ``stabkit`` command: argument parsing and error handling.
 
 Every :class:`~stabkit.errors.StabkitError` becomes one line on stderr and exit
-code 2 (DESIGN.md, "Errors"); argparse's own usage errors are made one line too.
+code 2; argparse's own usage errors are made one line too. As a last line of
+defence, a RecursionError, MemoryError or OverflowError that escaped every
+check is one line (asking for a bug report) and exit code 2, not a traceback.
 """
 from __future__ import annotations
 
@@ -60,6 +62,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except (RecursionError, MemoryError, OverflowError) as exc:
+        # A check is missing somewhere: still one line, and the exit code of bad input.
+        what = ("input nested too deeply" if isinstance(exc, RecursionError)
+                else "out of memory" if isinstance(exc, MemoryError) else "a number out of range")
+        detail = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        print(f"error: internal: {what} ({detail}); no check caught it, please report this with the command line",
+              file=sys.stderr)
+        return EXIT_USAGE
     except _Terminated:
         print("error: terminated", file=sys.stderr)
         return 143

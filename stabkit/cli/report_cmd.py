@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..spec import load_spec
-from .common import add_spec_argument
+from .common import add_spec_argument, located
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -39,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
     try:
-        study = run_study(spec, progress=progress)
+        with located(spec):
+            study = run_study(spec, progress=progress)
         command = "stabkit " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "stabkit report"
         progress("writing")
         path = write_report(study, out, command=command)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..spec import load_spec
-from .common import add_spec_argument, dump_json, number
+from .common import add_spec_argument, dump_json, located, number
 
 #: Oscillation in contact above this many encoder counts is "sustained" (not stable).
 OSCILLATION_COUNTS = 2.0
@@ -90,13 +90,13 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None:
         import dataclasses
 
-        from ..errors import InputError
+        from ..spec.study import check_duration
 
-        if not args.duration > 0:
-            raise InputError("--duration", f"must be > 0, got {args.duration:g}")
+        check_duration("--duration", args.duration, spec.device.T)
         scenario = dataclasses.replace(scenario, duration=args.duration)
-    res = run_scenario(spec, scenario, **overrides)
-    summary = summarize(spec, scenario, res)
+    with located(spec, scenario, args):
+        res = run_scenario(spec, scenario, **overrides)
+        summary = summarize(spec, scenario, res)
     if args.csv:
         write_atomic(args.csv, series_csv(res))
     if args.json:

@@ -9,7 +9,8 @@ import argparse
 import sys
 
 from ..errors import InputError
-from .common import add_hardware_flags, add_spec_argument, dump_json, integer, number, spec_with_overrides
+from .common import (MAX_CONNECT_TIMEOUT, add_hardware_flags, add_spec_argument, check_seconds, dump_json, integer,
+                     located, number, spec_with_overrides)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +33,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=integer, help="local worker processes (default: all cores)")
     p.add_argument("--chunk-size", dest="chunk_size", type=integer, help="points per batched simulation")
     p.add_argument("--connect-timeout", dest="connect_timeout", type=number, default=5.0,
-                   help="seconds to wait for the scheduler (default 5)")
+                   help="seconds to wait for the scheduler (default 5, at most 3600)")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar on stderr")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -52,11 +53,16 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers", "sets local processes; with --scheduler the cluster's workers run the sweep "
                          "(start them with 'dask worker ... --nthreads 1')")
-    if args.connect_timeout is not None and not args.connect_timeout > 0:
-        raise InputError("--connect-timeout", f"must be > 0, got {args.connect_timeout:g}")
-    result = run_sweep(spec, args.scenario, args.param, duration=args.duration, scheduler=args.scheduler,
-                       n_workers=args.workers, chunk_size=args.chunk_size, progress=args.progress,
-                       connect_timeout=args.connect_timeout)
+    if args.connect_timeout is not None:
+        check_seconds("--connect-timeout", args.connect_timeout, MAX_CONNECT_TIMEOUT)
+    if args.duration is not None:
+        from ..spec.study import check_duration
+
+        check_duration("--duration", args.duration, spec.device.T)
+    with located(spec, spec.scenarios.get(args.scenario), args):
+        result = run_sweep(spec, args.scenario, args.param, duration=args.duration, scheduler=args.scheduler,
+                           n_workers=args.workers, chunk_size=args.chunk_size, progress=args.progress,
+                           connect_timeout=args.connect_timeout)
     if args.json:
         # one row per grid point: compact, a 100 x 100 grid indented costs ~0.4 s to write
         sys.stdout.write(dump_json(result.to_json_dict(), compact=True) + "\n")

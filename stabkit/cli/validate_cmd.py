@@ -5,7 +5,7 @@ import argparse
 import sys
 
 from ..spec import load_spec
-from .common import add_spec_argument, dump_json
+from .common import add_spec_argument, dump_json, located
 
 EXIT_DISAGREE = 1
 
@@ -24,7 +24,8 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.run import validate
 
     spec = load_spec(args.spec)
-    result = validate(spec, progress=not args.quiet)
+    with located(spec):
+        result = validate(spec, progress=not args.quiet)
     if args.json:
         sys.stdout.write(dump_json(result.as_dict()) + "\n")
     else:
