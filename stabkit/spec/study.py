@@ -34,6 +34,7 @@ import dataclasses
 import math
 from typing import Any, Callable, Mapping
 
+from .._checks import within
 from ..errors import InputError, SpecError
 from ..models import controllers as C
 from .schema import describe_value
@@ -104,6 +105,30 @@ def _numbers(v: Any) -> list[float]:
 
 
 Reader = Callable[[Any], Any]
+
+_POS, _TIME = (-1e6, 1e6, "rad"), (0.0, 1e9, "s")
+#: Valid range (lo, hi, unit) of study fields, by spec field name (a name means
+#: one quantity in every table): beyond these the simulator's matrices overflow.
+#: Signs the models restrict (e.g. a hand's damping >= 0) are checked by them.
+STUDY_RANGES: dict[str, tuple[float, float, str]] = {
+    "mass": (0.0, 1e6, "kg m^2"), "damping": (0.0, 1e6, "N m s/rad"), "stiffness": (0.0, 1e9, "N m/rad"),
+    "theta0": _POS, "omega0": (-1e6, 1e6, "rad/s"), "theta_start": _POS, "theta_end": _POS,
+    "offset": _POS, "phase": (-1e6, 1e6, "rad"), "positions": _POS, "times": (-1e9, 1e9, "s"),
+    "t_start": _TIME, "t_in": _TIME, "t_hold": _TIME, "t_out": _TIME, "torques": (-1e12, 1e12, "N m"),
+    "K": (-1e9, 1e9, "N m/rad"), "B": (-1e6, 1e6, "N m s/rad"), "k1": (0.0, 1e9, "N m/rad"),
+    "k2": (0.0, 1e9, "N m/rad"), "theta_w": _POS,
+    "B_brake": (0.0, 1e6, "N m s/rad"), "tau_sat": (0.0, 1e12, "N m"), "k_lim": (0.0, 1e9, "N m/rad"),
+    "b_eff": (0.0, 1e6, "N m s/rad"),
+}
+
+
+def _in_range(key: str, value: Any) -> None:
+    if key not in STUDY_RANGES:
+        return
+    lo, hi, unit = STUDY_RANGES[key]
+    for x in value if isinstance(value, list) else (value,):
+        if isinstance(x, float):  # readers give floats for numbers, lists of them for arrays
+            within("", x, lo, hi, unit)
 
 # type -> {spec field: (reader, model argument)}
 _TRAJECTORY_FIELDS: dict[str, dict[str, tuple[Reader, str]]] = {
@@ -213,6 +238,7 @@ class _Ctx:
             reader, arg = fields[key]
             try:
                 kwargs[arg] = reader(value)
+                _in_range(key, kwargs[arg])
             except InputError as exc:
                 raise self.error(f"{key}: {exc.message}") from None
         return kwargs
@@ -229,8 +255,9 @@ def _type_of(ctx: _Ctx, table: Mapping[str, Any], valid: tuple[str, ...]) -> str
     if "type" not in table:
         raise ctx.error(f"missing field 'type' (expected one of: {', '.join(valid)})")
     kind = table["type"]
-    if kind not in valid:
-        raise ctx.error(f"type: unknown type {kind!r} (expected one of: {', '.join(valid)})")
+    if not isinstance(kind, str) or kind not in valid:
+        what = repr(kind) if isinstance(kind, str) else describe_value(kind)
+        raise ctx.error(f"type: unknown type {what} (expected one of: {', '.join(valid)})")
     return kind
 
 
@@ -259,8 +286,9 @@ def build_operator(source: str, name: str, table: Mapping[str, Any]) -> Any:
         return ctx.build(lambda **k: O.TorqueOperator(profile, **k), kw, {"profile": "times"})
     # impedance
     traj_kind = table.get("trajectory", "push-release")
-    if traj_kind not in _TRAJECTORY_FIELDS:
-        raise ctx.error(f"trajectory: unknown trajectory {traj_kind!r} (expected one of: {', '.join(_TRAJECTORY_FIELDS)})")
+    if not isinstance(traj_kind, str) or traj_kind not in _TRAJECTORY_FIELDS:
+        what = repr(traj_kind) if isinstance(traj_kind, str) else describe_value(traj_kind)
+        raise ctx.error(f"trajectory: unknown trajectory {what} (expected one of: {', '.join(_TRAJECTORY_FIELDS)})")
     own = {"mass": (_number, "m_h"), "damping": (_number, "b_h"), "stiffness": (_number, "k_h"),
            "theta0": (_number, "theta0"), "omega0": (_number, "omega0")}
     traj_fields = _TRAJECTORY_FIELDS[traj_kind]
