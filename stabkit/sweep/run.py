@@ -114,14 +114,35 @@ def _available_memory() -> int:
             return 8 * 2**30
 
 
+def _param_range(name: str) -> tuple[float, float, str] | None:
+    """The documented range of a swept parameter (the spec field's), if it has one."""
+    from ..models.actuators import RANGES
+    from ..spec.study import STUDY_RANGES
+
+    section, field = {"J": ("device", "J"), "b": ("device", "b"), "coulomb": ("device", "coulomb"),
+                      "tau_max": ("motor", "tau_max"), "current_lag": ("motor", "current_lag"),
+                      "brake_tau_max": ("brake", "tau_max"), "residual": ("brake", "residual"),
+                      "viscous": ("brake", "viscous")}.get(name, ("", name))
+    if section:
+        return RANGES[section][field]
+    return STUDY_RANGES.get({"m_h": "mass", "b_h": "damping", "k_h": "stiffness"}.get(name, name))
+
+
 def _check_values(grid: Grid) -> None:
-    """Axis values must satisfy the simulator's constraint of the parameter."""
+    """Axis values must satisfy the simulator's constraint of the parameter, and its documented range."""
     for a in grid.axes:
         kind = BATCH_PARAMS[a.name][0]
         if kind == "positive" and a.start <= 0:
             raise InputError("--param", f"{a.name} must be > 0 ({BATCH_PARAMS[a.name][1]}), got START = {a.start:g}")
         if kind == "nonnegative" and a.start < 0:
             raise InputError("--param", f"{a.name} must be >= 0 ({BATCH_PARAMS[a.name][1]}), got START = {a.start:g}")
+        rng = _param_range(a.name)
+        if rng is None:
+            continue
+        lo, hi, unit = rng
+        for what, x in (("START", a.start), ("STOP", a.stop)):
+            if not lo <= x <= hi:
+                raise InputError("--param", f"{a.name} must be within {lo:g} to {hi:g} {unit}, got {what} = {x:g}")
 
 
 # ---------------------------------------------------------------------------
