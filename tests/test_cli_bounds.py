@@ -123,7 +123,7 @@ def test_readable_table_has_units(capsys):
         (["--delay", "-1"], "--delay: must be an integer >= 0"),
         (["--tf", "1,2,3", "1,0"], "not proper"),
         (["--tf", "1,a", "1,0"], "--tf NUM: expected comma-separated numbers"),
-        (["--tf", "1", "0"], "denominator"),
+        (["--tf", "1", "0"], "--tf DEN: must not be all zeros"),
         (["--tf", "1", "1", "--K", "3"], "conflicts with --K"),
         (["--K", "-3"], "K: must be >= 0"),
         (["/nonexistent/spec.toml"], "file not found"),

@@ -10,7 +10,8 @@ import argparse
 import sys
 
 from ..errors import InputError
-from .common import add_hardware_flags, add_spec_argument, dump_json, located, number, spec_with_overrides
+from .common import (add_hardware_flags, add_spec_argument, dump_json, locate, located, number,
+                     spec_with_overrides)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -57,8 +58,11 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError("--tf", f"conflicts with --{flag}: H(z) already defines the environment")
         num = _coefficients("--tf NUM", args.tf[0])
         den = _coefficients("--tf DEN", args.tf[1])
-        with located(spec, args=args):
+        try:
             result = tf_bounds((num, den), spec.device)
+        except InputError as exc:  # H(z) came from --tf, the device from the spec or the flags
+            flag = {"H numerator": "--tf NUM", "H denominator": "--tf DEN", "H": "--tf"}.get(exc.field)
+            raise (InputError(flag, exc.message) if flag else locate(exc, spec, args=args)) from None
     else:
         with located(spec, args=args):
             result = device_bounds(spec.device, spec.encoder, K=args.K, B=args.B if args.B is not None else 0.0)
