@@ -276,6 +276,11 @@ class CombinedCycle(Result):
     _units = {"amplitude": "rad", "omega": "rad/s", "frequency_hz": "Hz", "torque_amplitude": "N m"}
 
 
+def _clamp_log(x: float) -> float:
+    """A log-amplitude whose exp is a positive, finite float (about 1e-304 to 1e304)."""
+    return min(max(float(x), -700.0), 700.0) if math.isfinite(x) else 0.0
+
+
 def _combined_G(J, b, T, K, B, d, fc, tau_max):
     hn, hd = wall_tf(K, B, T, d)
 
@@ -342,11 +347,12 @@ def coulomb_saturation_cycles(J: float, b: float, T: float, K: float, B: float =
     out: list[CombinedCycle] = []
     for a0, w0 in guesses:
         def F(x):
-            v, _ = G(math.exp(x[0]), math.exp(x[1]))
+            # the solver may step far in log space: keep A and w positive and finite
+            v, _ = G(math.exp(_clamp_log(x[0])), math.exp(_clamp_log(x[1])))
             return [v.real, v.imag]
 
         sol = optimize.root(F, [math.log(a0), math.log(w0)], method="hybr", options={"xtol": 1e-13})
-        A, w = math.exp(sol.x[0]), math.exp(sol.x[1])
+        A, w = math.exp(_clamp_log(sol.x[0])), math.exp(_clamp_log(sol.x[1]))
         v, Hm = G(A, w)
         if not (abs(v) < 1e-8 and 0 < w < math.pi / T):
             continue
