@@ -163,12 +163,17 @@ def test_heavy_corner_simulates_without_nan(capsys, tmp_path):
     assert code == 2 and one_line(err).startswith(f"error: {f}: [device]: J: must be at most 1e+06")
 
 
-def test_device_needing_too_many_substeps_names_the_scenario(capsys, tmp_path):
+def test_device_needing_too_many_substeps_names_the_device(capsys, tmp_path):
     f = tmp_path / "stiff.toml"
     f.write_text(with_device(BENCH, J=1e-12, b=1e6, T=1.0))
+    for argv in (["simulate", str(f), "--scenario", "virtual-wall"], ["validate", str(f), "--quiet"]):
+        code, out, err = run(capsys, *argv)
+        assert code == 2 and out == ""
+        assert one_line(err).startswith(f"error: {f}: [device]: J: the device needs")
+    # set in the scenario, the same refusal names the scenario's field
+    f.write_text(BENCH.replace("duration = 1.0", "duration = 1.0\nsubsteps = 10000", 1).replace("J = 1.0e-4", "J = 1e-12"))
     code, out, err = run(capsys, "simulate", str(f), "--scenario", "virtual-wall")
-    assert code == 2 and out == ""
-    assert one_line(err).startswith(f"error: {f}: [scenarios.virtual-wall]: substeps: the device needs")
+    assert code == 2 and one_line(err).startswith(f"error: {f}: [scenarios.virtual-wall]: substeps: ")
 
 
 def test_hand_parameters_beyond_range_name_the_operator_table(tmp_path):
@@ -270,3 +275,30 @@ def test_last_line_of_defence_is_one_line(capsys, monkeypatch):
     code, out, err = run(capsys, "bounds")
     assert code == 2 and out == ""
     assert one_line(err).startswith("error: internal: a number out of range") and "report" in err
+
+
+@pytest.mark.parametrize("param, needle", [("B=-1e308:1:2", "B must be within -1e+06 to 1e+06"),
+                                           ("K=1:1e300:2", "K must be within -1e+09 to 1e+09"),
+                                           ("J=1e-300:1e-4:2", "J must be within 1e-12 to 1e+06")])
+def test_sweep_parameter_beyond_its_range_names_the_flag(capsys, param, needle):
+    # B = -1e308 reached the passivity polynomial and failed with LinAlgError
+    code, out, err = run(capsys, "sweep", "--scenario", "virtual-wall", "--param", param, "--no-progress", "--json")
+    assert code == 2 and out == ""
+    assert one_line(err).startswith("error: --param: ") and needle in err
+
+
+@pytest.mark.parametrize("num, den, flag", [("1", "0", "--tf DEN"), ("nan", "1", "--tf NUM"), ("1", "1,nan", "--tf DEN")])
+def test_tf_coefficients_are_named_by_their_flag(capsys, num, den, flag):
+    code, out, err = run(capsys, "bounds", "--tf", num, den, "--json")
+    assert code == 2 and out == ""
+    assert one_line(err).startswith(f"error: {flag}: ")
+
+
+def test_combined_cycle_search_survives_a_tiny_motor():
+    # A 1e-9 N m motor on the desktop axis: the root search stepped to exp(x) = 0 and the
+    # describing function refused the amplitude (InputError 'A' out of `stabkit validate`).
+    from stabkit.validation.limit_cycle_checks import coulomb_saturation_cycles
+
+    cycles = coulomb_saturation_cycles(0.1, 0.5, 1e-3, 500.69340337583185, 0.0, 1, 0.02, 1e-9)
+    for c in cycles:
+        assert 0 < c.amplitude < math.inf and 0 < c.omega < math.pi / 1e-3

@@ -115,6 +115,9 @@ def locate(exc: InputError | SimulationError, spec: Spec, scenario: Any = None,
         return InputError(f"--{flag}", message)
     if field in _FIELD_SECTION:
         return SpecError(spec.source, _FIELD_SECTION[field], f"{field}: {message}")
+    if field == "substeps" and (scenario is None or "substeps" not in scenario.options):
+        # sub-steps the simulator chose for the device (its inertia against damping and T)
+        return SpecError(spec.source, "device", f"J: {message}")
     if scenario is not None:
         return SpecError(spec.source, f"scenarios.{scenario.name}", f"{field}: {message}" if field else message)
     return SpecError(spec.source, "", f"{field}: {message}" if field else message)

@@ -127,7 +127,9 @@ def _in_range(key: str, value: Any) -> None:
         return
     lo, hi, unit = STUDY_RANGES[key]
     for x in value if isinstance(value, list) else (value,):
-        if isinstance(x, float):  # readers give floats for numbers, lists of them for arrays
+        # readers give floats for numbers, lists of them for arrays; a negative value of a
+        # field whose range starts at 0 is left to the model's own sign check and message
+        if isinstance(x, float) and (x > hi or (lo < 0 and x < lo)):
             within("", x, lo, hi, unit)
 
 # type -> {spec field: (reader, model argument)}
