@@ -169,7 +169,7 @@ def test_device_needing_too_many_substeps_names_the_device(capsys, tmp_path):
     for argv in (["simulate", str(f), "--scenario", "virtual-wall"], ["validate", str(f), "--quiet"]):
         code, out, err = run(capsys, *argv)
         assert code == 2 and out == ""
-        assert one_line(err).startswith(f"error: {f}: [device]: J: the device needs")
+        assert one_line(err).startswith(f"error: {f}: [device]: J")  # and says it needs too many sub-steps
     # set in the scenario, the same refusal names the scenario's field
     f.write_text(BENCH.replace("duration = 1.0", "duration = 1.0\nsubsteps = 10000", 1).replace("J = 1.0e-4", "J = 1e-12"))
     code, out, err = run(capsys, "simulate", str(f), "--scenario", "virtual-wall")

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import re
 import sys
+from html import unescape
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -43,15 +44,46 @@ class _Tags(HTMLParser):
         self.tags.append((tag, dict(attrs)))
 
 
-def test_default_report_in_a_browser(default_report, chromium):
-    rep = chromium.inspect(default_report, browser.artifact_path("report-rossa2013.png"))
+def _reads_well(rep, min_figures):
     assert rep.console_errors == []
     assert rep.external_requests == []
-    assert rep.verdict_table_visible and rep.verdict_table_in_first_viewport
-    assert rep.n_figures() >= 6
+    assert rep.headline_in_first_viewport  # what the device renders, before scrolling
+    assert rep.verdict_table_visible
+    assert rep.n_figures() >= min_figures
     assert rep.zero_size() == []
     assert rep.page_size[0] <= 1280  # nothing forces horizontal scrolling
-    rep.assert_ok(min_figures=6)
+    assert rep.svg_text_overlaps == []  # no label printed over another
+    assert rep.legends_on_data == []  # every legend outside the plotting area
+    widths = set(rep.graphic_widths().values())
+    assert len(widths) == 1, rep.graphic_widths()  # one rendered width for every figure
+    rep.assert_ok(min_figures=min_figures)
+
+
+def _one_font_scale(html):
+    """Every SVG has the same viewBox width: at one rendered width, one font scale."""
+    widths = {float(w) for w in re.findall(r'<svg[^>]*viewBox="0 0 ([0-9.]+) [0-9.]+"', html)}
+    assert len(widths) == 1, widths
+
+
+def test_default_report_in_a_browser(default_report, chromium):
+    rep = chromium.inspect(default_report, browser.artifact_path("report-rossa2013.png"),
+                           viewport_screenshot_path=browser.artifact_path("report-rossa2013-first-viewport.png"))
+    _reads_well(rep, 6)
+    _one_font_scale(default_report.read_text())
+
+
+def test_other_device_report_in_a_browser(tmp_path, chromium):
+    """A device unlike the bench (linear, 1 kHz, delay 1, motor only): same checks, its own wording."""
+    out = tmp_path / "desktop1khz.html"
+    assert main(["report", str(ROOT / "analyses" / "desktop1khz.toml"), "-o", str(out), "--quiet"]) == 0
+    rep = chromium.inspect(out, browser.artifact_path("report-desktop1khz.png"),
+                           viewport_screenshot_path=browser.artifact_path("report-desktop1khz-first-viewport.png"))
+    _reads_well(rep, 4)
+    html = out.read_text()
+    _one_font_scale(html)
+    text = unescape(html)
+    assert "the paper's Fig." not in text and "Paper Fig." not in text  # not the paper's experiment
+    assert "with the brake as damper" in text and "no [brake]" in text  # said, not silently left out
 
 
 def test_default_report_is_self_contained_and_complete(default_report):
@@ -68,7 +100,9 @@ def test_default_report_is_self_contained_and_complete(default_report):
     for needle in ("Verdicts", "Analytic bounds", "Nyquist regions", "Z-width", "Fig. 8", "Fig. 9",
                    "SHA-256", "numpy", "kg m²", "N m/rad", "ASSUMPTION"):
         assert needle in html, needle
-    assert html.index("id=\"verdicts\"") < html.index("id=\"device\"")  # verdicts first
+    assert html.index("id=\"headline\"") < html.index("id=\"verdicts\"") < html.index("id=\"device\"")
+    text = unescape(html)
+    assert "After the paper's Fig. 8" in text and "After the paper's Fig. 9" in text  # the bench is the paper's
     assert "NOT confirmed" not in html
     spec = load_spec()
     assert spec.sha256 in html
@@ -130,7 +164,7 @@ def test_unwritable_output_folder(tmp_path, capsys):
 
 
 def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
-    import stabkit.report.writer as w
+    import stabkit.output as w
 
     out = tmp_path / "r.html"
     out.write_text("old")
@@ -145,7 +179,7 @@ def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
 
     monkeypatch.setattr(w.os, "replace", failing_replace)
     with pytest.raises(Boom):
-        w.write_atomic(out, "new text")
+        w.write_output(out, "new text")
     monkeypatch.setattr(w.os, "replace", real_replace)
     assert out.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["r.html"]

@@ -47,7 +47,8 @@ from typing import Any, Callable, Mapping
 import numpy as np
 from scipy import optimize
 
-from .._checks import as_float, nonnegative, nonnegative_int, positive, positive_int
+from .._checks import as_float, nonnegative, positive, positive_int
+from ._delay import delay_samples
 from ..errors import InputError
 from ._result import Result
 from .describing import describing_function
@@ -128,7 +129,7 @@ def _check_device(J: Any, b: Any, T: Any, K: Any, B: Any, delay: Any):
         positive("T", T),
         as_float("K", K),
         as_float("B", B),
-        nonnegative_int("delay", delay),
+        delay_samples(delay),
     )
 
 
@@ -375,9 +376,10 @@ class LimitCycleResult(Result):
 
         if ax is None:
             _, ax = plt.subplots()
-        ax.plot(self.L.real, self.L.imag, "b-", lw=1.2, label="L(jw)" if self.T is None else "L(e^{jwT})")
+        ax.plot(self.L.real, self.L.imag, "b-", lw=1.2,
+                label=r"$L(j\omega)$" if self.T is None else r"$L(e^{j\omega T})$")
         m = np.isfinite(self.minus_inv_N)
-        ax.plot(self.minus_inv_N[m].real, self.minus_inv_N[m].imag, "r--", lw=1.2, label="-1/N(A)")
+        ax.plot(self.minus_inv_N[m].real, self.minus_inv_N[m].imag, "r--", lw=1.6, label=r"$-1/N(A)$")
         for c in self.cycles:
             ax.plot(
                 [c.point.real],
@@ -385,12 +387,23 @@ class LimitCycleResult(Result):
                 "o",
                 mfc="k" if c.stable else "w",
                 mec="k",
-                label=f"A={c.amplitude:.3g}, {c.frequency_hz:.4g} Hz, {'stable' if c.stable else 'unstable'}",
+                label=f"A = {c.amplitude:.3g}, {c.frequency_hz:.4g} Hz, {'stable' if c.stable else 'unstable'}",
             )
-        pts = [c.point for c in self.cycles] or [-1.0 + 0j]
-        span = 3.0 * max(abs(p) for p in pts)
-        ax.set_xlim(-span, span)
-        ax.set_ylim(-span, span)
+        # Scale to where the loci meet: the cycles and the finite part of -1/N(A)
+        # near them, so both loci and their crossing are visible.
+        pts = np.array([c.point for c in self.cycles] or [-1.0 + 0j])
+        r = max(float(np.max(np.abs(pts))), 1e-300)
+        near = self.minus_inv_N[m]
+        near = near[np.abs(near) <= 2.5 * r]
+        allp = np.concatenate([pts, near]) if near.size else pts
+        x0, x1 = float(np.min(allp.real)), float(np.max(allp.real))
+        half = max(0.7 * (x1 - x0), 0.6 * r)
+        xc = 0.5 * (x0 + x1)
+        ax.set_xlim(xc - half, xc + half)
+        inside = self.L[(self.L.real >= xc - half) & (self.L.real <= xc + half)]
+        y = max(float(np.max(np.abs(inside.imag))) * 1.4 if inside.size else 0.0, 0.2 * half,
+                float(np.max(np.abs(allp.imag))) * 1.4)
+        ax.set_ylim(-y, y)
         ax.axhline(0, color="0.6", lw=0.5)
         ax.axvline(0, color="0.6", lw=0.5)
         ax.set_xlabel("Re")

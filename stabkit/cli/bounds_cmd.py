@@ -56,13 +56,16 @@ def run(args: argparse.Namespace) -> int:
         for flag in ("K", "B"):
             if getattr(args, flag) is not None:
                 raise InputError("--tf", f"conflicts with --{flag}: H(z) already defines the environment")
+        from ..analysis.transfer import as_tf, split_gain
+
         num = _coefficients("--tf NUM", args.tf[0])
         den = _coefficients("--tf DEN", args.tf[1])
         try:
+            split_gain(*as_tf((num, den), field="--tf"), field="--tf")  # refuse here, named as the user wrote it
             result = tf_bounds((num, den), spec.device)
         except InputError as exc:  # H(z) came from --tf, the device from the spec or the flags
-            flag = {"H numerator": "--tf NUM", "H denominator": "--tf DEN", "H": "--tf"}.get(exc.field)
-            raise (InputError(flag, exc.message) if flag else locate(exc, spec, args=args)) from None
+            flag = {"--tf numerator": "--tf NUM", "--tf denominator": "--tf DEN"}.get(exc.field, exc.field)
+            raise (InputError(flag, exc.message) if flag.startswith("--") else locate(exc, spec, args=args)) from None
     else:
         with located(spec, args=args):
             result = device_bounds(spec.device, spec.encoder, K=args.K, B=args.B if args.B is not None else 0.0)

@@ -92,11 +92,10 @@ _FIELD_SECTION = {
     "current_lag": "motor", "residual": "brake", "viscous": "brake",
     "counts_per_rev": "encoder", "resolution": "encoder",
 }
-_SCENARIO_FIELDS = ("duration", "substeps", "velocity_filter_hz", "quantizer")
 
 
 def locate(exc: InputError | SimulationError, spec: Spec, scenario: Any = None,
-           args: argparse.Namespace | None = None) -> InputError | SpecError:
+           args: argparse.Namespace | None = None) -> InputError | SpecError | SimulationError:
     """Say where the value that a computation rejected came from, in the CLI's terms.
 
     A library ``InputError`` names a model field (``"J"``, ``"duration"``); on
@@ -104,8 +103,12 @@ def locate(exc: InputError | SimulationError, spec: Spec, scenario: Any = None,
     (``FILE: [device]: J``). ``scenario`` is the scenario being run, if any.
     """
     if isinstance(exc, SimulationError):
-        # the run as a whole does not fit: its length is what the user can change
-        field, message = "duration", _cli_advice(str(exc))
+        # the simulator names the field driving its estimate in .field; without one
+        # (e.g. a lost dask cluster, already named by its flag) the message stands
+        field = getattr(exc, "field", None)
+        if not field:
+            return exc
+        message = str(exc).removeprefix(f"{field}: ")
     else:
         field, message = exc.field, exc.message
     if field.startswith("--") or field.startswith("<"):
@@ -121,12 +124,6 @@ def locate(exc: InputError | SimulationError, spec: Spec, scenario: Any = None,
     if scenario is not None:
         return SpecError(spec.source, f"scenarios.{scenario.name}", f"{field}: {message}" if field else message)
     return SpecError(spec.source, "", f"{field}: {message}" if field else message)
-
-
-def _cli_advice(message: str) -> str:
-    # the simulator's advice names Python arguments; on the command line the duration is what to change
-    head, sep, _ = message.partition("; use keep_series=False")
-    return head + "; shorten the duration" if sep else message
 
 
 @contextlib.contextmanager

@@ -9,8 +9,8 @@ import argparse
 import sys
 
 from ..errors import InputError
-from .common import (MAX_CONNECT_TIMEOUT, add_hardware_flags, add_spec_argument, check_seconds, dump_json, integer,
-                     located, number, spec_with_overrides)
+from .common import (MAX_CONNECT_TIMEOUT, add_hardware_flags, add_spec_argument, check_seconds,
+                     dump_json, integer, located, number, spec_with_overrides)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -34,6 +34,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--chunk-size", dest="chunk_size", type=integer, help="points per batched simulation")
     p.add_argument("--connect-timeout", dest="connect_timeout", type=number, default=5.0,
                    help="seconds to wait for the scheduler (default 5, at most 3600)")
+    p.add_argument("--worker-timeout", dest="worker_timeout", type=number, default=300.0,
+                   help="with --scheduler: seconds with no worker before the sweep fails (default 300)")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar on stderr")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -42,14 +44,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..output import check_target
     from ..sweep import run_sweep
-    from ..sweep.result import check_output_path
 
     spec = spec_with_overrides(args)
     if not args.param:
         raise InputError("--param", "give at least one NAME=START:STOP:NUM")
-    if args.csv is not None:
-        check_output_path(args.csv)  # before the run, not after it
+    csv_target = check_target(args.csv, "--csv") if args.csv is not None else None  # before the run
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers", "sets local processes; with --scheduler the cluster's workers run the sweep "
                          "(start them with 'dask worker ... --nthreads 1')")
@@ -62,13 +63,15 @@ def run(args: argparse.Namespace) -> int:
     with located(spec, spec.scenarios.get(args.scenario), args):
         result = run_sweep(spec, args.scenario, args.param, duration=args.duration, scheduler=args.scheduler,
                            n_workers=args.workers, chunk_size=args.chunk_size, progress=args.progress,
-                           connect_timeout=args.connect_timeout)
+                           connect_timeout=args.connect_timeout, worker_timeout=args.worker_timeout)
     if args.json:
         # one row per grid point: compact, a 100 x 100 grid indented costs ~0.4 s to write
         sys.stdout.write(dump_json(result.to_json_dict(), compact=True) + "\n")
-    elif args.csv:
-        result.write_csv(args.csv)
-        sys.stdout.write(result.as_text() + f"\n  wrote {result.n_points} rows to {args.csv}\n")
+    elif csv_target is not None:
+        result.write_csv(csv_target)
+        # with the rows on stdout, the summary goes to stderr so that stdout stays one CSV
+        text_out = sys.stderr if csv_target.is_stdout else sys.stdout
+        text_out.write(result.as_text() + f"\n  wrote {result.n_points} rows to {args.csv}\n")
     else:
         sys.stdout.write(result.as_text() + "\n")
     return 0

@@ -30,6 +30,7 @@ model (tests/test_sim_linear.py checks this against python-control).
 """
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import math
 from typing import Any, Mapping
@@ -43,10 +44,10 @@ from ..models.controllers import CONTROLLER_CODES
 from ..models.controllers import MotorOnly
 from ..models.environment import (ActiveSpring, FunctionEnvironment, LTIEnvironment,
                                   SpringDamperWall, UnilateralWall)
-from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator
+from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator, check_resolvable
 from . import linear as L
 from .control_laws import control_step
-from .result import LEDGER, SERIES, SimResult
+from .result import LEDGER, SERIES, WHY_ENV, WHY_LIMIT, WHY_NONFINITE, SimResult, verdicts
 
 __all__ = ["simulate", "estimate_memory", "BATCH_PARAMS"]
 
@@ -68,7 +69,7 @@ BATCH_PARAMS = {
     "k_h": ("nonnegative", "operator stiffness [N m/rad]"),
     "theta0": ("finite", "initial position [rad]"),
     "omega0": ("finite", "initial velocity [rad/s]"),
-    "K": ("finite", "environment stiffness [N m/rad]"),
+    "K": ("nonnegative", "wall stiffness [N m/rad]"),
     "B": ("finite", "environment damping [N m s/rad]"),
     "theta_w": ("finite", "environment position [rad]"),
     "k1": ("nonnegative", "active spring compression stiffness [N m/rad]"),
@@ -83,10 +84,73 @@ _ENV_LTI, _ENV_UNI, _ENV_ACTIVE, _ENV_FN, _ENV_NONE = range(5)
 _BYTES_PER_SAMPLE = 8 * (len(SERIES) + len(LEDGER))
 
 
-def estimate_memory(n_members: int, n_samples: int, keep_series: bool = True) -> int:
-    """Bytes the recorded series of a run would take (summaries are O(n_members))."""
-    per = _BYTES_PER_SAMPLE * n_samples if keep_series else 0
-    return int(n_members * (per + 64 * 8))
+#: Work a caller still allows, as a one-element list [sub-steps x samples x members] (None: no limit).
+#: The validation sets it so that its many runs together stay practical; each run is charged before it starts.
+WORK_BUDGET: contextvars.ContextVar = contextvars.ContextVar("stabkit_work_budget", default=None)
+
+#: bytes of one recorded event in the result's Python lists ((time, name) tuple and its float), and in the kernel
+_EVENT_BYTES = 120 + 9
+#: per-member arrays whatever the length of the run: parameters, propagators, state, summaries
+_MEMBER_BYTES = 8 * (64 + 6 * L.NZ * L.NZ)
+#: rows of the operator's sub-step grid evaluated at once (bounds the trajectory's temporaries)
+_OP_ROWS = 1 << 15
+
+
+def estimate_memory(n_members: int, n_samples: int, keep_series: bool = True, *, n_steps: int = 0,
+                    substeps: int = 1, operator_grid: bool = False, max_events: int = 0) -> int:
+    """Peak bytes of a run's arrays, before any is allocated.
+
+    Parameters
+    ----------
+    n_members : int
+        Batch size.
+    n_samples : int
+        Recorded samples per member (``n_steps // record_every + 1``).
+    keep_series : bool
+        The series (``SERIES`` and ``LEDGER``, float64) are kept.
+    n_steps, substeps : int
+        Samples of the run and sub-steps per sample.
+    operator_grid : bool
+        The operator's input is tabulated on the whole sub-step grid (the
+        numba engine with an impedance or torque operator): two float64
+        tables of ``(n_steps + 1) x (substeps + 1)`` plus one block of
+        trajectory temporaries.
+    max_events : int
+        Events kept per member (0: none).
+
+    Returns
+    -------
+    int
+        Bytes; summaries alone are O(n_members).
+    """
+    series = _BYTES_PER_SAMPLE * n_samples if keep_series else 0
+    op = 0
+    if operator_grid:
+        rows = n_steps + 1
+        op = 8 * (2 * rows * (substeps + 1) + 12 * min(rows, _OP_ROWS) * (substeps + 1))
+    return int(n_members * (series + _MEMBER_BYTES + _EVENT_BYTES * max_events) + op)
+
+
+def _memory_refusal(need: int, max_memory: float, *, nb: int, n_steps: int, n_rec: int, N: int, T: float,
+                    duration: float, keep_series: bool, op_bytes: int, substeps_given: bool) -> SimulationError:
+    """The one-line refusal naming the field that drives the estimate (duration, or substeps).
+
+    The field is also in ``.field``, for callers that know where it came from
+    (a spec's scenario, the validation's own runs) to name it in their terms.
+    """
+    gib = 2**30
+    parts = [f"series {nb * _BYTES_PER_SAMPLE * n_rec / gib:.3g} GiB" if keep_series else "",
+             f"operator input on the sub-step grid {op_bytes / gib:.3g} GiB" if op_bytes else ""]
+    detail = ", ".join(x for x in parts if x)
+    field = "substeps" if substeps_given and op_bytes > need / 2 else "duration"
+    cure = ("fewer substeps" if field == "substeps" else "a shorter duration")
+    if keep_series:
+        cure += ", summaries only (no series) or a coarser recording"
+    err = SimulationError(f"{field}: {duration:g} s at T = {T:g} s is {n_steps} samples x {N} sub-steps x {nb} "
+                          f"member(s): the run would need about {need / gib:.2f} GiB ({detail}), more than the "
+                          f"{max_memory / gib:.2f} GiB allowed; use {cure}")
+    err.field = field
+    return err
 
 
 def _check_batch(name, v):
@@ -104,6 +168,18 @@ def _check_batch(name, v):
     if kind == "nonnegative" and np.any(a < 0):
         raise InputError(f"batch[{name!r}]", "values must be >= 0")
     return a
+
+
+def _check_initial_state(p, Jt, from_hand):
+    """An initial kinetic energy that overflows leaves nothing to account: refuse it.
+
+    (A start merely beyond the divergence limits is a member diverged at t = 0, see ``verdicts``.)
+    """
+    with np.errstate(over="ignore"):
+        ke = 0.5 * Jt * p["omega0"] ** 2
+    if not np.all(np.isfinite(ke)):
+        src = " (the hand's omega_d(0) unless omega0 is given)" if from_hand else ""
+        raise InputError("omega0", f"the initial kinetic energy (J + m_h) omega0^2 / 2 overflows{src}")
 
 
 class _Events:
@@ -180,10 +256,16 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
     events : bool
         Record the event lists (costs a little per change).
     max_memory : float
-        Refuse (SimulationError) if the recorded series would exceed this [bytes].
+        Refuse (SimulationError naming ``duration`` or ``substeps``) if the run's
+        arrays (series, the operator's input on the sub-step grid, events,
+        per-member state: :func:`estimate_memory`) would exceed this [bytes].
     theta_limit, omega_limit : float
-        A member whose |theta| or |omega| exceeds these (or is not finite) is
-        declared diverged, frozen at its last finite state and flagged.
+        A member whose |theta| or |omega| exceeds these (or whose state, ledger
+        or environment torque is not finite) is declared diverged, frozen at
+        its last finite state and flagged; a runaway inside the limits is
+        flagged too (:class:`SimResult` ``stable``, ``reason``). A member that
+        starts beyond them is diverged at t = 0; an operator whose intended
+        motion leaves them is refused (InputError).
     engine : {"auto", "numba", "numpy"}
         ``"numba"``: the JIT kernel of :mod:`stabkit.simulation.kernel_numba`
         (members in parallel threads, compiled once per machine and cached on
@@ -309,12 +391,6 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
     p = {k: np.ascontiguousarray(a).reshape(nb).astype(float) for k, a in zip(prm, arrs)}
 
     n_rec = n_steps // record_every + 1
-    need = estimate_memory(nb, n_rec, keep_series)
-    if need > max_memory:
-        raise SimulationError(
-            f"the run would need about {need / 2**30:.2f} GiB ({nb} members x {n_rec} recorded samples"
-            f"{' with series' if keep_series else ''}), more than max_memory = {max_memory / 2**30:.2f} GiB; "
-            "use keep_series=False (summaries only), record_every > 1, or a smaller batch/duration")
 
     # ---- linear propagators ----
     Jt = p["J"] + p["m_h"]
@@ -336,7 +412,28 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         raise InputError("substeps", f"the device needs {N} sub-steps per sample (|eig| T = {rho:.3g}: inertia "
                          f"J + m_h tiny against b, b_h, k_h or T), more than {MAX_SUBSTEPS}; use a larger J, "
                          "a shorter T or a softer hand")
+    # every array of the run, counted before the first large one is allocated
+    op_grid = _use_numba(engine, ekind) and isinstance(operator, (ImpedanceOperator, TorqueOperator))
+    n_ev = max_events if events else 0
+    need = estimate_memory(nb, n_rec, keep_series, n_steps=n_steps, substeps=N, operator_grid=op_grid,
+                           max_events=n_ev)
+    if need > max_memory:
+        op_bytes = need - estimate_memory(nb, n_rec, keep_series, max_events=n_ev)
+        raise _memory_refusal(need, max_memory, nb=nb, n_steps=n_steps, n_rec=n_rec, N=N, T=T, duration=duration,
+                              keep_series=keep_series, op_bytes=op_bytes, substeps_given=substeps is not None)
+    budget = WORK_BUDGET.get()
+    if budget is not None:
+        work = nb * n_steps * N
+        if work > budget[0]:
+            err = SimulationError(f"{'substeps' if N > 64 else 'duration'}: {duration:g} s at T = {T:g} s is "
+                                  f"{n_steps} samples x {N} sub-steps x {nb} member(s) = {work:.3g} sub-steps, "
+                                  f"more than the {max(budget[0], 0):.3g} left of this job's budget")
+            err.field = "substeps" if N > 64 else "duration"
+            raise err
+        budget[0] -= work
     h = T / N
+    check_resolvable(operator, T, N, theta_limit, omega_limit)
+    _check_initial_state(p, Jt, isinstance(operator, ImpedanceOperator))
     # unique parameter sets share propagators
     key = np.stack([Jt, bt, p["k_h"], a_m], axis=1)
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
@@ -407,6 +504,10 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
 
     alive = np.ones(nb, dtype=bool)
     diverged_at = np.full(nb, np.inf)
+    why = np.zeros(nb)
+    xpre = np.zeros(nb)  # max |theta - theta_w| up to the tail's first sample (runaway test of _result)
+    wm_t = np.zeros(nb)  # W_motor, W_operator at the tail's first sample
+    wo_t = np.zeros(nb)
     min_W = np.zeros(nb)
     min_Em = np.zeros(nb)
     min_E = np.zeros(nb)
@@ -523,6 +624,11 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         if k >= tail_start:
             tail_lo = np.minimum(tail_lo, th)
             tail_hi = np.maximum(tail_hi, th)
+        if k <= tail_start:
+            xpre = np.maximum(xpre, np.abs(th - p["theta_w"]))
+            if k == tail_start:
+                wm_t = led["W_motor"].copy()
+                wo_t = led["W_operator"].copy()
         if ev is not None:
             ev.flag(tk, "contact", "contact", "release", contact, alive)
             ev.flag(tk, "msat", "motor_saturated", "motor_unsaturated",
@@ -562,10 +668,15 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
             led["W_operator"] += qi[:, 2] - 0.5 * kh * (th1 * th1 - th0 * th0) - bh * qi[:, 0]
             z = zn
         led["KE"] = 0.5 * Jt * z[:, L.I_OM] ** 2
-        bad = ~np.all(np.isfinite(z), axis=1) | (np.abs(z[:, L.I_TH]) > theta_limit) | (np.abs(z[:, L.I_OM]) > omega_limit)
-        bad |= ~np.isfinite(led["KE"])
-        newly = bad & alive
+        env_bad = ~(np.abs(tau_h) < np.inf)  # the environment's own state overflowed (e.g. an unstable H)
+        nonfinite = ~np.all(np.isfinite(z), axis=1) | ~np.isfinite(led["KE"])
+        nonfinite |= ~np.isfinite(led["W_operator"] + led["W_motor"] + led["D_brake"] + led["D_viscous"]
+                                  + led["D_coulomb"])
+        limit = (np.abs(z[:, L.I_TH]) > theta_limit) | (np.abs(z[:, L.I_OM]) > omega_limit)
+        code_now = np.where(env_bad, WHY_ENV, np.where(nonfinite, WHY_NONFINITE, np.where(limit, WHY_LIMIT, 0)))
+        newly = (code_now > 0) & alive
         if newly.any():
+            why[newly] = code_now[newly]
             diverged_at[newly] = (k + 1) * T
             alive &= ~newly
             if ev is not None:
@@ -582,7 +693,7 @@ def simulate(device: Device, motor: Motor | None = None, brake: Brake | None = N
         ledger = {k: rec[k].T for k in LEDGER}
     return _result(batch_shape, T, n_steps, N, cname, t_rec, series, ledger, alive, diverged_at, min_W,
                    min_Em, min_E, max_pen, tail_lo, tail_hi, led_err, led, KE0,
-                   ev.lists if ev is not None else None, p)
+                   ev.lists if ev is not None else None, p, why, xpre, wm_t, wo_t, q, theta_limit, omega_limit)
 
 
 def _use_numba(engine, ekind):
@@ -600,16 +711,15 @@ def _use_numba(engine, ekind):
 
 
 def _result(shape, T, n_steps, N, cname, t_rec, series, ledger, alive, diverged_at, min_W, min_Em, min_E,
-            max_pen, tail_lo, tail_hi, led_err, led, KE0, events, p):
+            max_pen, tail_lo, tail_hi, led_err, led, KE0, events, p, why, xpre, wm_t, wo_t, q, theta_limit,
+            omega_limit):
     """SimResult from flat (n_members,) summaries and (n_members, n_rec) series (both engines)."""
 
     def rs(a):
         return a.reshape(shape) if shape else a.reshape(())[()]
 
-    scale = (np.abs(led["W_operator"]) + np.abs(led["W_motor"]) + led["D_brake"] + led["D_viscous"]
-             + led["D_coulomb"] + KE0)
-    tol = 1e-9 * np.maximum(scale, 0.0) + 1e-12
-    passive = min_W >= -KE0 - tol
+    vd = verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, wm_t, wo_t, p["theta_w"], q,
+                  n_steps * T, theta_limit, omega_limit, p["theta0"], p["omega0"])
     if series is not None:
         n_rec = t_rec.size
         series = {k: v.reshape(shape + (n_rec,)) for k, v in series.items()}
@@ -617,12 +727,13 @@ def _result(shape, T, n_steps, N, cname, t_rec, series, ledger, alive, diverged_
     return SimResult(
         batch_shape=tuple(shape), T=T, duration=n_steps * T, substeps=N, controller=cname,
         t=t_rec, series=series, ledger=ledger,
-        stable=rs(alive.copy()), diverged_at=rs(diverged_at), passive=rs(passive),
+        stable=rs(vd["stable"]), diverged_at=rs(vd["diverged_at"]), passive=rs(vd["passive"]),
         min_operator_work=rs(min_W), min_motor_energy=rs(min_Em), min_observer=rs(min_E),
         max_penetration=rs(max_pen), tail_ptp=rs(tail_hi - tail_lo), ledger_error=rs(led_err),
         final_ledger={k: rs(v.copy()) for k, v in led.items()},
         events=events,
         params={k: rs(v) for k, v in p.items()},
+        passive_known=rs(vd["passive_known"]), reason=rs(vd["reason"]),
     )
 
 
@@ -692,10 +803,7 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
     tk = np.arange(n_steps + 1) * T
     if isinstance(operator, ImpedanceOperator):
         opkind = KN.OP_IMP
-        tg = tk[:, None] + np.arange(N + 1)[None, :] * h
-        thd, _ = operator.trajectory(tg.ravel())
-        opA = np.ascontiguousarray(np.asarray(thd, dtype=f64).reshape(tg.shape))
-        opS = np.ascontiguousarray(np.diff(opA, axis=1) / h)
+        opA, opS = _operator_grid(lambda t: operator.trajectory(t)[0], n_steps, N, T, h)
     elif isinstance(operator, TorqueOperator):
         opkind = KN.OP_TORQUE
         if operator.hold == "zoh":
@@ -703,9 +811,7 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
             opA = np.ascontiguousarray(np.repeat(v0[:, None], N + 1, axis=1))
             opS = np.zeros((n_steps + 1, N))
         else:
-            tg = tk[:, None] + np.arange(N + 1)[None, :] * h
-            opA = np.ascontiguousarray(np.asarray(operator(tg.ravel()), dtype=f64).reshape(tg.shape))
-            opS = np.ascontiguousarray(np.diff(opA, axis=1) / h)
+            opA, opS = _operator_grid(operator, n_steps, N, T, h)
     else:
         opkind = KN.OP_NONE
         opA = np.zeros((1, 1))
@@ -799,7 +905,8 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
     S = KN
     res = _result(batch_shape, T, n_steps, N, cname, t_rec, series, ledger, summ[S.S_ALIVE] > 0.5,
                   summ[S.S_DIVAT].copy(), summ[S.S_MINW], summ[S.S_MINEM], summ[S.S_MINE], summ[S.S_MAXPEN],
-                  summ[S.S_TLO], summ[S.S_THI], summ[S.S_LEDERR], led, summ[S.S_KE0], ev_lists, p)
+                  summ[S.S_TLO], summ[S.S_THI], summ[S.S_LEDERR], led, summ[S.S_KE0], ev_lists, p,
+                  summ[S.S_WHY], summ[S.S_XPRE], summ[S.S_WMT], summ[S.S_WOT], q, theta_limit, omega_limit)
     if wm is not None:
         from . import kernel_wall as KW
 
@@ -816,6 +923,23 @@ def _run_numba(p, batch_shape, nb, n_steps, N, h, T, d, code, cname, ekind, side
         out["n_instants"] = int(n_rec)
         res = dataclasses.replace(res, wall_measures=out)
     return res
+
+
+def _operator_grid(fn, n_steps, N, T, h):
+    """The operator's input on the sub-step grid ``kT + i h`` and its slopes, in blocks of rows.
+
+    Evaluating the whole grid at once made the trajectory's temporaries
+    (about ten arrays of the grid's size) the largest allocation of a run.
+    """
+    opA = np.empty((n_steps + 1, N + 1))
+    sub = np.arange(N + 1) * h
+    for r0 in range(0, n_steps + 1, _OP_ROWS):
+        rows = np.arange(r0, min(n_steps + 1, r0 + _OP_ROWS)) * T
+        tg = rows[:, None] + sub[None, :]
+        opA[r0:r0 + rows.size] = np.asarray(fn(tg.ravel()), dtype=np.float64).reshape(tg.shape)
+    opS = np.diff(opA, axis=1)
+    opS /= h
+    return opA, opS
 
 
 def _measure_coefficients(p, Jt, T):

@@ -114,7 +114,7 @@ STUDY_RANGES: dict[str, tuple[float, float, str]] = {
     "mass": (0.0, 1e6, "kg m^2"), "damping": (0.0, 1e6, "N m s/rad"), "stiffness": (0.0, 1e9, "N m/rad"),
     "theta0": _POS, "omega0": (-1e6, 1e6, "rad/s"), "theta_start": _POS, "theta_end": _POS,
     "offset": _POS, "phase": (-1e6, 1e6, "rad"), "positions": _POS, "times": (-1e9, 1e9, "s"),
-    "t_start": _TIME, "t_in": _TIME, "t_hold": _TIME, "t_out": _TIME, "torques": (-1e12, 1e12, "N m"),
+    "t_start": _TIME, "t_in": _TIME, "t_hold": _TIME, "t_out": _TIME,
     "K": (-1e9, 1e9, "N m/rad"), "B": (-1e6, 1e6, "N m s/rad"), "k1": (0.0, 1e9, "N m/rad"),
     "k2": (0.0, 1e9, "N m/rad"), "theta_w": _POS,
     "B_brake": (0.0, 1e6, "N m s/rad"), "tau_sat": (0.0, 1e12, "N m"), "k_lim": (0.0, 1e9, "N m/rad"),
