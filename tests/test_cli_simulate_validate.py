@@ -67,7 +67,7 @@ def test_simulate_csv_and_text(capsys, tmp_path):
     [
         (["simulate", "--scenario", "nope"], "unknown scenario 'nope' (expected one of: energy-bounding, motor-only-wall"),
         (["simulate", "--scenario", "virtual-wall", "--duration", "-1"], "--duration: must be > 0"),
-        (["simulate", "--scenario", "virtual-wall", "--duration", "19000"], "--duration: the run would need about"),
+        (["simulate", "--scenario", "virtual-wall", "--duration", "19000"], "--duration: 19000 s at T = 0.0002 s"),
         (["simulate"], "the following arguments are required: --scenario"),
         (["simulate", str(ROOT / "analyses" / "desktop1khz.toml"), "--scenario", "energy-bounding"],
          "expected one of: virtual-wall"),
