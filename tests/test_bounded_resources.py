@@ -117,7 +117,7 @@ def test_hour_long_run_refused_before_allocating():
     operator's sub-step grid alone is 2.4 GiB; refused in one line naming duration, in bounded memory."""
     rc, err, peak, dt = _peak_rss_run(["simulate", "--scenario", "stiffness-bounding", "--duration", "3600"])
     assert rc == 2
-    assert len(err.splitlines()) == 1 and err.startswith("error: duration:")
+    assert len(err.splitlines()) == 1 and err.startswith("error: --duration:")
     assert "GiB" in err and "operator input" in err
     assert peak < 1.0 * 2**30
     assert dt < 30

@@ -10,7 +10,8 @@ import argparse
 import sys
 
 from ..errors import InputError
-from .common import add_hardware_flags, add_spec_argument, dump_json, number, spec_with_overrides
+from .common import (add_hardware_flags, add_spec_argument, dump_json, locate, located, number,
+                     spec_with_overrides)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -59,10 +60,15 @@ def run(args: argparse.Namespace) -> int:
 
         num = _coefficients("--tf NUM", args.tf[0])
         den = _coefficients("--tf DEN", args.tf[1])
-        split_gain(*as_tf((num, den), field="--tf"), field="--tf")  # refuse here, named as the user wrote it
-        result = tf_bounds((num, den), spec.device)
+        try:
+            split_gain(*as_tf((num, den), field="--tf"), field="--tf")  # refuse here, named as the user wrote it
+            result = tf_bounds((num, den), spec.device)
+        except InputError as exc:  # H(z) came from --tf, the device from the spec or the flags
+            flag = {"--tf numerator": "--tf NUM", "--tf denominator": "--tf DEN"}.get(exc.field, exc.field)
+            raise (InputError(flag, exc.message) if flag.startswith("--") else locate(exc, spec, args=args)) from None
     else:
-        result = device_bounds(spec.device, spec.encoder, K=args.K, B=args.B if args.B is not None else 0.0)
+        with located(spec, args=args):
+            result = device_bounds(spec.device, spec.encoder, K=args.K, B=args.B if args.B is not None else 0.0)
     if args.json:
         sys.stdout.write(dump_json(result.as_dict()) + "\n")
     else:

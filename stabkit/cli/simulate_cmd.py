@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..spec import load_spec
-from .common import add_spec_argument, dump_json, number
+from .common import add_spec_argument, dump_json, located, number
 
 #: Oscillation in contact above this many encoder counts is "sustained" (not stable).
 OSCILLATION_COUNTS = 2.0
@@ -99,17 +99,17 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None:
         import dataclasses
 
-        from ..errors import InputError
+        from ..spec.study import check_duration
 
-        if not args.duration > 0:
-            raise InputError("--duration", f"must be > 0, got {args.duration:g}")
+        check_duration("--duration", args.duration, spec.device.T)
         scenario = dataclasses.replace(scenario, duration=args.duration)
     csv_target = check_target(args.csv, "--csv") if args.csv is not None else None  # before the run
     to_stdout = csv_target is not None and csv_target.is_stdout
     if to_stdout and args.json:
         raise InputError("--csv", "'-' (stdout) cannot be combined with --json: both write to stdout")
-    res = run_scenario(spec, scenario, **overrides)
-    summary = summarize(spec, scenario, res)
+    with located(spec, scenario, args):
+        res = run_scenario(spec, scenario, **overrides)
+        summary = summarize(spec, scenario, res)
     if csv_target is not None:
         write_output(csv_target, series_csv(res))
     # with the series on stdout, the summary goes to stderr so that stdout stays one CSV

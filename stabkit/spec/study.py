@@ -34,6 +34,7 @@ import dataclasses
 import math
 from typing import Any, Callable, Mapping
 
+from .._checks import within
 from ..errors import InputError, SpecError
 from ..models import controllers as C
 from .schema import describe_value
@@ -75,7 +76,10 @@ class Scenario:
 def _number(v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise InputError("", f"expected a number, got {describe_value(v)}")
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:  # an integer beyond the range of a float
+        raise InputError("", f"expected a finite number, got {describe_value(v)}") from None
     if not math.isfinite(x):
         raise InputError("", f"expected a finite number, got {v!r}")
     return x
@@ -101,6 +105,32 @@ def _numbers(v: Any) -> list[float]:
 
 
 Reader = Callable[[Any], Any]
+
+_POS, _TIME = (-1e6, 1e6, "rad"), (0.0, 1e9, "s")
+#: Valid range (lo, hi, unit) of study fields, by spec field name (a name means
+#: one quantity in every table): beyond these the simulator's matrices overflow.
+#: Signs the models restrict (e.g. a hand's damping >= 0) are checked by them.
+STUDY_RANGES: dict[str, tuple[float, float, str]] = {
+    "mass": (0.0, 1e6, "kg m^2"), "damping": (0.0, 1e6, "N m s/rad"), "stiffness": (0.0, 1e9, "N m/rad"),
+    "theta0": _POS, "omega0": (-1e6, 1e6, "rad/s"), "theta_start": _POS, "theta_end": _POS,
+    "offset": _POS, "phase": (-1e6, 1e6, "rad"), "positions": _POS, "times": (-1e9, 1e9, "s"),
+    "t_start": _TIME, "t_in": _TIME, "t_hold": _TIME, "t_out": _TIME,
+    "K": (-1e9, 1e9, "N m/rad"), "B": (-1e6, 1e6, "N m s/rad"), "k1": (0.0, 1e9, "N m/rad"),
+    "k2": (0.0, 1e9, "N m/rad"), "theta_w": _POS,
+    "B_brake": (0.0, 1e6, "N m s/rad"), "tau_sat": (0.0, 1e12, "N m"), "k_lim": (0.0, 1e9, "N m/rad"),
+    "b_eff": (0.0, 1e6, "N m s/rad"),
+}
+
+
+def _in_range(key: str, value: Any) -> None:
+    if key not in STUDY_RANGES:
+        return
+    lo, hi, unit = STUDY_RANGES[key]
+    for x in value if isinstance(value, list) else (value,):
+        # readers give floats for numbers, lists of them for arrays; a negative value of a
+        # field whose range starts at 0 is left to the model's own sign check and message
+        if isinstance(x, float) and (x > hi or (lo < 0 and x < lo)):
+            within("", x, lo, hi, unit)
 
 # type -> {spec field: (reader, model argument)}
 _TRAJECTORY_FIELDS: dict[str, dict[str, tuple[Reader, str]]] = {
@@ -160,6 +190,31 @@ _SCENARIO_FIELDS = {
     "velocity_filter_hz": _number, "quantizer": _string, "substeps": _integer, "description": _string,
 }
 
+#: Longest run accepted, in samples of the device (10^8: an hour at 20 kHz
+#: with room); the simulator's memory guard bounds what it records.
+MAX_DURATION_SAMPLES = 10**8
+#: Most sub-steps per sample, as the simulator's ``MAX_SUBSTEPS``.
+MAX_SUBSTEPS = 10_000
+#: Highest corner frequency of the velocity filter [Hz] (above any sampling rate in range).
+MAX_FILTER_HZ = 1e9
+
+
+def check_duration(field: str, duration: float, T: float) -> float:
+    """``duration`` [s] between one and :data:`MAX_DURATION_SAMPLES` samples of period ``T``.
+
+    ``field`` is how the caller names the value (``"duration"``, ``"--duration"``).
+    """
+    if not duration > 0:
+        raise InputError(field, f"must be > 0, got {duration:g}")
+    n = duration / T
+    if n > MAX_DURATION_SAMPLES:
+        raise InputError(field, f"must be at most {MAX_DURATION_SAMPLES:.0e} samples "
+                         f"({MAX_DURATION_SAMPLES * T:g} s at T = {T:g} s), got {duration:g} s")
+    if round(n) < 1:
+        raise InputError(field, f"must be at least one sample (T = {T:g} s), got {duration:g} s")
+    return duration
+
+
 ENVIRONMENT_TYPES = tuple(_ENVIRONMENTS)
 CONTROLLER_TYPES = tuple(_CONTROLLERS)
 OPERATOR_TYPES = _OPERATOR_TYPES
@@ -185,6 +240,7 @@ class _Ctx:
             reader, arg = fields[key]
             try:
                 kwargs[arg] = reader(value)
+                _in_range(key, kwargs[arg])
             except InputError as exc:
                 raise self.error(f"{key}: {exc.message}") from None
         return kwargs
@@ -201,8 +257,9 @@ def _type_of(ctx: _Ctx, table: Mapping[str, Any], valid: tuple[str, ...]) -> str
     if "type" not in table:
         raise ctx.error(f"missing field 'type' (expected one of: {', '.join(valid)})")
     kind = table["type"]
-    if kind not in valid:
-        raise ctx.error(f"type: unknown type {kind!r} (expected one of: {', '.join(valid)})")
+    if not isinstance(kind, str) or kind not in valid:
+        what = repr(kind) if isinstance(kind, str) else describe_value(kind)
+        raise ctx.error(f"type: unknown type {what} (expected one of: {', '.join(valid)})")
     return kind
 
 
@@ -231,8 +288,9 @@ def build_operator(source: str, name: str, table: Mapping[str, Any]) -> Any:
         return ctx.build(lambda **k: O.TorqueOperator(profile, **k), kw, {"profile": "times"})
     # impedance
     traj_kind = table.get("trajectory", "push-release")
-    if traj_kind not in _TRAJECTORY_FIELDS:
-        raise ctx.error(f"trajectory: unknown trajectory {traj_kind!r} (expected one of: {', '.join(_TRAJECTORY_FIELDS)})")
+    if not isinstance(traj_kind, str) or traj_kind not in _TRAJECTORY_FIELDS:
+        what = repr(traj_kind) if isinstance(traj_kind, str) else describe_value(traj_kind)
+        raise ctx.error(f"trajectory: unknown trajectory {what} (expected one of: {', '.join(_TRAJECTORY_FIELDS)})")
     own = {"mass": (_number, "m_h"), "damping": (_number, "b_h"), "stiffness": (_number, "k_h"),
            "theta0": (_number, "theta0"), "omega0": (_number, "omega0")}
     traj_fields = _TRAJECTORY_FIELDS[traj_kind]
@@ -274,8 +332,13 @@ def build_scenarios(
     operators: Mapping[str, Any],
     environments: Mapping[str, Any],
     controllers: Mapping[str, Any],
+    T: float | None = None,
 ) -> dict[str, Scenario]:
-    """``[scenarios.NAME]`` tables, with references resolved by name."""
+    """``[scenarios.NAME]`` tables, with references resolved by name.
+
+    ``T`` (the device's sampling period [s]) bounds each ``duration`` to
+    between one and :data:`MAX_DURATION_SAMPLES` samples.
+    """
     out: dict[str, Scenario] = {}
     for name, table in tables.items():
         ctx = _Ctx(source, f"scenarios.{name}")
@@ -295,13 +358,19 @@ def build_scenarios(
                 raise ctx.error(f"{field}: unknown {field} {ref!r} (expected one of: {valid})")
         if not kw["duration"] > 0:
             raise ctx.error(f"duration: must be > 0, got {kw['duration']:g}")
+        if T is not None:
+            try:
+                check_duration("duration", kw["duration"], T)
+            except InputError as exc:
+                raise ctx.error(f"duration: {exc.message}") from None
         options = {k: kw[k] for k in ("velocity_filter_hz", "quantizer", "substeps") if k in kw}
         if "quantizer" in options and options["quantizer"] not in ("round", "floor"):
             raise ctx.error(f"quantizer: expected 'round' or 'floor', got {options['quantizer']!r}")
-        if "velocity_filter_hz" in options and not options["velocity_filter_hz"] > 0:
-            raise ctx.error("velocity_filter_hz: must be > 0")
-        if "substeps" in options and options["substeps"] < 1:
-            raise ctx.error("substeps: must be an integer >= 1")
+        if "velocity_filter_hz" in options and not 0 < options["velocity_filter_hz"] <= MAX_FILTER_HZ:
+            raise ctx.error(f"velocity_filter_hz: must be > 0 and at most {MAX_FILTER_HZ:g} Hz, "
+                            f"got {options['velocity_filter_hz']:g}")
+        if "substeps" in options and not 1 <= options["substeps"] <= MAX_SUBSTEPS:
+            raise ctx.error(f"substeps: must be an integer from 1 to {MAX_SUBSTEPS}, got {describe_value(options['substeps'])}")
         out[name] = Scenario(
             name=name,
             operator=operators[op_name] if op_name else O.NoOperator(),
