@@ -16,6 +16,9 @@ from .common import add_spec_argument, dump_json, located, number
 
 #: Oscillation in contact above this many encoder counts is "sustained" (not stable).
 OSCILLATION_COUNTS = 2.0
+#: Without ``--csv`` a run longer than this many samples keeps summaries only: the series-based
+#: measurements (contact oscillation, displayed stiffness) are then null with the reason.
+SUMMARY_ONLY_SAMPLES = 2_000_000
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -34,13 +37,14 @@ def summarize(spec: Any, scenario: Any, res: Any) -> dict[str, Any]:
     from ..models.environment import UnilateralWall
     from ..validation.measure import contact_oscillation, wall_stiffness
 
-    m = res.member(0)
+    kept = res.series is not None
+    m = res.member(0) if kept else None
     events = res.member_events(0)
     q = spec.encoder.resolution if spec.encoder is not None else 0.0
     threshold = max(OSCILLATION_COUNTS * q, 1e-4)
-    osc = contact_oscillation(res.t, m["theta"], events)
+    osc = contact_oscillation(res.t, m["theta"], events) if kept else None
     diverged = not bool(np.all(res.stable))
-    sustained = bool(math.isfinite(osc) and osc > threshold)
+    sustained = bool(osc is not None and math.isfinite(osc) and osc > threshold)
     known = res.passive_known is None or bool(np.all(res.passive_known))
     out: dict[str, Any] = {
         "scenario": scenario.name,
@@ -51,8 +55,10 @@ def summarize(spec: Any, scenario: Any, res: Any) -> dict[str, Any]:
         "stable": not diverged and not sustained,
         "diverged": diverged,
         "diverged_at": float(res.diverged_at) if diverged else None,
-        "sustained_oscillation": sustained,
+        "sustained_oscillation": sustained if kept else None,
         "contact_oscillation_ptp": osc,
+        "series": None if kept else (f"not kept: {round(res.duration / res.T) + 1} samples is more than {SUMMARY_ONLY_SAMPLES} "
+                                     "without --csv; the contact oscillation and the stiffness fit need them"),
         "passive": bool(np.all(res.passive)) if known else None,  # null: not judged (see "reason")
         "reason": str(res.reason) if res.reason is not None and str(res.reason) else None,
         "min_operator_work": float(res.min_operator_work),
@@ -63,7 +69,9 @@ def summarize(spec: Any, scenario: Any, res: Any) -> dict[str, Any]:
         "final_ledger": {k: float(v) for k, v in res.final_ledger.items()},
         "events": [{"time": float(t), "name": n} for t, n in events],
     }
-    if isinstance(scenario.environment, UnilateralWall):
+    if isinstance(scenario.environment, UnilateralWall) and not kept:
+        out.update(motor_stiffness=None, brake_stiffness=None, total_stiffness=None)
+    elif isinstance(scenario.environment, UnilateralWall):
         fit = wall_stiffness(res.t, m, events, spec.brake.tau_max if spec.brake else None, spec.device.delay)
         out["motor_stiffness"] = fit.motor if fit else None
         out["brake_stiffness"] = fit.brake if fit else None
@@ -107,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
     to_stdout = csv_target is not None and csv_target.is_stdout
     if to_stdout and args.json:
         raise InputError("--csv", "'-' (stdout) cannot be combined with --json: both write to stdout")
+    if csv_target is None and scenario.duration / spec.device.T + 1 > SUMMARY_ONLY_SAMPLES:
+        overrides["keep_series"] = False  # bounded memory: nobody asked for the series
     with located(spec, scenario, args):
         res = run_scenario(spec, scenario, **overrides)
         summary = summarize(spec, scenario, res)
@@ -123,7 +133,8 @@ def run(args: argparse.Namespace) -> int:
             f"scenario {scenario.name}: {scenario.controller_name} on {scenario.environment_name}, "
             f"operator {scenario.operator_name}, {res.duration:g} s",
             f"stable: {summary['stable']} (diverged: {summary['diverged']}, sustained oscillation: "
-            f"{summary['sustained_oscillation']}, {summary['contact_oscillation_ptp']:.3g} rad peak-to-peak in contact)",
+            + (f"{summary['sustained_oscillation']}, {summary['contact_oscillation_ptp']:.3g} rad peak-to-peak in contact)"
+               if summary["series"] is None else f"not measured: series {summary['series']})"),
             f"passive: {'not judged' if summary['passive'] is None else summary['passive']} (min operator work "
             f"{summary['min_operator_work']:.4g} J)",
             f"motor energy observer min: {summary['min_motor_energy']:.4g} J",
