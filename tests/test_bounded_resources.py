@@ -200,8 +200,9 @@ def dask_cluster():
 def test_dask_sweep_losing_its_cluster_ends_in_one_line(dask_cluster, victim, expect):
     addr, procs = dask_cluster
     sweep = subprocess.Popen(
+        # 1e4 points x 1e5 samples: far longer than the 5 s before the kill, even on an idle machine
         [sys.executable, "-m", "stabkit", "sweep", "--scenario", "virtual-wall", "--param", "K=1:30:200",
-         "--duration", "5", "--chunk-size", "4", "--scheduler", addr, "--connect-timeout", "10",
+         "--param", "B=0:0.004:50", "--duration", "20", "--chunk-size", "4", "--scheduler", addr, "--connect-timeout", "10",
          "--worker-timeout", "4", "--no-progress", "--json"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
