@@ -36,6 +36,7 @@ from .analysis.stability import StabilityRegion, StabilityResult, is_stable, sta
 from .analysis.transfer import wall_tf
 from .analysis.zwidth import ZWidthResult, zwidth
 from .errors import InputError, StabkitError
+from .report.figures import style_zwidth_edges
 from .report.svg import STYLE, legend_outside
 from .report.units import Units, units_of
 
@@ -178,6 +179,7 @@ def _draw_poles(ax: Any, s: ExplorerState) -> None:
 
 def _draw_zwidth(ax: Any, s: ExplorerState) -> None:
     s.zwidth.plot(ax=ax)
+    style_zwidth_edges(ax)  # as in the report: the hybrid edge stays visible
     ax.axhline(s.params["K"], color="#ff7f00", ls=":", lw=1.4, label=f"chosen K = {s.params['K']:.4g} N m/rad")
 
 

@@ -1,4 +1,5 @@
 """The example notebooks run top to bottom without errors (nbclient)."""
+import base64
 from pathlib import Path
 
 import nbformat
@@ -23,3 +24,25 @@ def test_notebook_runs(name, tmp_path):
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if "image/png" in o.get("data", {})]
     assert images
+    if name == "zwidth.ipynb":
+        check_zwidth_controls(nb, images)
+
+
+def check_zwidth_controls(nb, images):
+    """The Z-width notebook shows live controls, and its code drove them in the kernel."""
+    views = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+             if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
+    assert views, "the explorer's widgets were not displayed"
+    state = nb.metadata["widgets"]["application/vnd.jupyter.widget-state+json"]["state"]
+    models = {m["state"].get("description"): m for m in state.values() if m["state"].get("description")}
+    for d in ("K [N m/rad]", "B [N m s/rad]", "delay d [samples]", "T [s]", "J [kg m^2]", "b [N m s/rad]",
+              "brake B_b [N m s/rad]", "simulate this point"):
+        assert d in models, f"no control {d!r} in {sorted(models)}"
+    # the last explorer.update(K=60, ...) moved the slider itself
+    assert models["K [N m/rad]"]["state"]["value"] == 60.0
+    # the figures the callbacks drew went into the Output widgets (the live panels, the simulation)
+    outs = [m for m in state.values() if m["model_name"] == "OutputModel"]
+    assert len(outs) == 2 and all(any("image/png" in o.get("data", {}) for o in m["state"]["outputs"]) for m in outs)
+    # the explorer's snapshots kept in the cells (the panels at three settings, the simulation), full size
+    widths = [int.from_bytes(base64.b64decode(o["data"]["image/png"])[16:20], "big") for o in images]
+    assert sum(w >= 800 for w in widths) >= 4, widths

@@ -44,6 +44,13 @@ def zwidth_figure(zw: Any, caption: str, units: Units = ROTARY) -> Figure:
     """Paper Fig. 1: the Z-width bands; the hybrid edge drawn over the others so it stays visible."""
     fig, ax = new_figure(3.9)
     zw.plot(ax=ax)
+    style_zwidth_edges(ax)
+    ax.legend()
+    return _finish(fig, "fig-zwidth", caption, units)
+
+
+def style_zwidth_edges(ax: Any) -> None:
+    """The hybrid edge dashed over the brake's (they coincide where the motor adds little); say what each edge is."""
     for line in ax.get_lines():
         if line.get_label().startswith("hybrid"):
             line.set_linestyle((0, (5, 2)))
@@ -52,8 +59,6 @@ def zwidth_figure(zw: Any, caption: str, units: Units = ROTARY) -> Figure:
             line.set_label("hybrid (motor + brake): upper edge")
         elif line.get_label().startswith("brake"):
             line.set_label("brake: upper edge (dissipative)")
-    ax.legend()
-    return _finish(fig, "fig-zwidth", caption, units)
 
 
 def regions_figure(active: Any, passive: Any | None, caption: str, units: Units = ROTARY) -> Figure:
