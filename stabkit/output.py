@@ -160,13 +160,13 @@ def check_target(path: str | os.PathLike | Target, option: str | None = None, *,
                       "and '-' (stdout)")
 
 
-def write_output(target: str | os.PathLike | Target, data: str | Iterable[str],
+def write_output(target: str | os.PathLike | Target, data: str | bytes | Iterable[str],
                  option: str | None = None) -> Target:
-    """Write ``data`` (one string, or an iterable of string chunks) to ``target``.
+    """Write ``data`` (one string, one ``bytes`` object, or an iterable of string chunks) to ``target``.
 
     Regular files and new files are replaced atomically (see the module
     docstring); FIFOs, character devices and descriptors are streamed to.
-    Text is UTF-8, line endings as given.
+    Text is UTF-8, line endings as given; ``bytes`` (e.g. a PNG) are written as they are.
 
     Returns
     -------
@@ -180,11 +180,12 @@ def write_output(target: str | os.PathLike | Target, data: str | Iterable[str],
         a regular target is then left as it was and no temporary file remains.
     """
     t = check_target(target, option)
-    chunks = (data,) if isinstance(data, str) else data
+    binary = isinstance(data, (bytes, bytearray))
+    chunks = (data,) if isinstance(data, (str, bytes, bytearray)) else data
     if t.is_file:
-        _replace(t, chunks)
+        _replace(t, chunks, binary)
     else:
-        _stream(t, chunks)
+        _stream(t, chunks, binary)
     return t
 
 
@@ -235,7 +236,11 @@ def _check_folder(path: str, real: str, option: str | None, create_parent: bool)
 # ---------------------------------------------------------------------------
 # writing
 # ---------------------------------------------------------------------------
-def _replace(t: Target, chunks: Iterable[str]) -> None:
+def _open_mode(binary: bool) -> dict:
+    return {"mode": "wb"} if binary else {"mode": "w", "encoding": "utf-8", "newline": ""}
+
+
+def _replace(t: Target, chunks: Iterable, binary: bool = False) -> None:
     folder = os.path.dirname(t.real) or "."
     try:
         if t.create_parent:
@@ -253,7 +258,7 @@ def _replace(t: Target, chunks: Iterable[str]) -> None:
             os.fchmod(fd, stat.S_IMODE(old.st_mode))
             if os.geteuid() == 0 and (old.st_uid, old.st_gid) != (os.geteuid(), os.getegid()):
                 os.fchown(fd, old.st_uid, old.st_gid)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+        with os.fdopen(fd, **_open_mode(binary)) as fh:
             fd = -1
             for chunk in chunks:
                 fh.write(chunk)
@@ -272,22 +277,25 @@ def _replace(t: Target, chunks: Iterable[str]) -> None:
         raise
 
 
-def _stream(t: Target, chunks: Iterable[str]) -> None:
-    fh: IO[str]
+def _stream(t: Target, chunks: Iterable, binary: bool = False) -> None:
+    fh: IO
     own = True
     try:
         if t.kind == "fd" and t.fd in (1, 2):
             fh = sys.stdout if t.fd == 1 else sys.stderr  # keep order with what else goes there
+            if binary:
+                fh.flush()
+                fh = fh.buffer
             own = False
         elif t.kind == "fd":
-            fh = os.fdopen(os.dup(t.fd), "w", encoding="utf-8", newline="")
+            fh = os.fdopen(os.dup(t.fd), **_open_mode(binary))
         else:
             fd = os.open(t.real, os.O_WRONLY | os.O_NOCTTY)  # a FIFO blocks here until a reader opens it
             kind = os.fstat(fd).st_mode
             if not (stat.S_ISFIFO(kind) or stat.S_ISCHR(kind)):  # replaced since the check: do not overwrite
                 os.close(fd)
                 raise OutputError(t.option, t.path, "changed into a regular file while stabkit ran; not written")
-            fh = os.fdopen(fd, "w", encoding="utf-8", newline="")
+            fh = os.fdopen(fd, **_open_mode(binary))
         try:
             for chunk in chunks:
                 fh.write(chunk)

@@ -327,8 +327,10 @@ def footer(study: Study, command: str, date: str) -> Footer:
 
 def build_document(study: Study, command: str, date: str) -> ReportDocument:
     """Lay the study out as a report document."""
+    from .sweep_maps import sweep_section
+
     sections = [device_section(study), bounds_section(study), regions_section(study), describing_section(study),
-                zwidth_section(study), paper_section(study)]
+                zwidth_section(study), sweep_section(study), paper_section(study)]
     return ReportDocument(
         title=study.spec.title,
         description="",

@@ -20,7 +20,9 @@ else:  # pragma: no cover
 from ..errors import InputError, SpecError
 from ..models import Brake, Device, Encoder, Motor
 from .study import Scenario, build_controller, build_environment, build_operator, build_scenarios
-from .schema import AXES, COLLECTIONS, HARDWARE_FIELDS, REQUIRED_FIELDS, SECTIONS, TOP_LEVEL_STRINGS, describe_value
+from .report_table import ReportSweep, parse_report
+from .schema import (AXES, COLLECTIONS, HARDWARE_FIELDS, REPORT_SECTION, REQUIRED_FIELDS, SECTIONS, TOP_LEVEL_STRINGS,
+                     describe_value)
 
 DEFAULT_SPEC_NAME = "rossa2013"
 _MODEL_CLASSES = {"device": Device, "motor": Motor, "brake": Brake, "encoder": Encoder}
@@ -49,6 +51,11 @@ class Spec:
     axis : str
         ``"rotary"`` (default) or ``"linear"``: how the report names the
         units (rad, N m, kg m^2 or m, N, kg); the numbers are the same.
+    report_sweep : ReportSweep or None
+        The sweep ``[report] sweep = {...}`` names for the report.
+    tables : dict
+        The parsed TOML as written (which fields were given, for the notes
+        on defaults that ``stabkit simulate`` prints).
     """
 
     name: str
@@ -65,6 +72,8 @@ class Spec:
     controllers: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     scenarios: Mapping[str, Scenario] = dataclasses.field(default_factory=dict)
     axis: str = "rotary"
+    report_sweep: ReportSweep | None = None
+    tables: Mapping[str, Any] = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     def scenario(self, name: str) -> Scenario:
         """The scenario ``name``; SpecError listing the valid names otherwise."""
@@ -166,6 +175,8 @@ def _parse(text: str, source: str, name: str) -> Spec:
     environments = {n: build_environment(source, n, t) for n, t in tables["environments"].items()}
     controllers = {n: build_controller(source, n, t) for n, t in tables["controllers"].items()}
     scenarios = build_scenarios(source, tables["scenarios"], operators, environments, controllers, models["device"].T)
+    report_sweep = (parse_report(source, data[REPORT_SECTION], scenarios, models["device"].T)
+                    if REPORT_SECTION in data else None)
     return Spec(
         name=name,
         source=source,
@@ -178,6 +189,8 @@ def _parse(text: str, source: str, name: str) -> Spec:
         controllers=controllers,
         scenarios=scenarios,
         axis=data.get("axis", "rotary"),
+        report_sweep=report_sweep,
+        tables=data,
     )
 
 

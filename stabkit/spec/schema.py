@@ -28,7 +28,9 @@ COLLECTIONS = ("operators", "environments", "controllers", "scenarios")
 TOP_LEVEL_STRINGS = ("title", "description")
 #: ``axis = "rotary"`` (default: rad, N m, kg m^2) or ``"linear"`` (m, N, kg).
 AXES = ("rotary", "linear")
-SECTIONS = tuple(HARDWARE_FIELDS) + COLLECTIONS
+#: ``[report]``: what the report adds (a named sweep: :mod:`stabkit.spec.report_table`).
+REPORT_SECTION = "report"
+SECTIONS = tuple(HARDWARE_FIELDS) + COLLECTIONS + (REPORT_SECTION,)
 
 
 def describe_value(value: Any) -> str:

@@ -179,30 +179,22 @@ class SweepResult(Result):
                 f"<p>{self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
                 f"worker(s) ({e(str(self.executor))})</p>")
 
-    def plot(self, ax=None, kind: str = "stable"):
+    def plot(self, ax=None, kind: str = "stable", units=None):
         """Map of agreement for a 2-D grid: analysis vs simulation of ``kind`` (stable/passive).
 
-        Colours: both true, simulation only, analysis only, both false.
+        Colours: both true, simulation only, analysis only, both false (legend
+        below the axes); axes labelled with the parameter and its unit
+        (:func:`stabkit.report.sweep_maps.draw_map`). ``units``: a
+        :class:`stabkit.report.units.Units` for a linear axis.
         """
         import matplotlib.pyplot as plt
-        from matplotlib.colors import ListedColormap
 
-        if kind not in ("stable", "passive"):
-            raise InputError("kind", f"expected 'stable' or 'passive', got {kind!r}")
-        if len(self.shape) != 2:
-            raise InputError("plot", f"needs a 2-D grid, this one has {len(self.shape)} axes")
+        from ..report.sweep_maps import draw_map
+        from ..report.units import Units
+
         if ax is None:
-            _, ax = plt.subplots(figsize=(6, 4.5))
-        sim = self.grid(kind).astype(int)
-        ana = self.grid(f"predicted_{kind}").astype(int)
-        code = 2 * sim + ana  # 0 neither, 1 analysis only, 2 sim only, 3 both
-        (n0, v0), (n1, v1) = self.axes.items()
-        cmap = ListedColormap(["#dddddd", "#d62728", "#ff7f0e", "#1f77b4"])
-        ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
-        ax.set_xlabel(n1)
-        ax.set_ylabel(n0)
-        ax.set_title(f"{self.scenario}: {kind} (blue both, orange sim only, red analysis only)", fontsize="small")
-        return ax
+            _, ax = plt.subplots(figsize=(6, 5), layout="constrained")
+        return draw_map(ax, self, kind, units or Units())
 
 
 def _csv_value(v):

@@ -63,6 +63,8 @@ class Study:
     headline: Headline | None = None
     #: Scenarios that are the paper's experiments (see :func:`paper_scenarios`).
     paper_scenarios: frozenset[str] = frozenset()
+    #: The sweep the spec names in ``[report] sweep`` (a SweepResult), if any.
+    sweep: Any = None
 
     @property
     def verdicts(self):
@@ -129,11 +131,23 @@ def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validat
     zw = zwidth(dev, spec.motor, spec.brake)
     say("(K, B) plane")
     kb = _kb_map(spec, K_max)
+    named = None
+    if spec.report_sweep is not None:
+        say("the spec's sweep")
+        rs = spec.report_sweep
+        named = _sweep(spec, rs.scenario, rs.params, rs.duration)
     say("validation")
     val = validate(spec, progress=validation_progress)
     head = headline(spec, bounds.quantization_K_max, brake_B, K_wall, zw, val.verdicts)
     return Study(spec, K_wall, bounds, tuple(rows), brake_B, regions_active, regions_passive, lc, zw, kb, val,
-                 head, paper_scenarios(spec))
+                 head, paper_scenarios(spec), named)
+
+
+def _sweep(spec: Spec, scenario: str, params: Any, duration: float | None) -> Any:
+    """One sweep of the report, in this process (the report's runs are small)."""
+    from ..sweep import run_sweep
+
+    return run_sweep(spec, scenario, list(params), duration=duration, n_workers=1)
 
 
 def paper_scenarios(spec: Spec) -> frozenset[str]:
@@ -166,11 +180,8 @@ def _kb_map(spec: Spec, K_max: float) -> KBMap:
     Kp = np.array([passive_K_max(dev.b, x, dev.T, dev.delay) for x in B])
     points = agreement = None
     if spec.motor is not None:
-        from ..sweep import run_sweep
-
         k_hi = 1.6 * float(np.nanmax(region.K_max))
-        sw = run_sweep(spec, "virtual-wall", [f"K={0.05 * k_hi:.6g}:{k_hi:.6g}:14", f"B={B[0]:.6g}:{B[-1]:.6g}:10"],
-                       duration=1.0, n_workers=1)
+        sw = _sweep(spec, "virtual-wall", [f"K={0.05 * k_hi:.6g}:{k_hi:.6g}:14", f"B={B[0]:.6g}:{B[-1]:.6g}:10"], 1.0)
         points = {"K": np.asarray(sw.points["K"]), "B": np.asarray(sw.points["B"]),
                   "stable": np.asarray(sw.points["stable"], bool), "passive": np.asarray(sw.points["passive"], bool),
                   "predicted_stable": np.asarray(sw.points["predicted_stable"], bool),

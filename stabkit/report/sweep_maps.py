@@ -1,0 +1,178 @@
+"""Agreement maps of a 2-D sweep: where simulation and analysis agree on stable / passive.
+
+Drawn from a :class:`~stabkit.sweep.result.SweepResult` (nothing is computed
+here): one panel per property, each grid point coloured by which of the two
+calls it stable (passive), a legend naming the four colours, and both axes
+labelled with the swept parameter and its unit. Used by ``SweepResult.plot``,
+``stabkit sweep --html/--png`` and the report's named sweep.
+"""
+from __future__ import annotations
+
+import html
+import io
+import re
+from typing import Any
+
+import numpy as np
+
+from .document import Figure, fmt
+from .svg import STYLE, figure_to_svg, new_figure
+from .units import Units
+
+__all__ = ["KINDS", "CATEGORIES", "axis_label", "draw_map", "maps_figure", "maps_svg", "maps_png", "maps_page"]
+
+KINDS = ("stable", "passive")
+#: code = 2 * simulated + predicted -> (colour, legend text)
+CATEGORIES = (
+    ("#dddddd", "neither (both say no)"),
+    ("#d62728", "analysis only (simulation says no)"),
+    ("#ff7f0e", "simulation only (analysis says no)"),
+    ("#1f77b4", "both (simulation and analysis)"),
+)
+
+
+#: Labels of the wall's parameters as the report's (K, B) plane names them.
+_LABELS = {"K": "virtual stiffness [N m/rad]", "B": "virtual damping [N m s/rad]"}
+
+
+def legend_handles() -> list:
+    """One patch per category, for a legend (the same four colours in every map)."""
+    from matplotlib.patches import Patch
+
+    return [Patch(facecolor=c, edgecolor="0.3", label=lab) for c, lab in CATEGORIES]
+
+
+def axis_label(name: str, units: Units = Units()) -> str:
+    """``"wall stiffness K [N m/rad]"`` for a swept parameter (its description in the simulator)."""
+    from ..simulation.simulate import BATCH_PARAMS
+
+    desc = _LABELS.get(name) or BATCH_PARAMS.get(name, ("", ""))[1]
+    m = re.fullmatch(r"(.*?)\s*\[(.*)\]", desc)
+    if m:
+        text = f"{m.group(1)} {name} [{m.group(2)}]"
+    else:
+        text = f"{desc} {name}".strip()
+    return units.text(text)
+
+
+def _check_2d(result: Any) -> None:
+    from ..errors import InputError
+
+    if len(result.shape) != 2:
+        raise InputError("--param", f"agreement maps need a 2-D grid (two --param), this one has "
+                         f"{len(result.shape)} axis{'es' if len(result.shape) != 1 else ''}")
+
+
+def draw_map(ax: Any, result: Any, kind: str = "stable", units: Units = Units(), legend: bool = True) -> Any:
+    """Draw the agreement map of ``kind`` (``"stable"`` / ``"passive"``) on ``ax``.
+
+    ``legend``: the four categories below the axes (a figure of several maps
+    draws one legend for all instead).
+    """
+    from matplotlib.colors import ListedColormap
+
+    from ..errors import InputError
+
+    if kind not in KINDS:
+        raise InputError("kind", f"expected 'stable' or 'passive', got {kind!r}")
+    _check_2d(result)
+    sim = result.grid(kind).astype(int)
+    ana = result.grid(f"predicted_{kind}").astype(int)
+    code = 2 * sim + ana
+    (n0, v0), (n1, v1) = result.axes.items()
+    cmap = ListedColormap([c for c, _ in CATEGORIES])
+    ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
+    ax.set_xlabel(axis_label(n1, units))
+    ax.set_ylabel(axis_label(n0, units))
+    agree = result.agreement.get(kind)
+    ax.set_title(f"{kind}" + (f" ({100 * agree:.1f} % of points agree)" if agree is not None else ""))
+    if legend:
+        ax.legend(handles=legend_handles(), loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
+                  fontsize=STYLE["legend.fontsize"], title=f"who calls the point {kind}",
+                  title_fontsize=STYLE["legend.fontsize"])
+    return ax
+
+
+def _figure(result: Any, units: Units) -> Any:
+    import matplotlib
+
+    _check_2d(result)
+    with matplotlib.rc_context(STYLE):
+        fig, axes = new_figure(4.2, 1, 2)
+        for ax, kind in zip(axes, KINDS):
+            draw_map(ax, result, kind, units, legend=False)
+        fig.legend(handles=legend_handles(), loc="outside lower center", ncols=2, fontsize=STYLE["legend.fontsize"],
+                   title="who calls the point stable (left) / passive (right)",
+                   title_fontsize=STYLE["legend.fontsize"])
+    return fig
+
+
+def caption(result: Any, units: Units = Units()) -> str:
+    """What the maps show, in words (the sweep's grid, duration and agreement)."""
+    axes = ", ".join(f"{axis_label(k, units)} from {fmt(v[0])} to {fmt(v[-1])} ({len(v)} values)"
+                     for k, v in result.axes.items())
+    a = result.agreement
+    return (f"Sweep of scenario '{result.scenario}': {result.n_points} points ({axes}), {result.duration:g} s "
+            f"simulated each. Each cell shows whether the simulation, the analysis (exact stability boundary; "
+            f"Colgate–Schenkel passivity), both or neither call the point stable (left) or passive (right). "
+            f"Agreement: stable {100 * a['stable']:.1f} %, passive {100 * a['passive']:.1f} %.")
+
+
+def maps_figure(result: Any, units: Units = Units(), fig_id: str = "fig-sweep") -> Figure:
+    """The report's figure of a sweep: both maps side by side."""
+    cap = caption(result, units)
+    return Figure(fig_id, figure_to_svg(_figure(result, units), title=cap), cap)
+
+
+def maps_svg(result: Any, units: Units = Units()) -> str:
+    """Both maps as one inline ``<svg>`` element."""
+    return figure_to_svg(_figure(result, units), title=caption(result, units))
+
+
+def maps_png(result: Any, units: Units = Units(), dpi: int = 150) -> bytes:
+    """Both maps as PNG bytes (:data:`~.svg.WIDTH` inches wide at ``dpi``)."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    fig = _figure(result, units)
+    buf = io.BytesIO()
+    with matplotlib.rc_context(STYLE):
+        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+_PAGE_CSS = ("body{font-family:system-ui,sans-serif;max-width:60rem;margin:1.5rem auto;padding:0 1rem;"
+             "color:#1a1a1a}svg{width:100%;height:auto}table{border-collapse:collapse}"
+             "td,th{padding:.2rem .6rem;border-bottom:1px solid #ccc;text-align:right}th:first-child{text-align:left}")
+
+
+def maps_page(result: Any, units: Units = Units(), command: str = "stabkit sweep") -> str:
+    """A self-contained HTML page (no external resources) with the maps and the agreement table."""
+    e = html.escape
+    a = result.agreement
+    rows = "".join(
+        f"<tr><th>{k}</th><td>{int(np.sum(result.points[k]))}</td><td>{int(np.sum(result.points[f'predicted_{k}']))}</td>"
+        f"<td>{100 * a[k]:.1f} %</td><td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
+        for k in KINDS)
+    return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+            f"<title>sweep {e(result.scenario)}: agreement maps</title><style>{_PAGE_CSS}</style></head><body>"
+            f"<h1>Sweep {e(result.scenario)}: simulation against analysis</h1>"
+            f"<figure>{maps_svg(result, units)}<figcaption>{e(caption(result, units))}</figcaption></figure>"
+            "<table><thead><tr><th></th><th>measured</th><th>predicted</th><th>agreement</th>"
+            f"<th>simulation only</th><th>analysis only</th></tr></thead><tbody>{rows}</tbody></table>"
+            f"<p><code>{e(command)}</code></p></body></html>\n")
+
+
+def sweep_section(study: Any) -> Any:
+    """The report's section of the sweep the spec names in ``[report] sweep`` (None without one)."""
+    from .document import Section
+    from .units import units_of
+
+    result = getattr(study, "sweep", None)
+    if result is None:
+        return None
+    rs = study.spec.report_sweep
+    intro = (f"The sweep the spec names in [report]: scenario '{rs.scenario}', "
+             + ", ".join(rs.params) + (f", {rs.duration:g} s per point." if rs.duration else "."))
+    return Section("sweep", f"Sweep: {result.scenario}", intro, figures=[maps_figure(result, units_of(study.spec))])
