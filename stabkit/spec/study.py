@@ -185,6 +185,16 @@ _CONTROLLERS: dict[str, tuple[Callable[..., Any], dict[str, tuple[Reader, str]]]
 }
 
 _OPERATOR_TYPES = ("none", "impedance", "torque")
+#: Fields of each operator type (an impedance operator adds its trajectory's fields and ``trajectory``).
+_OPERATOR_FIELDS: dict[str, dict[str, tuple[Reader, str]]] = {
+    "none": {"theta0": (_number, "theta0"), "omega0": (_number, "omega0")},
+    "torque": {"times": (_numbers, "t"), "torques": (_numbers, "tau"), "hold": (_string, "hold"),
+               "theta0": (_number, "theta0"), "omega0": (_number, "omega0")},
+    "impedance": {"mass": (_number, "m_h"), "damping": (_number, "b_h"), "stiffness": (_number, "k_h"),
+                  "theta0": (_number, "theta0"), "omega0": (_number, "omega0")},
+}
+_REQUIRED_OPERATOR = {"none": (), "torque": ("times", "torques"), "impedance": ()}
+_SCENARIO_REQUIRED = ("environment", "controller", "duration")
 _SCENARIO_FIELDS = {
     "operator": _string, "environment": _string, "controller": _string, "duration": _number,
     "velocity_filter_hz": _number, "quantizer": _string, "substeps": _integer, "description": _string,
@@ -274,16 +284,11 @@ def build_operator(source: str, name: str, table: Mapping[str, Any]) -> Any:
     ctx = _Ctx(source, f"operators.{name}")
     kind = _type_of(ctx, table, _OPERATOR_TYPES)
     if kind == "none":
-        kw = ctx.read(table, {"theta0": (_number, "theta0"), "omega0": (_number, "omega0")}, skip=("type",))
+        kw = ctx.read(table, _OPERATOR_FIELDS["none"], skip=("type",))
         return ctx.build(O.NoOperator, kw, {})
     if kind == "torque":
-        kw = ctx.read(
-            table,
-            {"times": (_numbers, "t"), "torques": (_numbers, "tau"), "hold": (_string, "hold"),
-             "theta0": (_number, "theta0"), "omega0": (_number, "omega0")},
-            skip=("type",),
-        )
-        _required(ctx, table, ("times", "torques"))
+        kw = ctx.read(table, _OPERATOR_FIELDS["torque"], skip=("type",))
+        _required(ctx, table, _REQUIRED_OPERATOR["torque"])
         profile = (kw.pop("t"), kw.pop("tau"))
         return ctx.build(lambda **k: O.TorqueOperator(profile, **k), kw, {"profile": "times"})
     # impedance
@@ -291,8 +296,7 @@ def build_operator(source: str, name: str, table: Mapping[str, Any]) -> Any:
     if not isinstance(traj_kind, str) or traj_kind not in _TRAJECTORY_FIELDS:
         what = repr(traj_kind) if isinstance(traj_kind, str) else describe_value(traj_kind)
         raise ctx.error(f"trajectory: unknown trajectory {what} (expected one of: {', '.join(_TRAJECTORY_FIELDS)})")
-    own = {"mass": (_number, "m_h"), "damping": (_number, "b_h"), "stiffness": (_number, "k_h"),
-           "theta0": (_number, "theta0"), "omega0": (_number, "omega0")}
+    own = _OPERATOR_FIELDS["impedance"]
     traj_fields = _TRAJECTORY_FIELDS[traj_kind]
     kw = ctx.read(table, {**own, **traj_fields}, skip=("type", "trajectory"))
     _required(ctx, table, _REQUIRED_TRAJECTORY[traj_kind])
@@ -343,7 +347,7 @@ def build_scenarios(
     for name, table in tables.items():
         ctx = _Ctx(source, f"scenarios.{name}")
         kw = ctx.read(table, {k: (r, k) for k, r in _SCENARIO_FIELDS.items()})
-        _required(ctx, table, ("environment", "controller", "duration"))
+        _required(ctx, table, _SCENARIO_REQUIRED)
         op_name = kw.get("operator", "")
         refs = (
             ("operator", op_name, operators),
