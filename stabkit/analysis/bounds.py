@@ -103,7 +103,9 @@ class DeviceBounds(Result):
         lines = [
             f"device: J = {self.J:g} kg m^2, b = {self.b:g} N m s/rad, T = {self.T:g} s, "
             f"delay = {self.delay} samples, coulomb = {self.coulomb:g} N m",
-            f"wall:   K = {_num(self.K)} N m/rad, B = {self.B:g} N m s/rad",
+            (f"wall:   K = {_num(self.K)} N m/rad, B = {self.B:g} N m s/rad" if self.K is not None else
+             "wall:   none given (--K sets one, for b_min and the brake damping)"
+             + (f"; B = {self.B:g} N m s/rad" if self.B else "")),
             "",
         ]
         for key, label in self._labels.items():

@@ -23,8 +23,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_spec_argument(p)
     add_hardware_flags(p)
-    p.add_argument("--K", type=number, help="virtual stiffness [N m/rad] (for b_min and brake_damping_min)")
-    p.add_argument("--B", type=number, help="virtual damping [N m s/rad] (default 0)")
+    p.add_argument("--K", type=number, metavar="K",
+                   help="VIRTUAL stiffness of the rendered wall [N m/rad] (for b_min and brake_damping_min)")
+    p.add_argument("--B", type=number, metavar="B",
+                   help="VIRTUAL damping of the rendered wall K + B(1 - z^-1)/T [N m s/rad] (default 0; "
+                   "the device's physical damping is --b)")
     p.add_argument(
         "--tf",
         nargs=2,

@@ -5,6 +5,7 @@ import argparse
 import contextlib
 import json
 import math
+import sys
 from typing import Any, Iterator
 
 from ..errors import InputError, SimulationError, SpecError
@@ -47,6 +48,21 @@ def add_spec_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("spec", nargs="?", metavar="SPEC", help="spec file (TOML); default: the embedded paper bench")
 
 
+def add_progress_flags(p: argparse.ArgumentParser) -> None:
+    """``--progress`` / ``--quiet``: a progress bar on stderr only on a terminal unless asked for."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--progress", action="store_true",
+                   help="progress bar on stderr even when it is not a terminal (default: only on a terminal)")
+    g.add_argument("--quiet", action="store_true", help="no progress bar and no messages on stderr")
+
+
+def show_progress(args: argparse.Namespace) -> bool:
+    """Whether to draw a progress bar: ``--progress``, or stderr is a terminal and not ``--quiet``."""
+    if getattr(args, "quiet", False):
+        return False
+    return bool(getattr(args, "progress", False)) or sys.stderr.isatty()
+
+
 #: CLI flag -> (spec section, model field)
 HARDWARE_FLAGS = {
     "J": ("device", "J"),
@@ -59,12 +75,16 @@ HARDWARE_FLAGS = {
 
 
 def add_hardware_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--J", type=number, help="inertia [kg m^2]")
-    p.add_argument("--b", type=number, help="physical viscous damping [N m s/rad]")
-    p.add_argument("--T", type=number, help="sampling period [s]")
-    p.add_argument("--delay", type=integer, help="computational delay [samples]")
-    p.add_argument("--coulomb", type=number, help="Coulomb friction of the mechanism [N m]")
-    p.add_argument("--counts-per-rev", dest="counts_per_rev", type=integer, help="encoder counts per revolution")
+    # metavars as the flags are spelled: argparse's default upper-cases --b to "B", the name of --B
+    p.add_argument("--J", type=number, metavar="J", help="inertia of the device [kg m^2]")
+    p.add_argument("--b", type=number, metavar="b",
+                   help="PHYSICAL viscous damping of the device's mechanism [N m s/rad] (spec [device] b; "
+                   "not the wall's --B)")
+    p.add_argument("--T", type=number, metavar="T", help="sampling period [s]")
+    p.add_argument("--delay", type=integer, metavar="d", help="computational delay [samples]")
+    p.add_argument("--coulomb", type=number, metavar="FC", help="Coulomb friction of the mechanism [N m]")
+    p.add_argument("--counts-per-rev", dest="counts_per_rev", type=integer, metavar="N",
+                   help="encoder counts per revolution")
 
 
 def spec_with_overrides(args: argparse.Namespace) -> Spec:
@@ -135,6 +155,62 @@ def located(spec: Spec, scenario: Any = None, args: argparse.Namespace | None = 
         raise locate(exc, spec, scenario, args) from None
 
 
+#: Scenario names stabkit knows without a spec table. ``simulate`` and ``sweep`` share one rule:
+#: the spec's ``[scenarios.NAME]`` first; otherwise a built-in of that name, announced on stderr.
+BUILTIN_SCENARIOS = ("virtual-wall",)
+#: The built-in ``virtual-wall`` of ``simulate`` renders this fraction of the passive limit.
+BUILTIN_WALL_FRACTION = 0.5
+
+
+def _builtin_setup(spec: Spec, name: str) -> Any:
+    from ..sweep.scenario import virtual_wall_scenario
+
+    return virtual_wall_scenario(spec, name)
+
+
+def builtin_note(spec: Spec, name: str, verb: str, wall: str = "") -> bool:
+    """Say on stderr that ``name`` is the built-in scenario (the spec has no such table).
+
+    Returns False (and says nothing) when the spec defines ``name`` or no built-in has that name.
+    """
+    if name in spec.scenarios or name not in BUILTIN_SCENARIOS:
+        return False
+    setup = _builtin_setup(spec, name)  # refuses a device without a motor, by name
+    wall = wall or "a spring-damper wall (K, B the swept values; 0 where not swept)"
+    print(f"note: the spec has no [scenarios.{name}]: {verb} the built-in {name}: the device released at rest from "
+          f"theta0 = {setup.operator.theta0:g} rad into {wall} at theta_w = 0, rendered by the motor alone, "
+          f"{setup.duration:g} s", file=sys.stderr)
+    return True
+
+
+def resolve_scenario(spec: Spec, name: str) -> Any:
+    """The scenario ``name`` of ``spec`` for ``simulate``, or the built-in one (announced on stderr).
+
+    The built-in ``virtual-wall`` renders the wall ``K = BUILTIN_WALL_FRACTION x`` the passive
+    limit 2b/((2d+1)T), B = 0 (a sweep sets K and B itself).
+    """
+    if name in spec.scenarios:
+        return spec.scenarios[name]
+    if name not in BUILTIN_SCENARIOS:
+        valid = sorted(spec.scenarios) + [f"{n} (built-in)" for n in BUILTIN_SCENARIOS]
+        raise SpecError(spec.source, "scenarios", f"unknown scenario {name!r} (expected one of: {', '.join(valid)})")
+    import dataclasses
+
+    from ..analysis.passivity import passive_K_max
+    from ..spec.study import Scenario
+
+    d = spec.device
+    setup = _builtin_setup(spec, name)
+    K = BUILTIN_WALL_FRACTION * passive_K_max(d.b, 0.0, d.T, d.delay)
+    env = dataclasses.replace(setup.environment, K=K, B=0.0)
+    builtin_note(spec, name, "simulating",
+                 f"a K = {K:.4g} N m/rad, B = 0 wall ({BUILTIN_WALL_FRACTION:g} x the passive limit)")
+    return Scenario(name=name, operator=setup.operator, environment=env, controller=setup.controller,
+                    operator_name="(built-in) released", environment_name="(built-in) spring-damper",
+                    controller_name="(built-in) motor-only", duration=setup.duration, options={},
+                    description="built-in: the device released into a spring-damper wall rendered by the motor")
+
+
 def dump_json(obj: Any, compact: bool = False) -> str:
     """JSON with inf/nan written as null (JSON has neither); ``compact`` for large outputs."""
     if compact:
@@ -157,4 +233,4 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-__all__ = ["number", "integer", "check_seconds", "located", "locate", "add_spec_argument", "add_hardware_flags", "spec_with_overrides", "dump_json", "SpecError"]
+__all__ = ["add_progress_flags", "show_progress", "BUILTIN_SCENARIOS", "builtin_note", "resolve_scenario", "number", "integer", "check_seconds", "located", "locate", "add_spec_argument", "add_hardware_flags", "spec_with_overrides", "dump_json", "SpecError"]

@@ -29,6 +29,48 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         raise _UsageError(f"{self.prog}: {message}")
 
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}{_hint(self, ns, extras)}")
+        return ns
+
+
+def _options(parser: argparse.ArgumentParser, ns: argparse.Namespace) -> list[str]:
+    """The option strings of ``parser`` and of the sub-command ``ns`` chose."""
+    out = []
+    for action in parser._actions:
+        out += [o for o in action.option_strings if o.startswith("--")]
+        if isinstance(action, argparse._SubParsersAction):
+            sub = action.choices.get(getattr(ns, "command", None) or "")
+            if sub is not None:
+                out += _options(sub, ns)
+    return out
+
+
+def _hint(parser: argparse.ArgumentParser, ns: argparse.Namespace, extras: list[str]) -> str:
+    """``" (did you mean --K?)"`` for a mistyped option: same letters in another case first, then close matches.
+
+    (argparse of Python 3.11 has no ``suggest_on_error``.)
+    """
+    import difflib
+
+    options = _options(parser, ns)
+    hints = []
+    for word in extras:
+        if not word.startswith("-") or word == "-":
+            continue
+        name = word.split("=", 1)[0]
+        same = [o for o in options if o.lower() == name.lower() or o.lower() == "-" + name.lower()]
+        match = same or difflib.get_close_matches(name, options, n=1, cutoff=0.6)
+        if match:
+            hints.append(f"{name} -> {match[0]}")
+    if not hints:
+        return ""
+    if len(hints) == 1:
+        return f" (did you mean {hints[0].split(' -> ')[1]}?)"
+    return f" (did you mean: {', '.join(hints)}?)"
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The full command-line interface (one sub-command per job)."""

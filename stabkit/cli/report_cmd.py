@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..spec import load_spec
-from .common import add_spec_argument, located
+from .common import add_progress_flags, add_spec_argument, located, show_progress
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -16,7 +16,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "(default: reports/<spec name>.html).")
     add_spec_argument(p)
     p.add_argument("-o", "--output", metavar="FILE", help="output file (default: reports/<spec name>.html)")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_progress_flags(p)
     p.set_defaults(handler=run)
 
 
@@ -32,10 +32,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         out = check_target(Path("reports") / f"{spec.name}.html", create_parent=True)
     bar = None
-    if not args.quiet:
+    if show_progress(args):
         from tqdm import tqdm
 
-        bar = tqdm(total=7, desc="report", unit="step", file=sys.stderr, leave=False)
+        bar = tqdm(total=8 if spec.report_sweep is not None else 7, desc="report", unit="step", file=sys.stderr,
+                   leave=False)
 
     def progress(msg: str) -> None:
         if bar is not None:

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..spec import load_spec
-from .common import add_spec_argument, dump_json, located, number
+from .common import BUILTIN_SCENARIOS, add_spec_argument, dump_json, located, number, resolve_scenario
 
 #: Oscillation in contact above this many encoder counts is "sustained" (not stable).
 OSCILLATION_COUNTS = 2.0
@@ -22,7 +22,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate one scenario of a spec",
                        description="Simulate one scenario of the spec (default: the embedded bench).")
     add_spec_argument(p)
-    p.add_argument("--scenario", required=True, help="scenario name ([scenarios.NAME] in the spec)")
+    p.add_argument("--scenario", required=True,
+                   help="scenario name ([scenarios.NAME] in the spec); without such a table, "
+                   f"{', '.join(BUILTIN_SCENARIOS)} is the built-in released-device scenario (a note on stderr says so)")
     p.add_argument("--duration", type=number, help="override the scenario's duration [s]")
     p.add_argument("--csv", metavar="FILE", help="write the time series to FILE (CSV)")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -65,10 +67,30 @@ def summarize(spec: Any, scenario: Any, res: Any) -> dict[str, Any]:
     }
     if isinstance(scenario.environment, UnilateralWall):
         fit = wall_stiffness(res.t, m, events, spec.brake.tau_max if spec.brake else None, spec.device.delay)
-        out["motor_stiffness"] = fit.motor if fit else None
-        out["brake_stiffness"] = fit.brake if fit else None
-        out["total_stiffness"] = fit.total if fit else None
+        for key in ("motor", "brake", "total"):  # null: no contact, or a contact too short to fit
+            x = getattr(fit, key) if fit else None
+            out[f"{key}_stiffness"] = x if x is not None and math.isfinite(x) else None
+        out["wall_contact"] = fit is not None
     return out
+
+
+#: Controllers that never command the brake (its share of a wall's stiffness does not apply).
+_NO_BRAKE = ("MotorOnly", "PassivityController", "KimRyuEnergyBounding")
+
+
+def stiffness_line(spec: Any, scenario: Any, summary: dict[str, Any]) -> str:
+    """The text line of the fitted wall stiffness: only the shares that apply, or why none was measured."""
+    if not summary.get("wall_contact"):
+        return "stiffness: not measured (the device never entered the wall)"
+    uses_brake = spec.brake is not None and type(scenario.controller).__name__ not in _NO_BRAKE
+    keys = ("motor", "brake", "total") if uses_brake else ("motor",)
+    if all(summary[f"{k}_stiffness"] is None for k in keys):
+        return ("stiffness: not measured (from the first contact to the first reversal or motor saturation "
+                "there are too few samples to fit a slope)")
+    parts = [f"{k} {summary[f'{k}_stiffness']:.4g}" if summary[f"{k}_stiffness"] is not None else f"{k} n/a (too short)"
+             for k in keys]
+    why = "" if uses_brake else " (motor alone: the controller does not use the brake)"
+    return f"stiffness (contact to motor saturation): {', '.join(parts)} N m/rad{why}"
 
 
 def series_csv(res: Any, rows_per_chunk: int = 4096) -> Iterator[str]:
@@ -94,7 +116,11 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.run import run_scenario  # lazy: keep start-up of other commands fast
 
     spec = load_spec(args.spec)
-    scenario = spec.scenario(args.scenario)
+    scenario = resolve_scenario(spec, args.scenario)
+    from ..spec.reference import default_notes
+
+    for note in default_notes(spec, scenario.name):
+        print(f"note: {note}", file=sys.stderr)
     overrides = {}
     if args.duration is not None:
         import dataclasses
@@ -130,10 +156,7 @@ def run(args: argparse.Namespace) -> int:
             f"max penetration: {summary['max_penetration']:.4g} rad",
         ]
         if "total_stiffness" in summary:
-            lines.append(
-                "stiffness (contact to motor saturation): motor {0}, brake {1}, total {2} N m/rad".format(
-                    *(f"{summary[k]:.4g}" if summary[k] is not None else "n/a"
-                      for k in ("motor_stiffness", "brake_stiffness", "total_stiffness"))))
+            lines.append(stiffness_line(spec, scenario, summary))
         if summary["reason"]:
             lines.append(f"reason: {summary['reason']}")
         lines.append(f"events: {ev}{more}")

@@ -9,7 +9,7 @@ import argparse
 import sys
 
 from ..errors import InputError
-from .common import (MAX_CONNECT_TIMEOUT, add_hardware_flags, add_spec_argument, check_seconds,
+from .common import (MAX_CONNECT_TIMEOUT, add_hardware_flags, add_spec_argument, builtin_note, check_seconds,
                      dump_json, integer, located, number, spec_with_overrides)
 
 
@@ -24,7 +24,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_spec_argument(p)
     add_hardware_flags(p)
-    p.add_argument("--scenario", required=True, help="scenario name (e.g. virtual-wall)")
+    p.add_argument("--scenario", required=True,
+                   help="scenario name ([scenarios.NAME] in the spec); without such a table, virtual-wall is the "
+                   "built-in released-device scenario (a note on stderr says so)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=START:STOP:NUM",
                    help="swept parameter, NUM values from START to STOP inclusive; repeat for more axes "
                    "(the first is the slowest grid index)")
@@ -40,6 +42,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="one JSON object on stdout")
     out.add_argument("--csv", metavar="FILE", help="write one row per point to FILE")
+    p.add_argument("--html", metavar="FILE", help="write the agreement maps (stable, passive) of a 2-D grid to "
+                   "FILE: a self-contained HTML page")
+    p.add_argument("--png", metavar="FILE", help="write the agreement maps of a 2-D grid to FILE as a PNG image")
     p.set_defaults(handler=run)
 
 
@@ -51,6 +56,15 @@ def run(args: argparse.Namespace) -> int:
     if not args.param:
         raise InputError("--param", "give at least one NAME=START:STOP:NUM")
     csv_target = check_target(args.csv, "--csv") if args.csv is not None else None  # before the run
+    maps = {flag: check_target(getattr(args, flag[2:]), flag) for flag in ("--html", "--png")
+            if getattr(args, flag[2:]) is not None}
+    if maps and len(args.param) != 2:
+        raise InputError(next(iter(maps)), f"the agreement maps need a 2-D grid: give exactly two --param, "
+                         f"got {len(args.param)}")
+    on_stdout = [f for f, t in [("--json", None), ("--csv", csv_target), *maps.items()]
+                 if (f == "--json" and args.json) or (t is not None and t.is_stdout)]
+    if len(on_stdout) > 1:
+        raise InputError(on_stdout[1], f"'-' (stdout) cannot be combined with {on_stdout[0]}: both write to stdout")
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers", "sets local processes; with --scheduler the cluster's workers run the sweep "
                          "(start them with 'dask worker ... --nthreads 1')")
@@ -60,10 +74,13 @@ def run(args: argparse.Namespace) -> int:
         from ..spec.study import check_duration
 
         check_duration("--duration", args.duration, spec.device.T)
+    builtin_note(spec, args.scenario, "sweeping")
     with located(spec, spec.scenarios.get(args.scenario), args):
         result = run_sweep(spec, args.scenario, args.param, duration=args.duration, scheduler=args.scheduler,
                            n_workers=args.workers, chunk_size=args.chunk_size, progress=args.progress,
                            connect_timeout=args.connect_timeout, worker_timeout=args.worker_timeout)
+    if maps:
+        write_maps(result, maps, spec)
     if args.json:
         # one row per grid point: compact, a 100 x 100 grid indented costs ~0.4 s to write
         sys.stdout.write(dump_json(result.to_json_dict(), compact=True) + "\n")
@@ -72,6 +89,23 @@ def run(args: argparse.Namespace) -> int:
         # with the rows on stdout, the summary goes to stderr so that stdout stays one CSV
         text_out = sys.stderr if csv_target.is_stdout else sys.stdout
         text_out.write(result.as_text() + f"\n  wrote {result.n_points} rows to {args.csv}\n")
-    else:
+    elif not any(t.is_stdout for t in maps.values()):
         sys.stdout.write(result.as_text() + "\n")
+    else:
+        sys.stderr.write(result.as_text() + "\n")
     return 0
+
+
+def write_maps(result, targets: dict, spec) -> None:
+    """Write the agreement maps to each ``--html`` / ``--png`` target."""
+    import shlex
+
+    from ..output import write_output
+    from ..report.sweep_maps import maps_page, maps_png
+    from ..report.units import units_of
+
+    u = units_of(spec)
+    command = "stabkit " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "stabkit sweep"
+    for flag, target in targets.items():
+        data = maps_page(result, u, command) if flag == "--html" else maps_png(result, u)
+        write_output(target, data)

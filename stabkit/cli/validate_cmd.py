@@ -5,7 +5,7 @@ import argparse
 import sys
 
 from ..spec import load_spec
-from .common import add_spec_argument, dump_json, located
+from .common import add_progress_flags, add_spec_argument, dump_json, located, show_progress
 
 EXIT_DISAGREE = 1
 
@@ -15,25 +15,32 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                        description="Run every verdict the spec supports; exit code 1 if any disagrees.")
     add_spec_argument(p)
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    add_progress_flags(p)
     p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..report.build import verdict_rows_of  # lazy: keep start-up of other commands fast
+    from ..report.units import units_of
     from ..validation.run import validate
 
     spec = load_spec(args.spec)
     with located(spec):
-        result = validate(spec, progress=not args.quiet)
+        result = validate(spec, progress=show_progress(args))
     if args.json:
         sys.stdout.write(dump_json(result.as_dict()) + "\n")
     else:
         rows = []
-        for v in verdict_rows_of(result.verdicts):  # the report's formatting (units only on numbers)
+        for v in verdict_rows_of(result.verdicts, units_of(spec)):  # the report's formatting (units only on numbers)
+            if v.status == "not_applicable":
+                rows.append(f"n/a {v.name}\n      not applicable: {v.reason or 'the device does not support this check'}")
+                continue
             mark = "ok " if v.agree else "NO "
             rows.append(f"{mark} {v.name}\n      predicted {v.predicted_text} | measured {v.measured_text} | {v.tolerance}")
         n_bad = sum(not v.agree for v in result.verdicts)
-        rows.append(f"{len(result.verdicts) - n_bad} of {len(result.verdicts)} predictions confirmed")
+        n_na = sum(not v.applicable for v in result.verdicts)
+        na = f", {n_na} not applicable" if n_na else ""
+        rows.append(f"{len(result.verdicts) - n_bad - n_na} of {len(result.verdicts) - n_na} predictions "
+                    f"confirmed{na}")
         sys.stdout.write("\n".join(rows) + "\n")
     return 0 if result.all_agree else EXIT_DISAGREE
