@@ -179,7 +179,7 @@ def builtin_note(spec: Spec, name: str, verb: str, wall: str = "") -> bool:
     wall = wall or "a spring-damper wall (K, B the swept values; 0 where not swept)"
     print(f"note: the spec has no [scenarios.{name}]: {verb} the built-in {name}: the device released at rest from "
           f"theta0 = {setup.operator.theta0:g} rad into {wall} at theta_w = 0, rendered by the motor alone, "
-          f"{setup.duration:g} s", file=sys.stderr)
+          f"scenario duration {setup.duration:g} s", file=sys.stderr)
     return True
 
 

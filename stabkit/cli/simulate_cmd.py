@@ -93,6 +93,13 @@ def stiffness_line(spec: Any, scenario: Any, summary: dict[str, Any]) -> str:
     return f"stiffness (contact to motor saturation): {', '.join(parts)} N m/rad{why}"
 
 
+def _oscillation_text(ptp: float) -> str:
+    """The contact oscillation, or why there is none to measure (never "nan")."""
+    if ptp is None or not math.isfinite(ptp):
+        return "no oscillation in contact measured: no contact long enough"
+    return f"{ptp:.3g} rad peak-to-peak in contact"
+
+
 def series_csv(res: Any, rows_per_chunk: int = 4096) -> Iterator[str]:
     """The time series of member 0 as CSV text, in chunks (a long run is not one giant string)."""
     m = res.member(0)
@@ -149,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
             f"scenario {scenario.name}: {scenario.controller_name} on {scenario.environment_name}, "
             f"operator {scenario.operator_name}, {res.duration:g} s",
             f"stable: {summary['stable']} (diverged: {summary['diverged']}, sustained oscillation: "
-            f"{summary['sustained_oscillation']}, {summary['contact_oscillation_ptp']:.3g} rad peak-to-peak in contact)",
+            f"{summary['sustained_oscillation']}, {_oscillation_text(summary['contact_oscillation_ptp'])})",
             f"passive: {'not judged' if summary['passive'] is None else summary['passive']} (min operator work "
             f"{summary['min_operator_work']:.4g} J)",
             f"motor energy observer min: {summary['min_motor_energy']:.4g} J",
