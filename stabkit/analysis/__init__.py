@@ -10,16 +10,23 @@ The main entry points, by question:
 * Nyquist regions (paper Fig. 3): :func:`nyquist_regions`;
 * limit cycles: :func:`describing_function`, :func:`predict_limit_cycles`;
 * Z-width (paper Fig. 1): :func:`stabkit.analysis.zwidth.zwidth` (the function shares its
-  module's name, so import it from there); everything at once: :func:`device_bounds`.
+  module's name, so import it from there; its result :class:`ZWidthResult` is exported here);
+  everything at once: :func:`device_bounds`.
+
+Every name of ``__all__`` is loaded on first use (PEP 562), so that
+``import stabkit.analysis`` stays cheap; ``dir()`` lists them.
 """
 # name -> submodule; imported on first use (PEP 562) so that importing one
-# submodule (e.g. transfer) does not pull in sympy and scipy.
+# submodule (e.g. transfer) does not pull in sympy and scipy. __all__ and
+# __dir__ are generated from this table: one list to keep.
 _WHERE = {
+    # entry points
     'device_bounds': 'bounds',
     'tf_bounds': 'bounds',
     'brake_damping': 'brake_damping',
     'brake_damping_min': 'brake_damping',
     'motor_K_max_with_brake': 'brake_damping',
+    'coulomb_saturation_cycles': 'coulomb_saturation',
     'describing_function': 'describing',
     'predict_limit_cycles': 'limit_cycles',
     'colgate_schenkel': 'passivity',
@@ -35,8 +42,30 @@ _WHERE = {
     'is_stable': 'stability',
     'stability_boundary': 'stability',
     'stability_region': 'stability',
+    # the results they return
+    'Result': '_result',
+    'DeviceBounds': 'bounds',
+    'TFBounds': 'bounds',
+    'BrakeDampingResult': 'brake_damping',
+    'CombinedCycle': 'coulomb_saturation',
+    'LimitCycle': 'limit_cycles',
+    'LimitCycleResult': 'limit_cycles',
+    'PassivityResult': 'passivity',
+    'QuantizationResult': 'quantization',
+    'RegionsResult': 'regions',
+    'ContactStiffness': 'regions',
+    'StabilityResult': 'stability',
+    'StabilityRegion': 'stability',
+    'ZWidthResult': 'zwidth',
 }
 
+__all__ = sorted(_WHERE)
+
+# brake_damping shares its submodule's name, and importing a submodule sets
+# the package attribute to the module: bind the function now, so that
+# ``stabkit.analysis.brake_damping`` is the function whatever was imported
+# before (the submodule is light: no scipy, no sympy).
+from .brake_damping import brake_damping  # noqa: E402
 
 
 def __getattr__(name: str):
@@ -47,9 +76,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = [
-    "device_bounds", "tf_bounds", "brake_damping", "brake_damping_min", "motor_K_max_with_brake",
-    "describing_function", "predict_limit_cycles", "colgate_schenkel", "k_lim", "passive_B_range",
-    "passive_K_max", "passive_K_range", "wall_b_min", "wall_polynomials", "quantization_bound", "min_contact_stiffness",
-    "nyquist_regions", "is_stable", "stability_boundary", "stability_region",
-]
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

@@ -16,7 +16,7 @@ import dataclasses
 from typing import Any, Callable
 
 from .._checks import as_float, nonnegative
-from ..analysis.transfer import as_tf
+from .transfer import as_tf
 from ..errors import InputError
 
 __all__ = [
@@ -52,8 +52,8 @@ class LTIEnvironment:
     ----------
     H : control.TransferFunction or (num, den)
         Impedance in descending powers of z (see
-        :func:`stabkit.analysis.transfer.as_tf`); e.g.
-        :func:`~stabkit.analysis.transfer.wall_tf` for K + B (1 - z^-1)/T.
+        :func:`stabkit.models.transfer.as_tf`); e.g.
+        :func:`~stabkit.models.transfer.wall_tf` for K + B (1 - z^-1)/T.
     theta_w : float
         Rest position of the environment [rad] (batchable).
     T : float, optional

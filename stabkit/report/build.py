@@ -18,7 +18,8 @@ from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, Stiffn
 from ..models.environment import ActiveSpring, UnilateralWall
 import numpy as np
 
-from ..validation.measure import first_after, wall_stiffness
+from ..simulation.measure import first_after, wall_stiffness
+from ..validation.formatting import value_text
 from ..validation.study import Study
 from . import figures as F
 from .document import (Footer, HeadlineBox, HeadlineLine, ReportDocument, Section, Table, VerdictRow, fmt)
@@ -28,16 +29,10 @@ from .units import Units, units_of
 DEPENDENCIES = ("numpy", "scipy", "sympy", "control", "matplotlib", "jinja2", "numba")
 
 
-def _value(v: Any, unit: str) -> str:
-    if isinstance(v, str):
-        return v
-    return fmt(v, unit)
-
-
 def verdict_rows_of(verdicts, units: Units | None = None) -> list[VerdictRow]:
     """Verdicts formatted for display (numbers with units)."""
     u = units or Units()
-    return [VerdictRow(u.text(v.name), u.text(_value(v.predicted, v.unit)), u.text(_value(v.measured, v.unit)),
+    return [VerdictRow(u.text(v.name), u.text(value_text(v.predicted, v.unit)), u.text(value_text(v.measured, v.unit)),
                        u.text(v.tolerance), v.agree, u.text(v.detail), getattr(v, "status", ""),
                        u.text(getattr(v, "reason", "")))
             for v in verdicts]

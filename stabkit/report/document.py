@@ -6,8 +6,9 @@ only lays them out. Everything here is text already formatted for display.
 from __future__ import annotations
 
 import dataclasses
-import math
-from typing import Any, Sequence
+from typing import Sequence
+
+from ..validation.formatting import fmt  # noqa: F401  (re-exported: the report's number format)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,27 +98,3 @@ class ReportDocument:
     sections: Sequence[Section]
     footer: Footer
     headline: HeadlineBox | None = None
-
-
-_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
-
-
-def fmt(value: Any, unit: str = "", digits: int = 4) -> str:
-    """A number for a table: significant digits, units, inf / n/a spelled out."""
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, (int, float)) or hasattr(value, "item"):
-        x = float(value)
-        if math.isnan(x):
-            return "n/a"
-        if math.isinf(x):
-            return "∞" if x > 0 else "−∞"
-        text = f"{x:.{digits}g}"
-        if "e" in text:
-            mant, exp = text.split("e")
-            text = f"{mant}×10{str(int(exp)).translate(_SUPERSCRIPT)}"
-        text = text.replace("-", "−")
-        return f"{text} {unit}".strip()
-    return f"{value} {unit}".strip()

@@ -24,7 +24,7 @@ from ..models.controllers import MotorOnly
 from ..models.environment import SpringDamperWall
 from ..models.operator import NoOperator
 from ..simulation import simulate
-from .measure import growth_rate
+from ..simulation.measure import growth_rate
 from .verdict import Verdict, relative_verdict
 
 _IDEAL_MOTOR = Motor(tau_max=1e12)  # never saturates: the linear case

@@ -20,7 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .measure import contact_oscillation, first_after, wall_stiffness
+from ..simulation.measure import contact_oscillation, first_after, wall_stiffness
 from .verdict import Verdict, not_applicable, relative_verdict
 
 FIG8_ORDER = ("contact", "motor_saturated", "brake_on", "reversal", "brake_off", "observer_negative", "observer_nonnegative")

@@ -36,6 +36,8 @@ from .limit_cycle_checks import (coulomb_limit_cycle_verdicts, quantization_limi
 from .linear_checks import forced_response_verdict, stability_limit_verdict
 from .paper_checks import energy_bounding_verdicts, stiffness_bounding_verdicts
 from .passivity_checks import passivity_verdicts
+from .formatting import verdicts_text
+from .formatting_html import verdicts_html
 from .verdict import Verdict
 
 
@@ -49,12 +51,17 @@ class ValidationRun:
 
     @property
     def all_agree(self) -> bool:
+        """Whether every verdict agrees (a check that does not apply is not a failure)."""
         return all(v.agree for v in self.verdicts)
 
-    def _repr_html_(self) -> str:
-        from ..report.render import render_verdicts_html  # presentation only, imported lazily
+    def __repr__(self) -> str:
+        return verdicts_text(self.verdicts, f"ValidationRun of {self.spec.source}")
 
-        return render_verdicts_html(self.verdicts)
+    def _repr_pretty_(self, p: Any, cycle: bool) -> None:
+        p.text("ValidationRun(...)" if cycle else repr(self))
+
+    def _repr_html_(self) -> str:
+        return verdicts_html(self.verdicts, f"ValidationRun of {self.spec.source}")
 
     def as_dict(self) -> dict[str, Any]:
         return {

@@ -1,0 +1,173 @@
+"""Measurements taken from simulation results (no analysis formulas here).
+
+Each function reads one member's series (``SimResult.member(i)``) and returns
+what a person would measure on the bench: growth rates, stiffness fits,
+event orders, oscillation amplitudes.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+
+
+def growth_rate(theta: np.ndarray, window: int = 256, skip: float = 0.5) -> float:
+    """Exponential growth rate per sample of an oscillation (log-envelope slope).
+
+    The envelope is the peak |theta| in consecutive windows over the last
+    ``1 - skip`` of the record; its logarithm is fitted by a straight line.
+    Positive: growing (unstable); negative: decaying. For a linear loop this
+    is log(spectral radius) once the faster modes have died out.
+    """
+    x = np.abs(np.asarray(theta, dtype=float))
+    start = int(skip * x.size)
+    n_win = (x.size - start) // window
+    if n_win < 3:
+        raise ValueError("record too short for a growth-rate fit")
+    peaks = x[start : start + n_win * window].reshape(n_win, window).max(axis=1)
+    if np.any(peaks <= 0) or not np.all(np.isfinite(peaks)):
+        return -math.inf if np.all(peaks == 0) else math.inf
+    centres = start + window * (np.arange(n_win) + 0.5)
+    slope = np.polyfit(centres, np.log(peaks), 1)[0]
+    return float(slope)
+
+
+def first_event_times(events: Sequence[tuple[float, str]]) -> dict[str, float]:
+    """Time of the first occurrence of every event name."""
+    out: dict[str, float] = {}
+    for t, name in events:
+        out.setdefault(name, float(t))
+    return out
+
+
+def first_after(events: Sequence[tuple[float, str]], name: str, t0: float) -> float:
+    """Time of the first ``name`` event at or after ``t0`` (inf if none)."""
+    for t, n in events:
+        if n == name and t >= t0:
+            return float(t)
+    return math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class StiffnessFit:
+    """Stiffness shares of a wall contact (paper Fig. 9), fitted by least squares.
+
+    ``motor``, ``brake`` and ``total`` are slopes [N m/rad] of resisting torque
+    against the measured (quantized) angle over the compression range from
+    contact to motor saturation; ``brake_after_saturation`` is the brake's
+    slope from motor saturation to the deepest point.
+    """
+
+    motor: float
+    brake: float
+    total: float
+    brake_after_saturation: float
+    theta_contact: float
+    theta_saturation: float
+
+    def as_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+
+def wall_stiffness(t: np.ndarray, m: Mapping[str, np.ndarray], events: Sequence[tuple[float, str]],
+                   brake_tau_max: float | None = None, delay: int = 0) -> StiffnessFit | None:
+    """Fit motor, brake and total stiffness of the first wall contact.
+
+    Resisting torques: the motor's ``-tau_m`` (it pushes out of a wall at
+    positive angles) and the brake's magnitude ``tau_b`` (it opposes the
+    compressing velocity). Both fit ranges end where the brake reaches its
+    torque limit ``brake_tau_max`` (beyond it nothing renders the wall's
+    stiffness any more); a range too short to fit gives nan. With ``delay``
+    samples of computational delay the torques at sample k answer the angle
+    measured at k - delay, and are fitted against it. Returns None without
+    contact.
+    """
+    ev = first_event_times(events)
+    if "contact" not in ev:
+        return None
+    t_c = ev["contact"]
+    t_rev = first_after(events, "reversal", t_c)
+    t_sat = first_after(events, "motor_saturated", t_c)
+    t_end = min(t_rev, t[-1])
+    i0 = int(np.searchsorted(t, t_c))
+    i_s = int(np.searchsorted(t, min(t_sat, t_end)))
+    i_e = int(np.searchsorted(t, t_end))
+    th = np.asarray(m["theta_q"])
+    if delay:
+        th = np.concatenate([np.full(delay, th[0]), th[:-delay]])
+    resist_m = -np.asarray(m["tau_m"])
+    resist_b = np.abs(np.asarray(m["tau_b"]))
+    if brake_tau_max is not None:
+        at_limit = np.nonzero(resist_b[i0:i_e] >= (1 - 1e-9) * brake_tau_max)[0]
+        if at_limit.size:
+            i_e = i0 + int(at_limit[0])
+            i_s = min(i_s, i_e)
+
+    def slope(y: np.ndarray, a: int, b: int) -> float:
+        if b - a < 3 or np.ptp(th[a:b]) == 0:
+            return math.nan
+        return float(np.polyfit(th[a:b], y[a:b], 1)[0])
+
+    return StiffnessFit(
+        motor=slope(resist_m, i0, i_s),
+        brake=slope(resist_b, i0, i_s),
+        total=slope(resist_m + resist_b, i0, i_s),
+        brake_after_saturation=slope(resist_b, i_s, i_e),
+        theta_contact=float(th[i0]),
+        theta_saturation=float(th[min(i_s, th.size - 1)]),
+    )
+
+
+def oscillation_ptp(t: np.ndarray, theta: np.ndarray, t0: float, t1: float) -> float:
+    """Peak-to-peak of ``theta`` between t0 and t1 (after removing a linear trend) [rad]."""
+    sel = (t >= t0) & (t <= t1)
+    if np.count_nonzero(sel) < 3:
+        return math.nan
+    x = theta[sel]
+    tt = t[sel]
+    trend = np.polyval(np.polyfit(tt, x, 1), tt)
+    return float(np.ptp(x - trend))
+
+
+def highpass_ptp(t: np.ndarray, theta: np.ndarray, t0: float, t1: float, window_s: float) -> float:
+    """Peak-to-peak of theta minus its centred moving average, between t0 and t1 [rad].
+
+    The moving average over ``window_s`` removes the operator's slow motion
+    (a push, a ramp) and keeps an oscillation faster than 1/window_s.
+    """
+    theta = np.asarray(theta, dtype=float)
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    w = max(int(round(window_s / dt)), 1)
+    if theta.size < 3 * w:
+        return math.nan
+    kernel = np.ones(w) / w
+    smooth = np.convolve(theta, kernel, mode="same")
+    sel = (t >= t0) & (t <= t1)
+    half = w // 2 + 1
+    idx = np.nonzero(sel)[0]
+    idx = idx[(idx >= half) & (idx < theta.size - half)]
+    if idx.size < 3:
+        return math.nan
+    return float(np.ptp(theta[idx] - smooth[idx]))
+
+
+def contact_phase(events: Sequence[tuple[float, str]], t_end: float) -> tuple[float, float] | None:
+    """(first contact, release after the last contact or ``t_end``); bouncing counts as contact."""
+    contacts = [t for t, n in events if n == "contact"]
+    if not contacts:
+        return None
+    t_rel = first_after(events, "release", contacts[-1])
+    return contacts[0], (t_rel if math.isfinite(t_rel) else t_end)
+
+
+def contact_oscillation(t: np.ndarray, theta: np.ndarray, events: Sequence[tuple[float, str]],
+                        window_s: float = 0.025) -> float:
+    """Oscillation (high-passed peak-to-peak) in the middle half of the contact phase [rad]."""
+    phase = contact_phase(events, float(t[-1]))
+    if phase is None:
+        return 0.0
+    t_c, t_e = phase
+    span = t_e - t_c
+    return highpass_ptp(t, theta, t_c + 0.25 * span, t_c + 0.75 * span, window_s)
