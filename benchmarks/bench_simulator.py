@@ -16,7 +16,7 @@ K = 20 N m/rad at 0, released from theta0 = 0.01 rad, omega0 = 0.
 * hand-written compiled loop: the sweep's linear wall (spring-damper on the
   quantized position, saturated motor, exact ZOH) as a bare ``numba.njit``
   loop over 1000 of the sweep's (K, B) points, 5 s each, on one core (the
-  issue's baseline: the sweep's target is half of two such cores).
+  baseline: the sweep's target is half of two such cores).
 
 Sweep (run in a fresh Python process, so that start-up is honest): a
 100 x 100 grid of (K, B) (K 0..100 N m/rad, B -0.01..0.05 N m s/rad) x 5 s of

@@ -1,4 +1,4 @@
-"""Peak memory and throughput of the issue-#5 sweep: virtual-wall, K x B = 100 x 100, 2 s at 5 kHz.
+"""Peak memory and throughput of the README's reference sweep: virtual-wall, K x B = 100 x 100, 2 s at 5 kHz.
 
 ``python benchmarks/bench_sweep.py [--n 100] [--duration 2] [--workers N] [--engine auto|numpy|numba]``
 

@@ -1,7 +1,7 @@
 """stabkit: stability of sampled-data haptic interfaces with a brake and a motor.
 
-See DESIGN.md for the data flow: spec -> models -> analysis -> simulation ->
-validation -> report.
+See docs/architecture.md for the data flow: spec -> models -> analysis ->
+simulation -> validation -> report -> cli.
 """
 from .errors import InputError, SimulationError, SpecError, StabkitError
 

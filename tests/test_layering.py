@@ -9,6 +9,7 @@ between packages is allowed either.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -168,3 +169,43 @@ def test_relative_imports_resolve():
         "stabkit.report.render", "stabkit.validation", "stabkit.analysis", "stabkit.cli.main"]
     init = ROOT / "analysis" / "__init__.py"
     assert [t for _, t in _targets(init, "from .transfer import as_tf\n")] == ["stabkit.analysis.transfer"]
+
+
+# ----------------------------------------------------------------------------- citations
+# Files another change is rewriting; their citations go with that rewrite.
+# Remove an entry once the file is clean (the test then holds it clean).
+PENDING = {"simulation/simulate.py", "simulation/kernel_wall.py"}
+REPO = ROOT.parent
+
+
+def _cited_texts():
+    for path in sorted(ROOT.rglob("*.py")) + [REPO / "analyses" / "rossa2013.toml",
+                                               ROOT / "data" / "rossa2013.toml"] + sorted((REPO / "benchmarks").glob("*.py")):
+        pending = path.is_relative_to(ROOT) and path.relative_to(ROOT).as_posix() in PENDING
+        if path.exists() and not pending:
+            yield path, path.read_text(encoding="utf-8")
+
+
+def test_no_module_cites_a_document_or_an_issue_the_reader_cannot_open():
+    bad = []
+    for path, text in _cited_texts():
+        for n, line in enumerate(text.splitlines(), 1):
+            if re.search(r"DESIGN\.md|\bissue[- ]?#?\d+|\bissue's\b", line, re.I):
+                bad.append(f"{path.relative_to(REPO)}:{n}: {line.strip()}")
+    assert bad == []
+
+
+def test_cited_repository_documents_exist():
+    for path, text in _cited_texts():
+        for doc in re.findall(r"\bdocs/[\w.-]+\.md", text):
+            assert (REPO / doc).exists(), f"{path.relative_to(REPO)} cites {doc}"
+
+
+def test_no_benchmark_history_in_comments():
+    # dates and "measured ... faster" belong in the README's benchmark table or the commit message
+    bad = []
+    for path, text in _cited_texts():
+        for n, line in enumerate(text.splitlines(), 1):
+            if re.search(r"\b20[1-3]\d-[01]\d-[0-3]\d\b|\bmeasured 20|\d+(\.\d+)? ?[x×] (faster|slower)", line):
+                bad.append(f"{path.relative_to(REPO)}:{n}: {line.strip()}")
+    assert bad == []

@@ -26,7 +26,7 @@ Every closed form below comes from a sympy integration kept in this module
 * saturation, relay with hysteresis, and the brake-rendering gain used by
   :mod:`stabkit.analysis.regions` (paper sec. 2, Fig. 2b).
 
-Sign convention of the haptic loop (DESIGN.md): a torque element is written
+Sign convention of the haptic loop (docs/conventions.md, "Signs"): a torque element is written
 ``tau = -N theta`` like an environment ``tau = -H theta*``, so that the loop
 characteristic equation reads ``1 + N(A) L(jw) = 0`` (paper sec. 2).
 """
@@ -401,8 +401,8 @@ def brake_rendering_gain(H: Any) -> np.ndarray:
     """Equivalent gain of a brake that renders an environment of gain H.
 
     A brake applies the magnitude of the reference torque but its direction
-    is set by the physics: ``tau_b = -|tau_h| sgn(theta_dot)`` (DESIGN.md;
-    paper sec. 2, Fig. 2b). With ``theta = A sin t`` and the reference
+    is set by the physics: ``tau_b = -|tau_h| sgn(theta_dot)`` (docs/conventions.md,
+    "The brake"; paper sec. 2, Fig. 2b). With ``theta = A sin t`` and the reference
     ``|tau_h| = |H| A |sin(t + phi)|``, ``phi = arg H``, the first harmonic
     is ``tau_b = -H_b theta`` with (sympy integration in ``_closed_forms``)
 

@@ -223,7 +223,7 @@ def wall_quantization_loop(
 def wall_saturation_loop(
     J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0, tau_max: float = 0.302
 ) -> LoopModel:
-    """Virtual wall with motor saturation ``+-tau_max`` (DESIGN.md, motor model).
+    """Virtual wall with motor saturation ``+-tau_max`` (docs/conventions.md, "The motor").
 
     The nonlinearity's input is the commanded torque ``tau_cmd = -H theta*``,
     its output the applied torque; back to ``tau_cmd`` the linear part is

@@ -70,7 +70,7 @@ discrete-time stability of the loop with no operator allows larger K
 The passive (brake) interface, Fig. 2b
 ---------------------------------------
 A brake holds no energy and no hold acts on its direction: its torque is
-``-|tau_h| sgn(theta_dot)`` (Karnopp model, DESIGN.md). Its first-harmonic
+``-|tau_h| sgn(theta_dot)`` (Karnopp model, docs/conventions.md, "The brake"). Its first-harmonic
 equivalent ``H_b`` (:func:`~stabkit.analysis.describing.brake_rendering_gain`,
 command taken through the hold ``H(e^{jwT})(1 - e^{-jwT})/(jwT)``) has the
 impedance ``H_b/(jw)`` with real part ``>= 2|H|/(pi w) > 0``: "the locus of the

@@ -11,7 +11,7 @@ for a device, its motor and brake at one displacement amplitude ``theta0``.
 Model (first-harmonic / describing-function level)
 --------------------------------------------------
 The operator imposes ``theta(t) = theta0 sin(omega t)``. Every element is
-written like an environment, ``tau = -N theta`` (DESIGN.md; the phasor
+written like an environment, ``tau = -N theta`` (docs/conventions.md, "Signs"; the phasor
 convention of :mod:`.describing`: ``sin <-> 1``, ``cos <-> j``), so the
 torque the operator must apply is ``Z theta`` with
 

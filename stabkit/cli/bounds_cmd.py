@@ -1,4 +1,4 @@
-"""``stabkit bounds``: the analytic limits of a device (issue #2 CLI contract).
+"""``stabkit bounds``: the analytic limits of a device (the JSON contract is in the README).
 
 ``stabkit bounds [SPEC] [--J J] [--b b] [--T T] [--K K] [--B B] [--delay D]
 [--coulomb FC] [--counts-per-rev N] [--json]`` and

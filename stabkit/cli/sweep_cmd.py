@@ -1,4 +1,4 @@
-"""``stabkit sweep``: a grid of simulations beside the analytic predictions (issue #5).
+"""``stabkit sweep``: a grid of simulations beside the analytic predictions.
 
 ``stabkit sweep [SPEC] --scenario NAME --param NAME=START:STOP:NUM [--param ...]
 [--duration S] [--scheduler tcp://HOST:PORT] [--workers N] [--json | --csv FILE]``

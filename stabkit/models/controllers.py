@@ -3,7 +3,7 @@
 A controller turns the reference torque ``tau_h(k)`` of the environment and
 the estimated velocity ``omega_hat(k)`` into a motor torque command and a
 brake torque *magnitude* (the brake model decides the direction,
-DESIGN.md). The simulator's kernel dispatches on ``code``; the algorithms
+docs/conventions.md, "The brake"). The simulator's kernel dispatches on ``code``; the algorithms
 live in :mod:`stabkit.simulation.control_laws`. Parameters set to ``None``
 take their default from the hardware (``tau_sat`` = motor ``tau_max``,
 ``k_lim`` = 2 b / ((2 d + 1) T), the passive limit of a spring with d samples
@@ -125,7 +125,7 @@ class StiffnessBounding:
     tau_sb(k) = tau_sb(k-1) + sign(D) min(|D|, k_lim |dtheta|),
     D = tau_h(k) - tau_sb(k-1), dtheta = theta*(k) - theta*(k-1):
     eq. (13) written without the division (with a quantized encoder dtheta is
-    often 0, DESIGN.md) and symmetric in both directions, so that the motor's
+    often 0, docs/conventions.md, "The encoder") and symmetric in both directions, so that the motor's
     incremental stiffness |d tau_sb| / |dtheta| never exceeds k_lim. The motor
     gets sat(tau_sb) (beta of eq. 14 times tau_h, in both power phases); while
     dissipating (P >= 0) the brake supplies the part of tau_h - tau_m that

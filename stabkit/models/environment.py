@@ -1,6 +1,6 @@
 """Virtual environments: measured position (and own state) -> reference torque.
 
-Sign convention (DESIGN.md): the reference torque ``tau_h`` is the torque the
+Sign convention (docs/conventions.md, "Signs"): the reference torque ``tau_h`` is the torque the
 environment wants applied to the shaft; an LTI environment is an impedance
 H(z), ``tau_h(k) = -(H (theta* - theta_w))(k)`` with ``theta*`` the quantized
 sampled position (paper Fig. 2 and Fig. 4, ``tau_h = H(z) theta*`` with the

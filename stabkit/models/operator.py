@@ -1,7 +1,7 @@
 """Human operator models for the closed-loop simulator.
 
 The operator acts on the shaft continuously (between controller samples).
-Three kinds (DESIGN.md, "The simulator"):
+Three kinds (docs/conventions.md, "Signs"; docs/architecture.md, "The simulator"):
 
 * :class:`NoOperator` -- the isolated device, released from ``theta0``,
   ``omega0``.

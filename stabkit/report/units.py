@@ -1,6 +1,6 @@
 """Units of the device's axis, for every label of the report.
 
-stabkit computes in SI with radians (DESIGN.md, "Units"); a linear device
+stabkit computes in SI with radians (docs/conventions.md, "Units"); a linear device
 (``axis = "linear"`` in the spec) reads the same numbers as m, N, N/m,
 N s/m and kg. Every table, caption and figure label goes through
 :class:`Units`, so a linear device never shows rad or N m.

@@ -1,8 +1,8 @@
 """Everything the report shows, computed once: analyses, simulations, verdicts.
 
 ``run_study(spec)`` is the only place where the report's numbers are
-computed; :mod:`stabkit.report` only lays them out (DESIGN.md: nothing in
-the report code computes).
+computed; :mod:`stabkit.report` only lays them out (docs/architecture.md:
+the report code computes nothing).
 """
 from __future__ import annotations
 
