@@ -16,7 +16,8 @@ class InputError(StabkitError, ValueError):
     Parameters
     ----------
     field : str
-        Name of the offending argument, e.g. ``"J"`` or ``"--T"``.
+        Name of the offending parameter or field, e.g. ``"J"`` or ``"duration"``
+        (the CLI maps it to its flag or spec field).
     message : str
         What was expected, e.g. ``"must be a finite number > 0, got -1"``.
     """
@@ -42,7 +43,22 @@ class SpecError(StabkitError, ValueError):
 
 
 class SimulationError(StabkitError):
-    """A simulation cannot be set up (e.g. it would not fit in memory)."""
+    """A simulation cannot be set up or run (e.g. it would not fit in memory).
+
+    Parameters
+    ----------
+    message : str
+        What went wrong.
+    field : str, optional
+        The parameter whose value decides it (``"duration"``,
+        ``"scheduler"``...), when there is one: the CLI names the flag or
+        spec field that set it.
+    """
+
+    def __init__(self, message: str = "", field: str | None = None):
+        super().__init__(message)
+        if field is not None:
+            self.field = field
 
 
 class OutputError(StabkitError):

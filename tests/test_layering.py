@@ -209,3 +209,33 @@ def test_no_benchmark_history_in_comments():
             if re.search(r"\b20[1-3]\d-[01]\d-[0-3]\d\b|\bmeasured 20|\d+(\.\d+)? ?[x×] (faster|slower)", line):
                 bad.append(f"{path.relative_to(REPO)}:{n}: {line.strip()}")
     assert bad == []
+
+
+# ----------------------------------------------------------------------------- fields, not flags
+def _raised_texts(path: Path):
+    """(line, text) of every string constant inside a ``raise`` or an error constructor call."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        calls = []
+        if isinstance(node, ast.Raise) and node.exc is not None:
+            calls.append(node.exc)
+        elif isinstance(node, ast.Call) and getattr(node.func, "id", "").endswith("Error"):
+            calls.append(node)
+        for c in calls:
+            for sub in ast.walk(c):
+                if isinstance(sub, ast.Constant) and isinstance(sub.value, str):
+                    yield sub.lineno, sub.value
+
+
+def test_the_library_names_parameters_not_cli_flags():
+    # The CLI maps fields to its flags (cli/common.py, locate); below it, messages and
+    # InputError fields use the parameter names a Python caller knows.
+    bad = []
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT).as_posix()
+        if rel.startswith("cli/"):
+            continue
+        for line, text in _raised_texts(path):
+            if re.search(r"(^|[\s(])--[a-z]", text):
+                bad.append(f"{rel}:{line}: {text.strip()[:80]}")
+    assert bad == []

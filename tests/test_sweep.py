@@ -66,7 +66,7 @@ def test_parse_param_valid():
 def test_parse_param_errors(text, needle):
     with pytest.raises(InputError) as ei:
         parse_param(text, ["K", "B"])
-    assert ei.value.field == "--param" and needle in ei.value.message
+    assert ei.value.field == "params" and needle in ei.value.message
 
 
 def test_grid_order_is_meshgrid_ij():
@@ -278,7 +278,7 @@ def test_unreachable_scheduler_fails_fast(capsys):
     t0 = time.monotonic()
     with pytest.raises(InputError) as ei:
         run_sweep(SPEC, "virtual-wall", ["K=1:2:2"], duration=0.01, scheduler=addr, connect_timeout=2)
-    assert time.monotonic() - t0 < 8 and ei.value.field == "--scheduler"
+    assert time.monotonic() - t0 < 8 and ei.value.field == "scheduler"
     t0 = time.monotonic()
     code, out, err = cli(["sweep", "--scenario", "virtual-wall", "--param", "K=1:2:2", "--duration", "0.01",
                           "--scheduler", addr, "--connect-timeout", "2", "--json"], capsys)
@@ -302,7 +302,7 @@ def test_silent_peer_is_not_a_scheduler_and_fails_fast():
         t0 = time.monotonic()
         with pytest.raises(InputError) as ei:
             run_sweep(SPEC, "virtual-wall", ["K=1:2:2"], duration=0.01, scheduler=addr, connect_timeout=1.5)
-        assert time.monotonic() - t0 < 8 and ei.value.field == "--scheduler"
+        assert time.monotonic() - t0 < 8 and ei.value.field == "scheduler"
         assert "8786" in str(ei.value)
 
         # the same from inside a running event loop (as in Jupyter)

@@ -110,10 +110,10 @@ class DeviceBounds(Result):
             value = getattr(self, key)
             unit = self._units.get(key, "")
             if key == "b_min" and self.K is None or key == "brake_damping_min" and self.K is None:
-                text = "n/a (give --K)"
+                text = "n/a (no K given)"
             elif key == "quantization_K_max" and value is None:
                 text = (
-                    "n/a: no Coulomb friction (Abbott-Okamura then admit no K > 0; give --coulomb)"
+                    "n/a: no Coulomb friction (Abbott-Okamura then admit no K > 0; give the device a coulomb friction)"
                     if self.resolution is not None
                     else "n/a (no encoder)"
                 )

@@ -86,6 +86,10 @@ def spec_with_overrides(args: argparse.Namespace) -> Spec:
     return spec
 
 
+#: Library parameters that only a flag sets (no spec field) -> the flag.
+_OPTION_FLAGS = {"params": "--param", "scenario": "--scenario", "scheduler": "--scheduler", "n_workers": "--workers",
+                 "chunk_size": "--chunk-size", "worker_timeout": "--worker-timeout"}
+
 #: Model field (as InputError names it) -> spec section, when no flag set it.
 _FIELD_SECTION = {
     "J": "device", "b": "device", "T": "device", "delay": "device", "coulomb": "device",
@@ -113,6 +117,8 @@ def locate(exc: InputError | SimulationError, spec: Spec, scenario: Any = None,
         field, message = exc.field, exc.message
     if field.startswith("--") or field.startswith("<"):
         return exc if isinstance(exc, InputError) else InputError(field, message)
+    if field in _OPTION_FLAGS:
+        return InputError(_OPTION_FLAGS[field], message)
     flag = field.replace("_", "-")
     if args is not None and getattr(args, field, None) is not None:
         return InputError(f"--{flag}", message)

@@ -196,25 +196,25 @@ def _unblock_reader(writer, thread, limit: float = 10.0) -> None:
 def connect(address: str, timeout: float):
     m = _ADDRESS.match(address.strip()) if isinstance(address, str) else None
     if m is None or not 1 <= int(m.group(2)) <= 65535:
-        raise InputError("--scheduler", f"expected an address like tcp://HOST:PORT (IPv6: tcp://[::1]:PORT; "
+        raise InputError("scheduler", f"expected an address like tcp://HOST:PORT (IPv6: tcp://[::1]:PORT; "
                          f"PORT 1..65535), got {address!r}")
     try:
         from distributed import Client
     except ImportError:  # pragma: no cover
-        raise InputError("--scheduler", "needs dask.distributed (pip install 'dask[distributed]')") from None
+        raise InputError("scheduler", "needs dask.distributed (pip install 'dask[distributed]')") from None
     address = address.strip()
     t0 = time.monotonic()
     _probe_scheduler(address, timeout)
     try:
         client = Client(address, timeout=f"{timeout}s", set_as_default=False)
     except Exception as exc:  # OSError / TimeoutError / CommClosedError, by transport
-        raise InputError("--scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
+        raise InputError("scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
                          f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
     try:
         client.wait_for_workers(1, timeout=max(timeout - (time.monotonic() - t0), 1.0))
     except BaseException:
         client.close()
-        raise InputError("--scheduler", f"the dask scheduler at {address} has no workers") from None
+        raise InputError("scheduler", f"the dask scheduler at {address} has no workers") from None
     return client
 
 
@@ -253,10 +253,10 @@ def _probe_scheduler(address: str, timeout: float) -> None:
             raise failure[0]
     except Exception as exc:
         if isinstance(exc, (asyncio.TimeoutError, TimeoutError)):
-            raise InputError("--scheduler", f"no dask scheduler answered at {address} within {timeout:g} s; is it "
+            raise InputError("scheduler", f"no dask scheduler answered at {address} within {timeout:g} s; is it "
                              "the scheduler's port (8786 by default, not the dashboard's 8787)?") from None
         first = str(exc).splitlines()[0] if str(exc) else ""
-        raise InputError("--scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
+        raise InputError("scheduler", f"cannot reach the dask scheduler at {address} within {timeout:g} s "
                          f"({type(exc).__name__}: {first})") from None
 
 
@@ -295,7 +295,8 @@ def run_dask(fn, client, blob, chunks, duration, bar, options, worker_timeout: f
 
     def lost(exc: BaseException | None) -> SimulationError:
         why = f" ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})" if exc else ""
-        return SimulationError(f"--scheduler: lost the dask scheduler at {address} in the middle of the sweep{why}")
+        return SimulationError(f"scheduler: lost the dask scheduler at {address} in the middle of the sweep{why}",
+                               field="scheduler")
 
     def stop(abort: bool = False) -> None:
         with _quiet_dask():
@@ -349,8 +350,8 @@ def run_dask(fn, client, blob, chunks, duration, bar, options, worker_timeout: f
             elif client.status != "running" and time.monotonic() - quiet_since > min(worker_timeout, 10.0):
                 raise lost(None)  # the client could not reconnect
             elif time.monotonic() - quiet_since > worker_timeout:
-                raise SimulationError(f"--worker-timeout: no dask worker at {address} for {worker_timeout:g} s "
+                raise SimulationError(f"worker_timeout: no dask worker at {address} for {worker_timeout:g} s "
                                       f"({len(pending)} of {len(futs)} chunks not done): the workers died or left; "
-                                      "start workers or a longer --worker-timeout")
+                                      "start workers or allow them longer", field="worker_timeout")
 
     return drain(), stop

@@ -59,11 +59,11 @@ def parse_param(text: str, allowed: Mapping[str, str] | Iterable[str] | None = N
     Raises
     ------
     InputError
-        With field ``--param``: malformed text, unknown name, ``NUM < 1``,
+        With field ``params``: malformed text, unknown name, ``NUM < 1``,
         ``START > STOP``, non-finite numbers, or ``NUM == 1`` with
         ``START != STOP``.
     """
-    field = "--param"
+    field = "params"
     if not isinstance(text, str) or "=" not in text:
         raise InputError(field, f"expected NAME=START:STOP:NUM, got {text!r}")
     name, _, rng = text.partition("=")
@@ -135,17 +135,17 @@ def make_grid(params: Sequence[str | Axis], allowed: Mapping[str, str] | Iterabl
         No axis, a bad axis (see :func:`parse_param`) or a repeated name.
     """
     if not params:
-        raise InputError("--param", "give at least one NAME=START:STOP:NUM")
+        raise InputError("params", "give at least one NAME=START:STOP:NUM")
     allowed_l = list(allowed) if allowed is not None else None
     axes = []
     for p in params:
         if isinstance(p, Axis):
             if allowed_l is not None and p.name not in allowed_l:
-                raise InputError("--param", f"{p.name!r} is not a parameter of this scenario; expected one of {sorted(allowed_l)}")
+                raise InputError("params", f"{p.name!r} is not a parameter of this scenario; expected one of {sorted(allowed_l)}")
             ax = parse_param(f"{p.name}={p.start!r}:{p.stop!r}:{p.num}", allowed_l)
         else:
             ax = parse_param(p, allowed_l)
         if ax.name in [a.name for a in axes]:
-            raise InputError("--param", f"{ax.name!r} given twice")
+            raise InputError("params", f"{ax.name!r} given twice")
         axes.append(ax)
     return Grid(tuple(axes))

@@ -77,13 +77,13 @@ MAX_WORKER_TIMEOUT = 86400.0
 
 
 def check_worker_timeout(value: Any) -> float:
-    """``--worker-timeout`` as seconds: a finite number, > 0 and <= MAX_WORKER_TIMEOUT."""
+    """``worker_timeout`` as seconds: a finite number, > 0 and <= MAX_WORKER_TIMEOUT."""
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise InputError("--worker-timeout", f"expected a number of seconds, got {value!r}") from None
+        raise InputError("worker_timeout", f"expected a number of seconds, got {value!r}") from None
     if not (0 < x <= MAX_WORKER_TIMEOUT):
-        raise InputError("--worker-timeout", f"must be > 0 and at most {MAX_WORKER_TIMEOUT:g} s, got {value!r}")
+        raise InputError("worker_timeout", f"must be > 0 and at most {MAX_WORKER_TIMEOUT:g} s, got {value!r}")
     return x
 
 
@@ -95,7 +95,7 @@ def plan_chunks(n_points: int, per_member: int, chunk_size: Optional[int] = None
     """
     if chunk_size is not None:
         if not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
-            raise InputError("--chunk-size", f"expected an integer >= 1, got {chunk_size!r}")
+            raise InputError("chunk_size", f"expected an integer >= 1, got {chunk_size!r}")
         return int(min(chunk_size, max(n_points, 1)))
     cap = max(1, WORKER_BUDGET // max(per_member, 1))
     c = max(MIN_CHUNK, math.ceil(n_points / 8))
@@ -148,16 +148,16 @@ def _check_values(grid: Grid) -> None:
     for a in grid.axes:
         kind = BATCH_PARAMS[a.name][0]
         if kind == "positive" and a.start <= 0:
-            raise InputError("--param", f"{a.name} must be > 0 ({BATCH_PARAMS[a.name][1]}), got START = {a.start:g}")
+            raise InputError("params", f"{a.name} must be > 0 ({BATCH_PARAMS[a.name][1]}), got START = {a.start:g}")
         if kind == "nonnegative" and a.start < 0:
-            raise InputError("--param", f"{a.name} must be >= 0 ({BATCH_PARAMS[a.name][1]}), got START = {a.start:g}")
+            raise InputError("params", f"{a.name} must be >= 0 ({BATCH_PARAMS[a.name][1]}), got START = {a.start:g}")
         rng = _param_range(a.name)
         if rng is None:
             continue
         lo, hi, unit = rng
         for what, x in (("START", a.start), ("STOP", a.stop)):
             if not lo <= x <= hi:
-                raise InputError("--param", f"{a.name} must be within {lo:g} to {hi:g} {unit}, got {what} = {x:g}")
+                raise InputError("params", f"{a.name} must be within {lo:g} to {hi:g} {unit}, got {what} = {x:g}")
 
 
 # ---------------------------------------------------------------------------
@@ -271,16 +271,16 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     try:
         duration = float(duration)
     except (TypeError, ValueError):
-        raise InputError("--duration", f"expected a number of seconds, got {duration!r}") from None
+        raise InputError("duration", f"expected a number of seconds, got {duration!r}") from None
     if not (math.isfinite(duration) and duration > 0):
-        raise InputError("--duration", f"must be a finite number of seconds > 0, got {duration!r}")
+        raise InputError("duration", f"must be a finite number of seconds > 0, got {duration!r}")
     n_steps = _n_steps(setup, duration)
     if n_steps < 1:
-        raise InputError("--duration", f"must be at least one sample (T = {setup.device.T:g} s), got {duration:g}")
+        raise InputError("duration", f"must be at least one sample (T = {setup.device.T:g} s), got {duration:g}")
     if n_workers is None:
         n_workers = os.cpu_count() or 1
     if not (isinstance(n_workers, (int, np.integer)) and n_workers >= 1):
-        raise InputError("--workers", f"expected an integer >= 1, got {n_workers!r}")
+        raise InputError("n_workers", f"expected an integer >= 1, got {n_workers!r}")
     connect_timeout = float(connect_timeout)
     worker_timeout = check_worker_timeout(worker_timeout)
     options = dict(simulate_options or {})
@@ -295,13 +295,13 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     if need > limit:
         parent = estimate_sweep_memory(n, per_member, chunk, 0, n_columns=len(grid.axes) + 10)
         if local > 1 and need - parent > parent:
-            cure = f"use fewer --workers (each holds a chunk of {chunk} points) or fewer points"
+            cure = f"use fewer workers (n_workers; each holds a chunk of {chunk} points) or fewer points"
         else:
-            cure = "use fewer points" + (" or a shorter --duration" if per_member > SIM_PER_MEMBER else "")
-        raise InputError("--param", f"the grid of {n} points x {n_steps} samples on {max(local, 1)} local worker(s) "
+            cure = "use fewer points" + (" or a shorter duration" if per_member > SIM_PER_MEMBER else "")
+        raise InputError("params", f"the grid of {n} points x {n_steps} samples on {max(local, 1)} local worker(s) "
                          f"needs about {need / 2**30:.3g} GiB, more than the {limit / 2**30:.3g} GiB available; {cure}")
     if scheduler is None and WORKER_BASE + per_member > limit:  # pragma: no cover - covered by the above
-        raise InputError("--duration", "a single point does not fit in memory")
+        raise InputError("duration", "a single point does not fit in memory")
 
     import cloudpickle
 

@@ -98,7 +98,7 @@ class ScenarioSetup:
     device, motor, brake, encoder, operator, environment, controller
         Passed to :func:`stabkit.simulation.simulate` unchanged.
     duration : float
-        Default simulated time [s] (``--duration`` overrides it).
+        Default simulated time [s] (``run_sweep(duration=...)`` overrides it).
     sweepable : dict
         Parameter name -> description. Names must be keys of
         :data:`stabkit.simulation.BATCH_PARAMS` (they are passed as ``batch``).
@@ -330,7 +330,7 @@ def virtual_wall_scenario(spec: Any, name: str = "virtual-wall", *, theta0: floa
     ScenarioSetup
     """
     if spec.motor is None:
-        raise InputError("--scenario", f"{name!r} renders the wall with the motor, but the spec has no [motor]")
+        raise InputError("scenario", f"{name!r} renders the wall with the motor, but the spec has no [motor]")
     brake = spec.brake
     if brake is not None and not (brake.residual > 0 or brake.viscous > 0):
         brake = None
@@ -389,7 +389,7 @@ def _from_spec(spec: Any, name: str) -> Optional[ScenarioSetup]:
         return None
     if not (isinstance(sc.operator, NoOperator) and isinstance(sc.environment, SpringDamperWall)
             and isinstance(sc.controller, MotorOnly)):
-        raise InputError("--scenario", f"{name!r} is not a released device against a spring-damper wall rendered by "
+        raise InputError("scenario", f"{name!r} is not a released device against a spring-damper wall rendered by "
                          "the motor alone; sweeps support that shape of scenario (operator type 'none', "
                          "environment 'spring-damper', controller 'motor-only')")
     setup = virtual_wall_scenario(spec, name, theta0=sc.operator.theta0, duration=sc.duration)
@@ -406,8 +406,8 @@ def get_scenario(spec: Any, name: str, registry: Optional[Mapping[str, ScenarioB
     if setup is None:
         if name not in reg:
             own = sorted(getattr(spec, "scenarios", {}) or {})
-            raise InputError("--scenario", f"unknown scenario {name!r}; expected one of {sorted(set(reg) | set(own))}")
+            raise InputError("scenario", f"unknown scenario {name!r}; expected one of {sorted(set(reg) | set(own))}")
         setup = reg[name](spec, name)
     if not isinstance(setup, ScenarioSetup):
-        raise InputError("--scenario", f"builder of {name!r} returned {type(setup).__name__}, not a ScenarioSetup")
+        raise InputError("scenario", f"builder of {name!r} returned {type(setup).__name__}, not a ScenarioSetup")
     return setup
