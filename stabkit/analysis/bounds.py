@@ -162,6 +162,22 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
         Stiffness [N m/rad] for ``b_min`` and ``brake_damping_min``.
     B : float
         Virtual damping [N m s/rad], any sign.
+
+    Returns
+    -------
+    DeviceBounds
+        What ``stabkit bounds`` prints (``as_dict()``, ``as_text()``).
+
+    Examples
+    --------
+    The paper's bench and its 85 N m/rad wall: passive up to 2b/T = 25 N m/rad,
+    so the brake must add T K / 2 - b = 6e-3 N m s/rad (paper sec. 2).
+
+    >>> from stabkit.spec import load_default
+    >>> bench = load_default()
+    >>> r = device_bounds(bench.device, bench.encoder, K=85.0)
+    >>> round(r.passive_K_max, 9), round(r.brake_damping_min, 9)
+    (25.0, 0.006)
     """
     B = within("B", as_float("B", B), *WALL_RANGES["B"])
     if K is not None:
@@ -215,7 +231,19 @@ class TFBounds(Result):
 
 
 def tf_bounds(H: TFLike, device: Device) -> TFBounds:
-    """Colgate-Schenkel b_min and the passive verdict of H(z) on ``device``."""
+    """Colgate-Schenkel b_min and the passive verdict of H(z) on ``device``.
+
+    Parameters
+    ----------
+    H : control.TransferFunction or (num, den)
+        The environment's impedance H(z) (see :func:`~stabkit.models.transfer.as_tf`).
+    device : Device
+        Its ``b``, ``T`` and ``delay`` are used.
+
+    Returns
+    -------
+    TFBounds
+    """
     num, den = as_tf(H, device.T)
     r = colgate_schenkel((num, den), device.T, delay=device.delay, b=device.b)
     return TFBounds(device.b, device.T, device.delay, device.k_lim, r.b_min, bool(r.passive), r.omega_worst)

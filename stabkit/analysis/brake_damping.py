@@ -67,10 +67,26 @@ def motor_K_max_with_brake(b: float, B_brake: float, T: float, delay: int = 0) -
     spring with physical damping ``b + B_brake`` (``2 (b + B_brake) / (3 T)``
     for ``d = 1``).
 
+    Parameters
+    ----------
+    b : float
+        Physical viscous damping [N m s/rad], >= 0.
+    B_brake : float
+        Damping the brake adds [N m s/rad], >= 0.
+    T : float
+        Sampling period [s], > 0.
+    delay : int
+        Computational delay d [samples].
+
     Returns
     -------
     float
         ``K_max`` [N m/rad].
+
+    Examples
+    --------
+    >>> round(motor_K_max_with_brake(2.5e-3, 6e-3, 2e-4), 9)
+    85.0
     """
     b = nonnegative("b", b)
     B_brake = nonnegative("B_brake", B_brake)

@@ -646,10 +646,31 @@ def passive_K_max(b: float, B: float, T: float, delay: int = 0) -> float:
     positive ``B`` is *not* simply subtracted (its high-frequency phase lag
     can make it worse than ``B = 0``).
 
+    Parameters
+    ----------
+    b : float
+        Physical viscous damping of the device [N m s/rad], >= 0.
+    B : float
+        Virtual damping of the wall [N m s/rad] (may be negative).
+    T : float
+        Sampling period [s], > 0.
+    delay : int
+        Computational delay d [samples].
+
     Returns
     -------
     float
         ``K_max`` [N m/rad], or ``nan`` when no ``K >= 0`` is passive.
+
+    Examples
+    --------
+    The paper's bench (b = 2.5e-3 N m s/rad, T = 0.2 ms): ``2 b / T`` without
+    delay, ``2 b / (3 T)`` with one sample.
+
+    >>> round(passive_K_max(2.5e-3, 0.0, 2e-4), 6)
+    25.0
+    >>> round(passive_K_max(2.5e-3, 0.0, 2e-4, delay=1), 6)
+    8.333333
     """
     return passive_K_range(b, B, T, delay)[1]
 
@@ -659,6 +680,17 @@ def passive_B_range(b: float, K: float, T: float, delay: int = 0) -> tuple[float
 
     Same linear structure as :func:`passive_K_range`, in ``B``; ``d = 0``
     gives ``|B| <= b - K T / 2`` (paper eq. 1).
+
+    Parameters
+    ----------
+    b : float
+        Physical viscous damping of the device [N m s/rad], >= 0.
+    K : float
+        Stiffness of the wall [N m/rad].
+    T : float
+        Sampling period [s], > 0.
+    delay : int
+        Computational delay d [samples].
 
     Returns
     -------
@@ -685,5 +717,22 @@ def k_lim(b: float, T: float) -> float:
     """Maximal passive stiffness of an undelayed pure spring, ``2 b / T`` [N m/rad].
 
     Paper sec. 4.2 (from eq. 1 with ``B = 0``; Colgate & Schenkel 1997).
+
+    Parameters
+    ----------
+    b : float
+        Physical viscous damping [N m s/rad], >= 0.
+    T : float
+        Sampling period [s], > 0.
+
+    Returns
+    -------
+    float
+        ``2 b / T`` [N m/rad].
+
+    Examples
+    --------
+    >>> k_lim(2.5e-3, 2e-4)
+    25.0
     """
     return 2.0 * nonnegative("b", b) / positive("T", T)

@@ -726,6 +726,14 @@ def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int 
     theta); cross-checked against the Jury closed form for d <= 1.
     References: Colgate & Schenkel 1997; Gil et al. 2004; Diolaiti et al.
     2006 (delay).
+
+    Examples
+    --------
+    The paper's bench: stable a little above the passivity limit 2b/T = 25 N m/rad.
+
+    >>> r = stability_boundary(1e-4, 2.5e-3, 2e-4)
+    >>> round(r.K_max, 2)
+    25.02
     """
     J, b, T, B, d, op = _inputs(J, b, T, B, delay, operator)
     A, C, _, _ = _loop_polys(J, b, T, B, d, op)

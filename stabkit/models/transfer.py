@@ -139,17 +139,56 @@ def split_gain(num: np.ndarray, den: np.ndarray, field: str = "H") -> tuple[np.n
 
 
 def eval_tf(num: np.ndarray, den: np.ndarray, z: np.ndarray | complex) -> np.ndarray:
-    """H(z) at the points ``z`` (complex array)."""
+    """H(z) at the points ``z``.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Coefficients of H(z) in descending powers of z.
+    z : complex or array of complex
+        Where to evaluate.
+
+    Returns
+    -------
+    ndarray of complex
+        ``num(z) / den(z)``, shaped like ``z``.
+    """
     return np.polyval(num, z) / np.polyval(den, z)
 
 
 def unit_circle_response(num: np.ndarray, den: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """H(e^{j theta}), theta = omega T in [rad/sample]."""
+    """Frequency response H(e^{j theta}) on the unit circle.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Coefficients of H(z) in descending powers of z.
+    theta : array_like
+        Normalised frequency ``omega T`` [rad/sample].
+
+    Returns
+    -------
+    ndarray of complex
+        ``H(e^{j theta})``, shaped like ``theta``.
+    """
     return eval_tf(num, den, np.exp(1j * np.asarray(theta, dtype=float)))
 
 
 def delayed(num: np.ndarray, den: np.ndarray, delay: int) -> tuple[np.ndarray, np.ndarray]:
-    """z^{-d} H(z): ``d`` samples of computational delay."""
+    """z^{-d} H(z): ``d`` samples of computational delay.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Coefficients of H(z) in descending powers of z.
+    delay : int
+        d >= 0 [samples].
+
+    Returns
+    -------
+    num, den : ndarray
+        ``den`` padded with ``d`` trailing zeros.
+    """
     d = delay_samples(delay)
     return np.asarray(num, float), np.concatenate([np.asarray(den, float), np.zeros(d)])
 
@@ -159,6 +198,30 @@ def wall_tf(K: float, B: float, T: float, delay: int = 0) -> tuple[np.ndarray, n
 
     H(z) = z^{-d} (K + B (1 - z^{-1}) / T) = z^{-d} ((K + B/T) z - B/T) / z
     (Colgate & Schenkel 1997; paper eq. 1). ``B`` may be negative.
+
+    Parameters
+    ----------
+    K : float
+        Stiffness [N m/rad].
+    B : float
+        Virtual damping [N m s/rad].
+    T : float
+        Sampling period [s], > 0.
+    delay : int
+        Computational delay d [samples].
+
+    Returns
+    -------
+    num, den : ndarray
+        Descending powers of z.
+
+    Examples
+    --------
+    >>> num, den = wall_tf(10.0, 0.01, 1e-3)
+    >>> num.tolist(), den.tolist()
+    ([20.0, -10.0], [1.0, 0.0])
+    >>> wall_tf(10.0, 0.0, 1e-3, delay=1)[1].tolist()
+    [1.0, 0.0, 0.0]
     """
     K = as_float("K", K)
     B = as_float("B", B)

@@ -67,7 +67,22 @@ class Spec:
     axis: str = "rotary"
 
     def scenario(self, name: str) -> Scenario:
-        """The scenario ``name``; SpecError listing the valid names otherwise."""
+        """The scenario ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A key of ``[scenarios.NAME]``.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        SpecError
+            Unknown name; the message lists the valid ones.
+        """
         if name not in self.scenarios:
             valid = ", ".join(sorted(self.scenarios)) or "none: this spec defines no [scenarios.NAME]"
             raise SpecError(self.source, "scenarios", f"unknown scenario {name!r} (expected one of: {valid})")
@@ -76,8 +91,21 @@ class Spec:
     def replace_hardware(self, section: str, **values: Any) -> "Spec":
         """A copy with some fields of ``device``/``motor``/``brake``/``encoder`` changed.
 
-        Used by CLI flags (``--b``, ``--T``...) that override the spec. Values are
-        validated by the model class; errors name the flag's field.
+        The CLI's hardware flags override the spec this way. Values are
+        validated by the model class; its ``InputError`` names the field.
+
+        Parameters
+        ----------
+        section : str
+            ``"device"``, ``"motor"``, ``"brake"`` or ``"encoder"``.
+        **values
+            Fields of that model and their new values (a missing section is
+            created from them).
+
+        Returns
+        -------
+        Spec
+            A new spec; this one is unchanged.
         """
         current = getattr(self, section)
         if current is None:
@@ -88,17 +116,44 @@ class Spec:
 
 
 def default_spec_text() -> str:
-    """The embedded default bench (``analyses/rossa2013.toml``) as text."""
+    """The embedded default bench (``analyses/rossa2013.toml``) as text.
+
+    Returns
+    -------
+    str
+        The TOML text.
+    """
     return resources.files("stabkit").joinpath("data", f"{DEFAULT_SPEC_NAME}.toml").read_text("utf-8")
 
 
 def load_default() -> Spec:
-    """The paper's bench, embedded in the package."""
+    """The paper's bench, embedded in the package.
+
+    Returns
+    -------
+    Spec
+
+    Examples
+    --------
+    >>> spec = load_default()
+    >>> spec.device.T, spec.motor.tau_max
+    (0.0002, 0.302)
+    """
     return parse_spec(default_spec_text(), source=f"<embedded {DEFAULT_SPEC_NAME}>", name=DEFAULT_SPEC_NAME)
 
 
 def load_spec(path: str | Path | None = None) -> Spec:
     """Load and validate a spec file; ``None`` gives the embedded default bench.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A TOML spec file (see the README for the format).
+
+    Returns
+    -------
+    Spec
+        The hardware models and the named study tables.
 
     Raises
     ------
@@ -126,7 +181,34 @@ def load_spec(path: str | Path | None = None) -> Spec:
 
 
 def parse_spec(text: str, source: str = "<string>", name: str = "spec") -> Spec:
-    """Validate spec ``text`` (TOML) and build the model objects."""
+    """Validate spec ``text`` (TOML) and build the model objects.
+
+    Parameters
+    ----------
+    text : str
+        The TOML text.
+    source : str
+        Where it came from, named in error messages.
+    name : str
+        Name of the spec (a file's stem).
+
+    Returns
+    -------
+    Spec
+
+    Raises
+    ------
+    SpecError
+        Naming ``source``, the section and the field.
+
+    Examples
+    --------
+    >>> spec = parse_spec("[device]\\nJ = 1e-4\\nb = 2.5e-3\\nT = 2e-4\\n")
+    >>> spec.device.k_lim
+    25.0
+    >>> spec.motor is None
+    True
+    """
     if text.startswith("\ufeff"):  # a byte-order mark is not TOML, but harmless
         text = text[1:]
     try:

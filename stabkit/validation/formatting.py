@@ -31,12 +31,12 @@ def fmt(value: Any, unit: str = "", digits: int = 4) -> str:
     Returns
     -------
     str
-        E.g. ``"1.5×10⁻³ N m"``, ``"∞"``, ``"n/a"``, ``"yes"``.
+        E.g. ``"1.5×10⁻⁵ N m"``, ``"∞"``, ``"n/a"``, ``"yes"``.
 
     Examples
     --------
-    >>> fmt(0.0015, "N m")
-    '1.5×10⁻³ N m'
+    >>> fmt(1.5e-5, "N m")
+    '1.5×10⁻⁵ N m'
     >>> fmt(float("inf")), fmt(None), fmt(True)
     ('∞', 'n/a', 'yes')
     """

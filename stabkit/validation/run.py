@@ -74,7 +74,22 @@ class ValidationRun:
 
 
 def run_scenario(spec: Spec, scenario: Scenario, **overrides: Any) -> Any:
-    """Simulate one scenario of ``spec`` with its hardware and options."""
+    """Simulate one scenario of ``spec`` with its hardware and options.
+
+    Parameters
+    ----------
+    spec : Spec
+        Gives the device, motor, brake and encoder.
+    scenario : Scenario
+        Gives operator, environment, controller, duration and options.
+    **overrides
+        Keyword arguments of :func:`stabkit.simulation.simulate` that replace
+        the scenario's options.
+
+    Returns
+    -------
+    SimResult
+    """
     kw = dict(scenario.options)
     kw.update(overrides)
     return simulate(spec.device, spec.motor, spec.brake, spec.encoder, scenario.operator, scenario.environment,
@@ -216,6 +231,20 @@ def validate(spec: Spec, progress: bool = False, runs: dict[str, Any] | None = N
     (:func:`check_practical`); each simulation is checked against the memory
     limit and the remaining work budget (:data:`VALIDATE_MAX_WORK`) before it
     allocates, and a refusal names ``[device] T`` (or ``J``) of the spec.
+
+    Parameters
+    ----------
+    spec : Spec
+    progress : bool
+        Show a progress bar on stderr.
+    runs : dict, optional
+        Scenario simulations already made (by name); the ones made here are
+        added to it, so that the report can reuse them.
+
+    Returns
+    -------
+    ValidationRun
+        ``verdicts``, ``all_agree``, ``as_dict()``; shown as a table in a notebook.
     """
     check_practical(spec)
     tasks = validation_tasks(spec)

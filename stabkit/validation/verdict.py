@@ -59,7 +59,13 @@ class Verdict:
         return self.status != NOT_APPLICABLE
 
     def as_dict(self) -> dict[str, Any]:
-        """The CLI contract's row: name, predicted, measured, tolerance, agree (+ unit, detail)."""
+        """The CLI contract's row: name, predicted, measured, tolerance, agree (+ unit, detail).
+
+        Returns
+        -------
+        dict
+            JSON-ready (numpy scalars as Python numbers, non-finite as None).
+        """
         return {
             "name": self.name,
             "predicted": _plain(self.predicted),
@@ -74,7 +80,30 @@ class Verdict:
 
 
 def relative_verdict(name: str, predicted: float, measured: float, rel_tol: float, unit: str = "", detail: str = "") -> Verdict:
-    """Verdict that agrees when ``|measured - predicted| <= rel_tol * |predicted|``."""
+    """Verdict that agrees when ``|measured - predicted| <= rel_tol * |predicted|``.
+
+    Parameters
+    ----------
+    name : str
+        What is compared.
+    predicted, measured : float
+        The analytic and the simulated value (a non-finite one disagrees).
+    rel_tol : float
+        Relative tolerance, e.g. 0.005 for 0.5 %.
+    unit : str
+        Unit of both values.
+    detail : str
+        How the measurement was made.
+
+    Returns
+    -------
+    Verdict
+
+    Examples
+    --------
+    >>> relative_verdict("K_max", 25.0, 25.1, 0.005, "N m/rad").agree
+    True
+    """
     ok = bool(
         math.isfinite(predicted)
         and math.isfinite(measured)
@@ -84,7 +113,20 @@ def relative_verdict(name: str, predicted: float, measured: float, rel_tol: floa
 
 
 def not_applicable(name: str, reason: str) -> Verdict:
-    """A check the device does not support, listed so the table stays complete."""
+    """A check the device does not support, listed so the table stays complete.
+
+    Parameters
+    ----------
+    name : str
+        The check.
+    reason : str
+        Why it does not apply (e.g. ``"no [brake]"``).
+
+    Returns
+    -------
+    Verdict
+        With ``status = "not_applicable"`` (not a failure).
+    """
     return Verdict(name, "n/a", "n/a", "n/a", True, status=NOT_APPLICABLE, reason=reason)
 
 
