@@ -36,6 +36,8 @@ from .limit_cycle_checks import (coulomb_limit_cycle_verdicts, quantization_limi
 from .linear_checks import forced_response_verdict, stability_limit_verdict
 from .paper_checks import energy_bounding_verdicts, stiffness_bounding_verdicts
 from .passivity_checks import passivity_verdicts
+from .formatting import verdicts_text
+from .formatting_html import verdicts_html
 from .verdict import Verdict
 
 
@@ -49,12 +51,17 @@ class ValidationRun:
 
     @property
     def all_agree(self) -> bool:
+        """Whether every verdict agrees (a check that does not apply is not a failure)."""
         return all(v.agree for v in self.verdicts)
 
-    def _repr_html_(self) -> str:
-        from ..report.render import render_verdicts_html  # presentation only, imported lazily
+    def __repr__(self) -> str:
+        return verdicts_text(self.verdicts, f"ValidationRun of {self.spec.source}")
 
-        return render_verdicts_html(self.verdicts)
+    def _repr_pretty_(self, p: Any, cycle: bool) -> None:
+        p.text("ValidationRun(...)" if cycle else repr(self))
+
+    def _repr_html_(self) -> str:
+        return verdicts_html(self.verdicts, f"ValidationRun of {self.spec.source}")
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -67,7 +74,22 @@ class ValidationRun:
 
 
 def run_scenario(spec: Spec, scenario: Scenario, **overrides: Any) -> Any:
-    """Simulate one scenario of ``spec`` with its hardware and options."""
+    """Simulate one scenario of ``spec`` with its hardware and options.
+
+    Parameters
+    ----------
+    spec : Spec
+        Gives the device, motor, brake and encoder.
+    scenario : Scenario
+        Gives operator, environment, controller, duration and options.
+    **overrides
+        Keyword arguments of :func:`stabkit.simulation.simulate` that replace
+        the scenario's options.
+
+    Returns
+    -------
+    SimResult
+    """
     kw = dict(scenario.options)
     kw.update(overrides)
     return simulate(spec.device, spec.motor, spec.brake, spec.encoder, scenario.operator, scenario.environment,
@@ -209,6 +231,20 @@ def validate(spec: Spec, progress: bool = False, runs: dict[str, Any] | None = N
     (:func:`check_practical`); each simulation is checked against the memory
     limit and the remaining work budget (:data:`VALIDATE_MAX_WORK`) before it
     allocates, and a refusal names ``[device] T`` (or ``J``) of the spec.
+
+    Parameters
+    ----------
+    spec : Spec
+    progress : bool
+        Show a progress bar on stderr.
+    runs : dict, optional
+        Scenario simulations already made (by name); the ones made here are
+        added to it, so that the report can reuse them.
+
+    Returns
+    -------
+    ValidationRun
+        ``verdicts``, ``all_agree``, ``as_dict()``; shown as a table in a notebook.
     """
     check_practical(spec)
     tasks = validation_tasks(spec)
