@@ -38,7 +38,7 @@ from .analysis.zwidth import ZWidthResult, zwidth
 from .errors import InputError, StabkitError
 from .report.figures import style_zwidth_edges
 from .report.svg import STYLE, legend_outside
-from .report.units import Units, units_of
+from .models.units import Units, units_of
 
 __all__ = ["ExplorerState", "explore_state", "ZWidthExplorer", "PARAMS"]
 

@@ -254,7 +254,11 @@ def _replace(t: Target, chunks: Iterable, binary: bool = False) -> None:
             old = os.stat(t.real)
         except FileNotFoundError:
             old = None
-        if old is not None:  # keep the existing file's permissions (and owner, where we may)
+        if old is None:  # a new file gets the mode any new file gets (the temporary file was 0600)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.fchmod(fd, 0o666 & ~umask)
+        else:  # keep the existing file's permissions (and owner, where we may)
             os.fchmod(fd, stat.S_IMODE(old.st_mode))
             if os.geteuid() == 0 and (old.st_uid, old.st_gid) != (os.geteuid(), os.getegid()):
                 os.fchown(fd, old.st_uid, old.st_gid)

@@ -156,6 +156,17 @@ def test_regular_file_is_replaced_atomically_and_keeps_its_mode(capsys, tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.csv"]
 
 
+def test_a_new_file_gets_the_umask_mode_not_the_temporary_files_0600(capsys, tmp_path):
+    old = os.umask(0o027)
+    try:
+        f = tmp_path / "new.csv"
+        code, out, err = cli(capsys, *SIM, "--csv", str(f))
+    finally:
+        os.umask(old)
+    assert code == 0, err
+    assert stat.S_IMODE(os.stat(f).st_mode) == 0o640  # 0o666 & ~0o027, as open(..., "w") would make it
+
+
 def test_symlink_to_a_regular_file_is_kept_and_its_target_updated(capsys, tmp_path):
     real = tmp_path / "real.csv"
     real.write_text("old\n")

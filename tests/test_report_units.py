@@ -6,7 +6,7 @@ import re
 import pytest
 
 from stabkit.errors import SpecError
-from stabkit.report.units import Units
+from stabkit.models.units import Units
 from stabkit.spec import load_default, parse_spec
 
 SMALL = "[device]\nJ = 0.1\nb = 0.5\nT = 1e-3\n[motor]\ntau_max = 4.0\n"

@@ -10,7 +10,7 @@ import pytest
 
 from stabkit.errors import SpecError
 from stabkit.spec import parse_spec
-from stabkit.spec.reference import reference_text
+from stabkit.cli.spec_reference import reference_text
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "spec.md"
@@ -47,11 +47,11 @@ def _expected_fields(toml: str) -> set[str]:
 
 
 def test_committed_reference_is_the_generated_one():
-    assert DOC.read_text("utf-8") == reference_text(), "run: python -m stabkit.spec.reference > docs/spec.md"
+    assert DOC.read_text("utf-8") == reference_text(), "run: python -m stabkit.cli.spec_reference > docs/spec.md"
 
 
 def test_generator_runs_as_a_module():
-    out = subprocess.run([sys.executable, "-m", "stabkit.spec.reference"], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-m", "stabkit.cli.spec_reference"], capture_output=True, text=True, check=True)
     assert out.stdout == DOC.read_text("utf-8")
 
 

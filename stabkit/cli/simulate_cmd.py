@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec)
     scenario = resolve_scenario(spec, args.scenario)
-    from ..spec.reference import default_notes
+    from .spec_reference import default_notes
 
     for note in default_notes(spec, scenario.name):
         print(f"note: {note}", file=sys.stderr)

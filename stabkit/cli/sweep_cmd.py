@@ -102,7 +102,7 @@ def write_maps(result, targets: dict, spec) -> None:
 
     from ..output import write_output
     from ..report.sweep_maps import maps_page, maps_png
-    from ..report.units import units_of
+    from ..models.units import units_of
 
     u = units_of(spec)
     command = "stabkit " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "stabkit sweep"

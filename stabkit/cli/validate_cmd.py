@@ -21,7 +21,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..report.build import verdict_rows_of  # lazy: keep start-up of other commands fast
-    from ..report.units import units_of
+    from ..models.units import units_of
     from ..validation.run import validate
 
     spec = load_spec(args.spec)

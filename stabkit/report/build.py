@@ -24,7 +24,7 @@ from ..validation.study import Study
 from . import figures as F
 from .document import (Footer, HeadlineBox, HeadlineLine, ReportDocument, Section, Table, VerdictRow, fmt)
 from .formulas import formulas
-from .units import Units, units_of
+from ..models.units import Units, units_of
 
 DEPENDENCIES = ("numpy", "scipy", "sympy", "control", "matplotlib", "jinja2", "numba")
 

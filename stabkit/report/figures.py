@@ -15,7 +15,7 @@ import numpy as np
 
 from .document import Figure
 from .svg import figure_to_svg, legend_outside, new_figure
-from .units import Units
+from ..models.units import Units
 
 ROTARY = Units()
 

@@ -41,7 +41,29 @@ class ReportSweep:
 
 
 def parse_report(source: str, table: Mapping[str, Any], scenarios: Mapping[str, Any], T: float) -> ReportSweep | None:
-    """Validate ``[report]``; the named sweep, or None when there is none."""
+    """Validate the spec's ``[report]`` table.
+
+    Parameters
+    ----------
+    source : str
+        The spec's file name (named in errors).
+    table : mapping
+        The ``[report]`` table as parsed.
+    scenarios : mapping
+        The spec's scenarios by name (the sweep must name one, or the built-in one).
+    T : float
+        The sampling period [s] (the sweep's duration is checked against it).
+
+    Returns
+    -------
+    ReportSweep or None
+        The named sweep, or None when the table names none.
+
+    Raises
+    ------
+    SpecError
+        Naming the file, ``[report]`` or ``[report.sweep]`` and the field.
+    """
     for key in table:
         if key not in REPORT_FIELDS:
             raise SpecError(source, "report", f"unknown field '{key}' (expected one of: {', '.join(REPORT_FIELDS)})")
@@ -71,7 +93,7 @@ def parse_report(source: str, table: Mapping[str, Any], scenarios: Mapping[str, 
     if len(params) != 2:
         raise SpecError(source, where, f"params: the report draws 2-D agreement maps: give exactly two "
                         f"NAME=START:STOP:NUM, got {len(params)}")
-    from ..sweep.grid import parse_param  # the syntax of `stabkit sweep --param`
+    from .grid import parse_param  # the syntax of `stabkit sweep --param`
 
     n = 1
     for text in params:

@@ -7,7 +7,7 @@ per-point summaries: measured ``stable``/``passive`` and the analysis'
 ``predicted_stable``/``predicted_passive`` (see :mod:`stabkit.sweep.scenario`
 for what "measured" means). CLI: ``stabkit sweep``.
 """
-from .grid import Axis, Grid, make_grid, parse_param
+from ..spec.grid import Axis, Grid, make_grid, parse_param
 from .result import SweepResult
 from .run import estimate_sweep_memory, plan_chunks, run_chunk, run_sweep
 from .scenario import SCENARIOS, ScenarioSetup, get_scenario, measure_released, virtual_wall_scenario

@@ -184,13 +184,13 @@ class SweepResult(Result):
 
         Colours: both true, simulation only, analysis only, both false (legend
         below the axes); axes labelled with the parameter and its unit
-        (:func:`stabkit.report.sweep_maps.draw_map`). ``units``: a
-        :class:`stabkit.report.units.Units` for a linear axis.
+        (:func:`stabkit.sweep.plot.draw_map`). ``units``: a
+        :class:`stabkit.models.units.Units` for a linear axis.
         """
         import matplotlib.pyplot as plt
 
-        from ..report.sweep_maps import draw_map
-        from ..report.units import Units
+        from .plot import draw_map
+        from ..models.units import Units
 
         if ax is None:
             _, ax = plt.subplots(figsize=(6, 5), layout="constrained")

@@ -1,6 +1,6 @@
 """Run a parameter sweep: chunks of batched simulations, locally or on dask.distributed.
 
-The grid (:mod:`stabkit.sweep.grid`) is cut into chunks of consecutive points
+The grid (:mod:`stabkit.spec.grid`) is cut into chunks of consecutive points
 in grid order; each chunk is one batched :func:`stabkit.simulation.simulate`
 call followed by the scenario's ``measure`` on the worker, which returns only
 per-point summaries (any recorded series die with the chunk). Chunks run
@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import InputError, SimulationError, StabkitError
 from ..simulation.simulate import BATCH_PARAMS, estimate_memory, simulate
 from . import executors as X
-from .grid import Axis, Grid, make_grid
+from ..spec.grid import Axis, Grid, make_grid
 from .result import SweepResult
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 

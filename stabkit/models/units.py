@@ -11,6 +11,8 @@ import dataclasses
 import re
 
 # Longest first: "N m s/rad" before "N m/rad" before "N m".
+__all__ = ["Units", "units_of"]
+
 _LINEAR = (
     (re.compile(r"rad/\(N m\)"), "m/N"),  # an admittance (Nyquist regions)
     (re.compile(r"N m s/rad"), "N s/m"),
@@ -37,7 +39,18 @@ class Units:
         return self.axis == "linear"
 
     def text(self, s: str) -> str:
-        """``s`` with rotary units and words (rad, N m, torque...) in this axis's terms."""
+        """``s`` with rotary units and words (rad, N m, torque...) in this axis's terms.
+
+        Parameters
+        ----------
+        s : str
+            A label or caption written for a rotary axis.
+
+        Returns
+        -------
+        str
+            ``s`` unchanged on a rotary axis; in m, N, N/m, N s/m, kg on a linear one.
+        """
         if not self.linear or not s:
             return s
         for pattern, repl in _LINEAR:
@@ -75,5 +88,15 @@ class Units:
 
 
 def units_of(spec) -> Units:
-    """The units of a :class:`~stabkit.spec.Spec`'s axis."""
+    """The units of a :class:`~stabkit.spec.Spec`'s axis.
+
+    Parameters
+    ----------
+    spec : Spec
+        A loaded spec (its ``axis``: ``"rotary"``, the default, or ``"linear"``).
+
+    Returns
+    -------
+    Units
+    """
     return Units(getattr(spec, "axis", "rotary"))

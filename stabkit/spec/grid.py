@@ -111,14 +111,30 @@ class Grid:
         return int(math.prod(self.shape))
 
     def axis_values(self) -> dict:
-        """name -> 1-D array of its values."""
+        """The values of each axis.
+
+        Returns
+        -------
+        dict
+            name -> 1-D array of its values.
+        """
         return {a.name: a.values for a in self.axes}
 
     def points(self, start: int = 0, stop: int | None = None) -> dict:
-        """name -> 1-D array of the values at flat indices ``start:stop`` (grid order).
+        """The parameter values of the points at flat indices ``start:stop`` (grid order).
 
         Built from the flat index without forming the whole grid, so a chunk
         of a large grid costs only its own size.
+
+        Parameters
+        ----------
+        start, stop : int
+            Flat indices (``stop`` None: to the end).
+
+        Returns
+        -------
+        dict
+            name -> 1-D array of the values at those points.
         """
         stop = self.n_points if stop is None else min(stop, self.n_points)
         idx = np.arange(start, max(start, stop))
@@ -127,7 +143,18 @@ class Grid:
 
 
 def make_grid(params: Sequence[str | Axis], allowed: Mapping[str, str] | Iterable[str] | None = None) -> Grid:
-    """Grid from ``--param`` texts (or :class:`Axis` objects); names must be distinct.
+    """Grid from ``NAME=START:STOP:NUM`` texts (or :class:`Axis` objects); names must be distinct.
+
+    Parameters
+    ----------
+    params : sequence of str or Axis
+        One axis each, in grid order (the last varies fastest).
+    allowed : mapping or iterable of str, optional
+        The parameter names that may be swept (None: any).
+
+    Returns
+    -------
+    Grid
 
     Raises
     ------
