@@ -250,7 +250,7 @@ def main(argv=None):
     ref, compiled = rows[2][1], rows[4][1]
     print(f"{'implementation':42s} {'steps/s':>14s} {'x python-control':>18s}")
     for name, sps in rows:
-        print(f"{name:42s} {sps:14.4g} {sps / ref:18.1f}")
+        print(f"{name:42s} {sps:14.4g} {sps / ref:18.3g}")
     print(f"numba / numpy: {jit / npy:.1f}x   numba / plain loop: {jit / rows[3][1]:.1f}x   "
           f"(numba start-up in this process: {jit_start:.2f} s, excluded above)")
     print(f"dedicated wall kernel / general kernel: {jit / rows[5][1]:.2f}x")
@@ -263,10 +263,10 @@ def main(argv=None):
           f"{sw['n_stable']} of {n * n} did not diverge")
     print(f"  stabkit sweep CLI (measurements + predictions + JSON, {cli_workers} workers): end to end "
           f"{cli_wall:.2f} s = {cli_sps:.3g} steps/s (target 5e7 on 100x100 x 5 s; pool phase alone {cli_pool:.3g}) "
-          f"= {cli_sps / (2 * compiled):.2f} x two cores of the hand-written compiled loop, "
-          f"{cli_sps / ref:.0f} x python-control, {cli_sps / rows[3][1]:.0f} x the plain Python loop")
+          f"= {cli_sps / (2 * compiled):.3g} x two cores of the hand-written compiled loop, "
+          f"{cli_sps / ref:.3g} x python-control, {cli_sps / rows[3][1]:.3g} x the plain Python loop")
     print(f"  hybrid loop (energy+stiffness bounding, brake stick-slip, {sw['substeps']} sub-steps): "
-          f"{sw['t_hyb']:.2f} s = {steps / sw['t_hyb']:.3g} steps/s = {steps / sw['t_hyb'] / ref:.0f} x python-control; "
+          f"{sw['t_hyb']:.2f} s = {steps / sw['t_hyb']:.3g} steps/s = {steps / sw['t_hyb'] / ref:.3g} x python-control; "
           f"hybrid / linear = "
           f"{sw['t_hyb'] / sw['t_lin']:.2f}; {sw['n_stable_h']} of {n * n} did not diverge")
 

@@ -8,7 +8,6 @@ or is refused up front with one line naming the field.
 """
 from __future__ import annotations
 
-import math
 import os
 import subprocess
 import sys
@@ -113,9 +112,11 @@ def _peak_rss_run(argv, timeout=60):
 
 
 def test_hour_long_run_refused_before_allocating():
-    """duration = 3600 s on the stiffness-bounding scenario (18e6 samples x 8 sub-steps): the
-    operator's sub-step grid alone is 2.4 GiB; refused in one line naming duration, in bounded memory."""
-    rc, err, peak, dt = _peak_rss_run(["simulate", "--scenario", "stiffness-bounding", "--duration", "3600"])
+    """duration = 3600 s on the stiffness-bounding scenario (18e6 samples x 8 sub-steps), series asked
+    for: the operator's sub-step grid alone is 2.4 GiB, the series 2.6 GiB; refused in one line naming
+    duration, in bounded memory. (Without --csv the run keeps summaries only: tests/test_simulate_summaries.py.)"""
+    rc, err, peak, dt = _peak_rss_run(["simulate", "--scenario", "stiffness-bounding", "--duration", "3600",
+                                       "--csv", os.devnull])
     assert rc == 2
     assert len(err.splitlines()) == 1 and err.startswith("error: --duration:")
     assert "GiB" in err and "operator input" in err
@@ -195,6 +196,20 @@ def dask_cluster():
             p.wait(timeout=10)
 
 
+def _wait_for_submitted_tasks(addr, sweep, limit=120.0):
+    """Until the sweep has submitted chunks to the scheduler (it must still be running then)."""
+    from distributed import Client
+
+    deadline = time.monotonic() + limit
+    with Client(addr, timeout="30s") as c:
+        while time.monotonic() < deadline:
+            assert sweep.poll() is None, sweep.stderr.read()
+            if c.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks)) > 0:
+                return
+            time.sleep(0.2)
+    raise AssertionError(f"the sweep submitted nothing within {limit} s")
+
+
 @pytest.mark.parametrize("victim,expect", [("worker", "error: --worker-timeout: no dask worker"),
                                            ("scheduler", "error: --scheduler: lost the dask scheduler")])
 def test_dask_sweep_losing_its_cluster_ends_in_one_line(dask_cluster, victim, expect):
@@ -206,8 +221,7 @@ def test_dask_sweep_losing_its_cluster_ends_in_one_line(dask_cluster, victim, ex
          "--worker-timeout", "4", "--no-progress", "--json"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(5)  # connected, chunks submitted, some running
-        assert sweep.poll() is None, sweep.stderr.read()
+        _wait_for_submitted_tasks(addr, sweep)  # connected and submitted, whatever the machine's load
         procs[victim].kill()
         t0 = time.perf_counter()
         out, err = sweep.communicate(timeout=30)

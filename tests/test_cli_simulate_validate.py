@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 
 import numpy as np
 import pytest
@@ -64,7 +65,8 @@ def test_simulate_csv_and_text(capsys, tmp_path):
     [
         (["simulate", "--scenario", "nope"], "unknown scenario 'nope' (expected one of: energy-bounding, motor-only-wall"),
         (["simulate", "--scenario", "virtual-wall", "--duration", "-1"], "--duration: must be > 0"),
-        (["simulate", "--scenario", "virtual-wall", "--duration", "19000"], "--duration: 19000 s at T = 0.0002 s"),
+        (["simulate", "--scenario", "virtual-wall", "--duration", "19000", "--csv", os.devnull],
+         "--duration: 19000 s at T = 0.0002 s"),
         (["simulate"], "the following arguments are required: --scenario"),
         (["simulate", str(ANALYSES / "desktop1khz.toml"), "--scenario", "energy-bounding"],
          "expected one of: virtual-wall"),

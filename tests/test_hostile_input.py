@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import math
 import re
 from pathlib import Path
@@ -216,8 +217,8 @@ def test_spec_duration_shorter_than_a_sample_names_the_scenario(capsys, tmp_path
 
 
 def test_memory_refusal_names_the_flag_in_cli_terms(capsys):
-    # 19000 s at 5 kHz: under the sample limit, over the simulator's 4 GiB for the series
-    code, out, err = run(capsys, "simulate", "--scenario", "virtual-wall", "--duration", "19000")
+    # 19000 s at 5 kHz with the series asked for: under the sample limit, over the simulator's 4 GiB
+    code, out, err = run(capsys, "simulate", "--scenario", "virtual-wall", "--duration", "19000", "--csv", os.devnull)
     assert code == 2 and out == ""
     assert one_line(err).startswith("error: --duration: ") and "GiB" in err
     assert "keep_series" not in err  # Python advice has no place on the command line
@@ -226,9 +227,10 @@ def test_memory_refusal_names_the_flag_in_cli_terms(capsys):
 def test_memory_refusal_from_a_spec_names_the_scenario(capsys, tmp_path):
     f = tmp_path / "long.toml"
     f.write_text(BENCH.replace("duration = 1.0", "duration = 19000.0", 1))
-    code, out, err = run(capsys, "simulate", str(f), "--scenario", "virtual-wall")
+    code, out, err = run(capsys, "simulate", str(f), "--scenario", "virtual-wall", "--csv", str(tmp_path / "s.csv"))
     assert code == 2 and out == ""
     assert one_line(err).startswith(f"error: {f}: [scenarios.virtual-wall]: duration: ") and "GiB" in err
+    assert not (tmp_path / "s.csv").exists()
 
 
 # ---------------------------------------------------------------- every message names its origin

@@ -162,6 +162,28 @@ def located(spec: Spec, scenario: Any = None, args: argparse.Namespace | None = 
 
 
 #: Scenario names stabkit knows without a spec table. ``simulate`` and ``sweep`` share one rule:
+#: Notes of a command (defaults it applied, a built-in scenario it used), said on stderr after the
+#: command succeeded: an input it refuses stays one line on stderr.
+_NOTES: list[str] = []
+
+
+def note(text: str) -> None:
+    """Say ``note: text`` on stderr once the command has succeeded."""
+    _NOTES.append(text)
+
+
+def flush_notes() -> None:
+    """Write the pending notes to stderr (one line each)."""
+    for text in _NOTES:
+        print(f"note: {text}", file=sys.stderr)
+    _NOTES.clear()
+
+
+def drop_notes() -> None:
+    """Forget the pending notes (the command failed: its error line is all that is said)."""
+    _NOTES.clear()
+
+
 #: the spec's ``[scenarios.NAME]`` first; otherwise a built-in of that name, announced on stderr.
 BUILTIN_SCENARIOS = ("virtual-wall",)
 #: The built-in ``virtual-wall`` of ``simulate`` renders this fraction of the passive limit.
@@ -183,9 +205,9 @@ def builtin_note(spec: Spec, name: str, verb: str, wall: str = "") -> bool:
         return False
     setup = _builtin_setup(spec, name)  # refuses a device without a motor, by name
     wall = wall or "a spring-damper wall (K, B the swept values; 0 where not swept)"
-    print(f"note: the spec has no [scenarios.{name}]: {verb} the built-in {name}: the device released at rest from "
-          f"theta0 = {setup.operator.theta0:g} rad into {wall} at theta_w = 0, rendered by the motor alone, "
-          f"scenario duration {setup.duration:g} s", file=sys.stderr)
+    note(f"the spec has no [scenarios.{name}]: {verb} the built-in {name}: the device released at rest from "
+         f"theta0 = {setup.operator.theta0:g} rad into {wall} at theta_w = 0, rendered by the motor alone, "
+         f"scenario duration {setup.duration:g} s")
     return True
 
 

@@ -12,6 +12,7 @@ import sys
 from typing import Callable, Sequence
 
 from ..errors import StabkitError
+from .common import drop_notes, flush_notes
 from . import bounds_cmd, report_cmd, simulate_cmd, sweep_cmd, validate_cmd
 
 EXIT_OK = 0
@@ -91,20 +92,27 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     parser = build_parser()
+    drop_notes()
     try:
         args = parser.parse_args(argv)
         handler: Callable[[argparse.Namespace], int] = args.handler
-        return handler(args)
+        code = handler(args)
+        flush_notes()  # after the run: a refused input stays one line on stderr
+        return code
     except _UsageError as exc:
+        drop_notes()
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except StabkitError as exc:
+        drop_notes()
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
+        drop_notes()
         print("error: interrupted", file=sys.stderr)
         return 130
     except (RecursionError, MemoryError, OverflowError) as exc:
+        drop_notes()
         # A check is missing somewhere: still one line, and the exit code of bad input.
         what = ("input nested too deeply" if isinstance(exc, RecursionError)
                 else "out of memory" if isinstance(exc, MemoryError) else "a number out of range")
@@ -113,6 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_USAGE
     except _Terminated:
+        drop_notes()
         print("error: terminated", file=sys.stderr)
         return 143
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..spec import load_spec
-from .common import BUILTIN_SCENARIOS, add_spec_argument, dump_json, located, number, resolve_scenario
+from .common import note, BUILTIN_SCENARIOS, add_spec_argument, dump_json, located, number, resolve_scenario
 
 #: Oscillation in contact above this many encoder counts is "sustained" (not stable).
 OSCILLATION_COUNTS = 2.0
@@ -136,8 +136,8 @@ def run(args: argparse.Namespace) -> int:
     scenario = resolve_scenario(spec, args.scenario)
     from .spec_reference import default_notes
 
-    for note in default_notes(spec, scenario.name):
-        print(f"note: {note}", file=sys.stderr)
+    for text in default_notes(spec, scenario.name):
+        note(text)
     overrides = {}
     if args.duration is not None:
         import dataclasses

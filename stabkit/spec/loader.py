@@ -228,6 +228,28 @@ def parse_spec(text: str, source: str = "<string>", name: str = "spec") -> Spec:
                         "hundreds of levels deep)") from None
 
 
+#: Deepest nesting of tables and arrays a spec may have (a real one has at most 4).
+MAX_DEPTH = 32
+
+
+def _depth(data: object) -> int:
+    """How deeply tables and arrays nest in ``data`` (iterative: no recursion on hostile input)."""
+    deepest, stack = 0, [(data, 1)]
+    while stack:
+        node, level = stack.pop()
+        if isinstance(node, dict):
+            children = node.values()
+        elif isinstance(node, list):
+            children = node
+        else:
+            continue
+        deepest = max(deepest, level)
+        if deepest > MAX_DEPTH:
+            return deepest
+        stack.extend((c, level + 1) for c in children)
+    return deepest
+
+
 def _parse(text: str, source: str, name: str) -> Spec:
     try:
         data = tomllib.loads(text)
@@ -236,6 +258,9 @@ def _parse(text: str, source: str, name: str) -> Spec:
     except ValueError as exc:  # tomllib's int() refuses more than sys.get_int_max_str_digits() digits
         what = "an integer with too many digits" if "digits" in str(exc) else str(exc).split(";")[0]
         raise SpecError(source, "", f"unreadable value: {what}") from None
+    if _depth(data) > MAX_DEPTH:  # the same answer whatever the interpreter's recursion limit
+        raise SpecError(source, "", f"nested too deeply (arrays or tables more than {MAX_DEPTH} levels inside "
+                        "one another; a spec needs at most 4)")
     for key, value in data.items():
         if key == "axis":
             if value not in AXES:

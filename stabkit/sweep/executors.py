@@ -263,8 +263,12 @@ def _probe_scheduler(address: str, timeout: float) -> None:
 @contextlib.contextmanager
 def _quiet_dask():
     """Mute dask's loggers: a lost connection is reported once by us; dask logs it as dozens of traceback lines."""
-    logs = [logging.getLogger(n) for n in ("distributed", "distributed.client", "distributed.utils",
-                                            "distributed.comm", "distributed.core")]
+    # every distributed.* logger that exists (dask's logging config gives some their own level,
+    # e.g. distributed.batched, so muting the parent alone is not enough), and the usual ones
+    names = {n for n in logging.root.manager.loggerDict if n == "distributed" or n.startswith("distributed.")}
+    names |= {"distributed", "distributed.client", "distributed.utils", "distributed.comm", "distributed.core",
+              "distributed.batched", "tornado.application"}
+    logs = [logging.getLogger(n) for n in sorted(names)]
     levels = [g.level for g in logs]
     for g in logs:
         g.setLevel(logging.CRITICAL + 1)
@@ -289,14 +293,19 @@ def run_dask(fn, client, blob, chunks, duration, bar, options, worker_timeout: f
     none came back), or a scheduler that does not answer for as long, ends
     the sweep with one-line errors instead of waiting forever.
     """
-    futs = [client.submit(fn, blob, pts, duration, options, pure=False) for pts in chunks]
-    index = {f.key: i for i, f in enumerate(futs)}
     address = getattr(client.scheduler, "address", "the scheduler")
 
     def lost(exc: BaseException | None) -> SimulationError:
         why = f" ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})" if exc else ""
         return SimulationError(f"scheduler: lost the dask scheduler at {address} in the middle of the sweep{why}",
                                field="scheduler")
+
+    with _quiet_dask():  # the scheduler may go while the chunks are being submitted
+        try:
+            futs = [client.submit(fn, blob, pts, duration, options, pure=False) for pts in chunks]
+        except Exception as exc:
+            raise lost(exc) from None
+    index = {f.key: i for i, f in enumerate(futs)}
 
     def stop(abort: bool = False) -> None:
         with _quiet_dask():
