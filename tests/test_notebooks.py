@@ -1,20 +1,40 @@
-"""The example notebooks run top to bottom without errors (nbclient)."""
+"""The example notebooks run top to bottom without errors (nbclient).
+
+Each notebook is executed by nbclient in a child process: a browser test of the same pytest
+session leaves Playwright's event loop in this process, and nbclient's synchronous wrapper
+then waits forever for a kernel that is already idle.
+"""
 import base64
+import subprocess
+import sys
 from pathlib import Path
 
 import nbformat
 import pytest
-from nbclient import NotebookClient
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+_EXECUTE = """
+import sys
+import nbformat
+from nbclient import NotebookClient
+nb = nbformat.read(sys.argv[1], as_version=4)
+NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": sys.argv[3]}}).execute()
+nbformat.write(nb, sys.argv[2])
+"""
+
+
+def execute(path: Path, tmp_path: Path):
+    """The notebook at ``path`` after nbclient ran it (in a child process, bounded in time)."""
+    out = tmp_path / path.name
+    subprocess.run([sys.executable, "-c", _EXECUTE, str(path), str(out), str(tmp_path)], check=True, timeout=900)
+    return nbformat.read(out, as_version=4)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["quickstart.ipynb", "zwidth.ipynb", "sweep.ipynb"])
 def test_notebook_runs(name, tmp_path):
-    nb = nbformat.read(EXAMPLES / name, as_version=4)
-    client = NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
-    client.execute()
+    nb = execute(EXAMPLES / name, tmp_path)
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert errors == []
     # the result objects showed themselves as HTML (report fragments)
