@@ -118,7 +118,9 @@ def split_gain(num: np.ndarray, den: np.ndarray, field: str = "H") -> tuple[np.n
     Raises
     ------
     InputError
-        ``g`` overflows, or underflows to a subnormal or zero while ``num`` is not zero.
+        ``g`` overflows. (A gain below the smallest normal double, ``|H| < 1e-308``,
+        is kept as it is, subnormal or 0: every result scales with it, and such an
+        ``H`` is zero for any device.)
     """
     num = np.asarray(num, dtype=float)
     den = np.asarray(den, dtype=float)
@@ -128,12 +130,11 @@ def split_gain(num: np.ndarray, den: np.ndarray, field: str = "H") -> tuple[np.n
         return num.copy(), den / d_max, 0.0
     with np.errstate(over="ignore", under="ignore"):
         g = n_max / d_max
-    if not np.isfinite(g) or g < np.finfo(float).tiny:
-        kind = "overflows" if not np.isfinite(g) or g > 1.0 else "underflows"
+    if not np.isfinite(g):
         raise InputError(
             field,
             f"the gain of H(z), largest |numerator| / largest |denominator| coefficient = {n_max:.3g} / "
-            f"{d_max:.3g}, {kind} double precision (1e-308 to 1e308): rescale the coefficients",
+            f"{d_max:.3g}, overflows double precision (above 1e308): rescale the coefficients",
         )
     return num / n_max, den / d_max, g
 
