@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 
 from .._checks import nonnegative, positive
+from .codes import ControllerCode
 
 __all__ = [
     "MotorOnly",
@@ -33,17 +34,8 @@ __all__ = [
     "CONTROLLER_CODES",
 ]
 
-CONTROLLER_CODES = {
-    "motor_only": 0,
-    "brake_only": 1,
-    "brake_damping": 2,
-    "power_sharing": 3,
-    "energy_bounding": 4,
-    "stiffness_bounding": 5,
-    "energy_stiffness_bounding": 6,
-    "passivity_controller": 7,
-    "kim_ryu": 8,
-}
+#: controller name -> its code in the simulator's kernels
+CONTROLLER_CODES = {c.name.lower(): c for c in ControllerCode}
 
 
 def _opt(field, v, fn):

@@ -33,20 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-try:  # numba is optional at import time; simulate(engine="auto") falls back to numpy
-    import numba
-    from numba import njit, prange
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    numba = None
-    HAVE_NUMBA = False
-
-    def njit(*a, **k):
-        def deco(f):
-            return f
-        return deco if not (a and callable(a[0])) else a[0]
-
-    prange = range
+from ._jit import HAVE_NUMBA, JIT as _JIT, njit, numba, prange  # noqa: F401 (re-exported)
 
 __all__ = ["HAVE_NUMBA", "EVENT_NAMES", "PARAM_ORDER", "run_kernel"]
 
@@ -80,7 +67,6 @@ ENV_LTI, ENV_UNI, ENV_ACTIVE, ENV_FN, ENV_NONE = range(5)
 OP_NONE, OP_IMP, OP_TORQUE = range(3)
 N_TAYLOR = 30
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(inline="always", **_JIT)

@@ -275,3 +275,49 @@ def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, w
         reason[i] = text
     return {"stable": stable, "diverged_at": diverged_at, "passive": passive, "passive_known": known,
             "reason": reason}
+
+
+def make_result(s, t_rec, series, ledger, sm, led, events) -> SimResult:
+    """SimResult from an engine's flat ``(nb,)`` summaries and ``(nb, n_rec)`` series.
+
+    Parameters
+    ----------
+    s : SimSetup
+        The run (:mod:`stabkit.simulation.setup`).
+    t_rec, series, ledger : ndarray, dict, dict or None
+        Recorded times and series (None without ``keep_series``).
+    sm : dict of ndarray
+        ``alive``, ``diverged_at``, ``why``, ``min_W``, ``min_Em``, ``min_E``,
+        ``max_pen``, ``tail_lo``, ``tail_hi``, ``led_err``, ``KE0``, ``xpre``,
+        ``wm_t``, ``wo_t`` (see :func:`verdicts`).
+    led : dict of ndarray
+        Final ledger (keys of ``LEDGER``).
+    events : list or None
+        Per-member event lists.
+
+    Returns
+    -------
+    SimResult
+    """
+    shape, p = tuple(s.batch_shape), s.p
+
+    def rs(a):
+        return a.reshape(shape) if shape else a.reshape(())[()]
+
+    vd = verdicts(sm["alive"], sm["diverged_at"], sm["why"], sm["min_W"], led, sm["KE0"], sm["tail_lo"],
+                  sm["tail_hi"], sm["xpre"], sm["wm_t"], sm["wo_t"], p["theta_w"], s.q, s.n_steps * s.T,
+                  s.theta_limit, s.omega_limit, p["theta0"], p["omega0"])
+    if series is not None:
+        n_rec = t_rec.size
+        series = {k: v.reshape(shape + (n_rec,)) for k, v in series.items()}
+        ledger = {k: v.reshape(shape + (n_rec,)) for k, v in ledger.items()}
+    return SimResult(
+        batch_shape=shape, T=s.T, duration=s.n_steps * s.T, substeps=s.substeps, controller=s.controller,
+        t=t_rec, series=series, ledger=ledger,
+        stable=rs(vd["stable"]), diverged_at=rs(vd["diverged_at"]), passive=rs(vd["passive"]),
+        min_operator_work=rs(sm["min_W"]), min_motor_energy=rs(sm["min_Em"]), min_observer=rs(sm["min_E"]),
+        max_penetration=rs(sm["max_pen"]), tail_ptp=rs(sm["tail_hi"] - sm["tail_lo"]),
+        ledger_error=rs(sm["led_err"]), final_ledger={k: rs(v.copy()) for k, v in led.items()},
+        events=events, params={k: rs(v) for k, v in p.items()},
+        passive_known=rs(vd["passive_known"]), reason=rs(vd["reason"]),
+    )
