@@ -1,140 +1,303 @@
-"""The controllers' algorithms, batched over members (numpy, JIT-friendly).
+"""The controllers' laws, each in two forms side by side: numpy (batched) and numba (one member).
 
-One function per sample, dispatching on an integer code
-(:data:`stabkit.models.controllers.CONTROLLER_CODES`); all inputs are
-arrays of shape (n,), the controller state is a dict of arrays updated in
-place. See :mod:`stabkit.models.controllers` for the formulas and sources.
+For each controller of :mod:`stabkit.models.controllers` the numpy form
+(``*_np``, arrays of shape (n,), used by the reference engine
+:mod:`stabkit.simulation.engine_numpy`) is followed by the numba form
+(``*_nb``, scalars, ``@njit(inline="always")``, used by the JIT kernels):
+the two must compute the same expressions in the same order, so that both
+engines give the same bits (tests/test_sim_bit_identity.py); a change to one
+is seen next to the other. :func:`control_step` and :func:`control`
+dispatch on the :class:`~stabkit.models.codes.ControllerCode`.
+
+Notation (paper sec. 3-4): P = -tau_h omega_hat (power into the interface),
+sigma = 1 if P < 0 else 0 (eq. 9), beta = min(|tau_h|, tau_sat)/|tau_h|
+with beta = 1 at tau_h = 0 (eq. 8), S the share of tau_h rendered by the
+motor, the rest (1 - S) tau_h by the brake; E the energy observer of sec. 4.1.
+
+The numba kernels inline these functions; numba's on-disk cache does not see
+a change here, so after editing this module clear the kernels' cache files
+(``stabkit/simulation/__pycache__/*.nbi``, ``*.nbc``).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..models.controllers import CONTROLLER_CODES as C
+from ..models.codes import ControllerCode as C
+from ._jit import JIT, clip, njit, sgn
+
+__all__ = ["control_step", "control"]
 
 
-def _beta(tau_h, tau_sat):
+# ------------------------------------------------- eq. (8): beta, the unsaturation ratio
+def beta_np(tau_h, tau_sat):
     """Paper eq. (8), with beta = 1 at tau_h = 0."""
     a = np.abs(tau_h)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(a > 0, np.minimum(a, tau_sat) / np.where(a > 0, a, 1.0), 1.0)
 
 
+@njit(inline="always", **JIT)
+def beta_nb(tau, sat):
+    """Paper eq. (8), beta = 1 at tau = 0."""
+    a = abs(tau)
+    if a > 0.0:
+        return min(a, sat) / a
+    return 1.0
+
+
+# ------------------------------------------------- MotorOnly, BrakeOnly, BrakeDamping (paper Fig. 2, sec. 2)
+def direct_np(code, tau_h, om, P, p):
+    """Motor renders tau_h (brake off, or B_brake |omega_hat|); or the brake alone |tau_h| while P >= 0."""
+    if code == C.BRAKE_ONLY:
+        return (np.zeros_like(tau_h), np.where(P >= 0, np.abs(tau_h), 0.0), np.zeros_like(tau_h),
+                np.where((P >= 0) | (tau_h == 0), 1.0, 0.0))
+    ub = p["B_brake"] * np.abs(om) if code == C.BRAKE_DAMPING else np.zeros_like(tau_h)
+    return tau_h.copy(), ub, np.ones_like(tau_h), beta_np(tau_h, p["tau_max"])
+
+
+@njit(inline="always", **JIT)
+def direct_nb(code, tau_h, om, P, B_brake, tau_max, full):
+    """As :func:`direct_np`; alpha (logged only) is computed only if ``full``."""
+    alpha = 0.0
+    if code == C.BRAKE_ONLY:
+        ub = abs(tau_h) if P >= 0.0 else 0.0
+        alpha = 1.0 if (P >= 0.0 or tau_h == 0.0) else 0.0
+        return 0.0, ub, 0.0, alpha
+    ub = B_brake * abs(om) if code == C.BRAKE_DAMPING else 0.0
+    if full:
+        alpha = beta_nb(tau_h, tau_max)
+    return tau_h, ub, 1.0, alpha
+
+
+# ------------------------------------------------- PowerSharing eq. (8)-(10), EnergyBounding eq. (11)-(12)
+def sharing_np(code, tau_h, sigma, E, tau_sat):
+    """S = beta (1 - sigma) + sigma (eq. 10); with E < 0 the motor's share drops to beta (1 - sigma) (eq. 11)."""
+    beta = beta_np(tau_h, tau_sat)
+    alpha = sigma * (beta - 1.0) + 1.0  # eq. (12)
+    S = beta * (1.0 - sigma) + sigma  # eq. (10)
+    if code == C.ENERGY_BOUNDING:
+        S = np.where(E >= 0, S, beta * (1.0 - sigma))  # eq. (11)
+    return S * tau_h, np.abs((1.0 - S) * tau_h), S, alpha
+
+
+@njit(inline="always", **JIT)
+def sharing_nb(code, tau_h, sigma, E, tau_sat):
+    """As :func:`sharing_np`."""
+    beta = beta_nb(tau_h, tau_sat)
+    alpha = sigma * (beta - 1.0) + 1.0  # eq. (12)
+    S = beta * (1.0 - sigma) + sigma  # eq. (10)
+    if code == C.ENERGY_BOUNDING and not (E >= 0.0):
+        S = beta * (1.0 - sigma)  # eq. (11)
+    return S * tau_h, abs((1.0 - S) * tau_h), S, alpha
+
+
+# ------------------------------------------------- StiffnessBounding eq. (13)-(14), EnergyStiffnessBounding
+def stiffness_np(code, tau_h, om, dth, P, sigma, E, st, p):
+    """tau_sb moves towards tau_h by at most k_lim |dtheta*| (eq. 13), the motor renders sat(tau_sb) (eq. 14),
+    the brake the rest where it opposes the motion; updates ``st["tau_sb"]``."""
+    esb = code == C.ENERGY_STIFFNESS_BOUNDING
+    tau_sat = p["tau_sat"]
+    D = tau_h - st["tau_sb"]
+    step = np.minimum(np.abs(D), p["k_lim"] * np.abs(dth))  # eq. (13) without division
+    tsb = st["tau_sb"] + np.sign(D) * step
+    if esb:
+        # release reset (our choice, EnergyStiffnessBounding docstring): tau_h = 0,
+        # the environment let go, so the bounded torque does not keep lagging
+        tsb = np.where(tau_h == 0, 0.0, tsb)
+    st["tau_sb"] = tsb
+    um = np.clip(tsb, -tau_sat, tau_sat)  # beta(eq. 14) * tau_h
+    diff = tau_h - um
+    opp = np.where(om == 0, np.abs(diff), np.maximum(0.0, -np.sign(om) * diff))
+    ub = np.where(P >= 0, opp, 0.0)
+    if esb:
+        # eq. (11) switch, extended to the motor's own port power -um omega_hat:
+        # while E < 0 the motor is off if the environment restores (P < 0, paper)
+        # or if its stiffness-bounded command would inject energy (um omega_hat > 0)
+        off = (E < 0) & ((P < 0) | (um * om > 0))
+        um = np.where(off, 0.0, um)
+        ub = np.where(off, np.abs(tau_h), ub)
+    a = np.abs(tau_h)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        S = np.where(tau_h != 0, um / np.where(tau_h != 0, tau_h, 1.0), 1.0)
+        b14 = np.where(a > 0, np.minimum(np.abs(st["tau_sb"]), tau_sat) / np.where(a > 0, a, 1.0), 1.0)
+    return um, ub, S, sigma * (b14 - 1.0) + 1.0
+
+
+@njit(inline="always", **JIT)
+def stiffness_nb(code, tau_h, om, dth, P, sigma, E, tsb, tau_sat, k_lim, full):
+    """As :func:`stiffness_np`; returns ``(um, ub, S, alpha, tau_sb)``, S and alpha only if ``full``."""
+    D = tau_h - tsb
+    step = min(abs(D), k_lim * abs(dth))  # eq. (13) without division
+    tsb = tsb + sgn(D) * step
+    if code == C.ENERGY_STIFFNESS_BOUNDING and tau_h == 0.0:  # release reset
+        tsb = 0.0
+    um = clip(tsb, -tau_sat, tau_sat)  # eq. (14)
+    diff = tau_h - um
+    if om == 0.0:
+        opp = abs(diff)
+    else:
+        opp = max(0.0, -sgn(om) * diff)
+    ub = opp if P >= 0.0 else 0.0
+    if code == C.ENERGY_STIFFNESS_BOUNDING and E < 0.0 and (P < 0.0 or um * om > 0.0):  # eq. (11) + port power
+        um = 0.0
+        ub = abs(tau_h)
+    S = 0.0
+    alpha = 0.0
+    if full:
+        S = um / tau_h if tau_h != 0.0 else 1.0
+        a = abs(tau_h)
+        b14 = min(abs(tsb), tau_sat) / a if a > 0.0 else 1.0
+        alpha = sigma * (b14 - 1.0) + 1.0
+    return um, ub, S, alpha, tsb
+
+
+# ------------------------------------------------- Hannaford & Ryu 2002 passivity controller
+def passivity_np(tau_h, om, dth, T, E, st, p):
+    """Observer of the energy that entered through the motor port during the last sample (held torque x
+    quantized displacement); while it is negative a variable damper alpha dissipates it. Updates ``st``."""
+    E1 = E - st["tau_prev"] * dth
+    need = (E1 < 0) & (om != 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        damp = np.where(need, -E1 / (T * np.where(om != 0, om, 1.0) ** 2), 0.0)
+    um = tau_h - damp * om
+    st["E"] = E1
+    st["tau_prev"] = np.clip(um, -p["tau_max"], p["tau_max"])
+    return um, np.zeros_like(tau_h), np.ones_like(tau_h), damp  # alpha: the PC's damper [N m s/rad]
+
+
+@njit(inline="always", **JIT)
+def passivity_nb(tau_h, om, dth, T, E, tprev, tau_max):
+    """As :func:`passivity_np`; returns ``(um, ub, S, alpha, E, tau_prev)``."""
+    E1 = E - tprev * dth
+    if E1 < 0.0 and om != 0.0:
+        damp = -E1 / (T * (om * om))
+    else:
+        damp = 0.0
+    um = tau_h - damp * om
+    return um, 0.0, 1.0, damp, E1, clip(um, -tau_max, tau_max)
+
+
+# ------------------------------------------------- Kim & Ryu 2004 energy bounding
+def kim_ryu_np(tau_h, dth, T, E, st, p):
+    """The torque change is limited so that its ZOH-generated energy stays within the stored energy plus
+    b_eff dtheta^2 / T. Updates ``st``."""
+    prev = st["tau_prev"]
+    Dt = tau_h - prev
+    G = -0.5 * Dt * dth  # ZOH-generated energy of the torque change
+    avail = E + p["b_eff"] * dth * dth / T
+    over = G > avail
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(over, avail / np.where(over, G, 1.0), 1.0)
+    Dt = Dt * scale
+    # no displacement: the estimate G = 0 says nothing; allow only changes that
+    # reduce |tau| (documented choice), so a backlog is not released at rest
+    grow = (dth == 0) & (np.abs(prev + Dt) > np.abs(prev))
+    Dt = np.where(grow, 0.0, Dt)
+    um = np.clip(prev + Dt, -p["tau_max"], p["tau_max"])
+    G = -0.5 * (um - prev) * dth
+    st["E"] = np.maximum(avail - G, 0.0)
+    st["tau_prev"] = um
+    return um, np.zeros_like(tau_h), np.ones_like(tau_h), beta_np(tau_h, p["tau_max"])
+
+
+@njit(inline="always", **JIT)
+def kim_ryu_nb(tau_h, dth, T, E, tprev, b_eff, tau_max, full):
+    """As :func:`kim_ryu_np`; returns ``(um, ub, S, alpha, E, tau_prev)``."""
+    prev = tprev
+    Dt = tau_h - prev
+    G = -0.5 * Dt * dth
+    avail = E + b_eff * dth * dth / T
+    if G > avail:
+        Dt = Dt * (avail / G)
+    if dth == 0.0 and abs(prev + Dt) > abs(prev):
+        Dt = 0.0
+    um = clip(prev + Dt, -tau_max, tau_max)
+    G = -0.5 * (um - prev) * dth
+    alpha = beta_nb(tau_h, tau_max) if full else 0.0
+    return um, 0.0, 1.0, alpha, max(avail - G, 0.0), um
+
+
+# ------------------------------------------------- the energy observer (paper sec. 4.1)
+def observer_np(E, um, ub, om, sigma, T, p):
+    """E(k+1) = E(k) - (sat(um) + tau_b sigma) omega_hat T: logged for every hybrid controller, used by
+    EnergyBounding and EnergyStiffnessBounding."""
+    um_s = np.clip(um, -p["tau_max"], p["tau_max"])
+    tb = -np.sign(om) * np.minimum(ub, p["brake_tau_max"])
+    return E - (um_s + tb * sigma) * om * T
+
+
+@njit(inline="always", **JIT)
+def observer_nb(E, um, ub, om, sigma, T, tau_max, btmax):
+    """As :func:`observer_np`."""
+    um_s = clip(um, -tau_max, tau_max)
+    tb = -sgn(om) * min(ub, btmax)
+    return E - (um_s + tb * sigma) * om * T
+
+
+# ------------------------------------------------- dispatch
 def control_step(code, tau_h, om, dth, T, st, p):
-    """One controller sample.
+    """One controller sample for all members (numpy).
 
     Parameters
     ----------
-    code : int
-        Controller code.
+    code : ControllerCode
     tau_h, om, dth : ndarray
         Reference torque, estimated velocity, quantized position increment.
     T : float
         Sampling period.
     st : dict of ndarray
-        Controller state: ``E`` (observer), ``tau_sb``, ``tau_prev``.
+        Controller state: ``E`` (observer), ``tau_sb``, ``tau_prev``; updated in place.
     p : dict of ndarray
         Parameters: ``tau_sat``, ``k_lim``, ``B_brake``, ``b_eff``,
         ``tau_max`` (motor), ``brake_tau_max``.
 
     Returns
     -------
-    um : motor torque request (before the motor's saturation) [N m]
-    ub : brake magnitude request [N m] (>= 0)
-    S, alpha : sharing variable and unsaturation ratio (eq. 10-12)
+    um, ub, S, alpha : ndarray
+        Motor torque request (before the motor's saturation) [N m], brake
+        magnitude request [N m] (>= 0), sharing variable and unsaturation ratio.
     """
     P = -tau_h * om
     sigma = (P < 0).astype(float)
-    tau_sat = p["tau_sat"]
-    beta = _beta(tau_h, tau_sat)
-    alpha = sigma * (beta - 1.0) + 1.0  # eq. (12)
     E = st["E"]
-    if code == C["motor_only"]:
-        um = tau_h.copy()
-        ub = np.zeros_like(tau_h)
-        S = np.ones_like(tau_h)
-        alpha = _beta(tau_h, p["tau_max"])
-    elif code == C["brake_only"]:
-        um = np.zeros_like(tau_h)
-        ub = np.where(P >= 0, np.abs(tau_h), 0.0)
-        S = np.zeros_like(tau_h)
-        alpha = np.where((P >= 0) | (tau_h == 0), 1.0, 0.0)
-    elif code == C["brake_damping"]:
-        um = tau_h.copy()
-        ub = p["B_brake"] * np.abs(om)
-        S = np.ones_like(tau_h)
-        alpha = _beta(tau_h, p["tau_max"])
-    elif code in (C["power_sharing"], C["energy_bounding"]):
-        S = beta * (1.0 - sigma) + sigma  # eq. (10)
-        if code == C["energy_bounding"]:
-            S = np.where(E >= 0, S, beta * (1.0 - sigma))  # eq. (11)
-        um = S * tau_h
-        ub = np.abs((1.0 - S) * tau_h)
-    elif code in (C["stiffness_bounding"], C["energy_stiffness_bounding"]):
-        esb = code == C["energy_stiffness_bounding"]
-        D = tau_h - st["tau_sb"]
-        step = np.minimum(np.abs(D), p["k_lim"] * np.abs(dth))  # eq. (13) without division
-        tsb = st["tau_sb"] + np.sign(D) * step
-        if esb:
-            # release reset (our choice, EnergyStiffnessBounding docstring): tau_h = 0,
-            # the environment let go, so the bounded torque does not keep lagging
-            tsb = np.where(tau_h == 0, 0.0, tsb)
-        st["tau_sb"] = tsb
-        um = np.clip(tsb, -tau_sat, tau_sat)  # beta(eq. 14) * tau_h
-        diff = tau_h - um
-        opp = np.where(om == 0, np.abs(diff), np.maximum(0.0, -np.sign(om) * diff))
-        ub = np.where(P >= 0, opp, 0.0)
-        if esb:
-            # eq. (11) switch, extended to the motor's own port power -um omega_hat:
-            # while E < 0 the motor is off if the environment restores (P < 0, paper)
-            # or if its stiffness-bounded command would inject energy (um omega_hat > 0)
-            off = (E < 0) & ((P < 0) | (um * om > 0))
-            um = np.where(off, 0.0, um)
-            ub = np.where(off, np.abs(tau_h), ub)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            S = np.where(tau_h != 0, um / np.where(tau_h != 0, tau_h, 1.0), 1.0)
-        a = np.abs(tau_h)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            b14 = np.where(a > 0, np.minimum(np.abs(st["tau_sb"]), tau_sat) / np.where(a > 0, a, 1.0), 1.0)
-        alpha = sigma * (b14 - 1.0) + 1.0
-    elif code == C["passivity_controller"]:
-        # observer of the energy that entered through the motor port during the last
-        # sample: held torque x quantized displacement
-        E1 = E - st["tau_prev"] * dth
-        need = (E1 < 0) & (om != 0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            damp = np.where(need, -E1 / (T * np.where(om != 0, om, 1.0) ** 2), 0.0)
-        um = tau_h - damp * om
-        ub = np.zeros_like(tau_h)
-        S = np.ones_like(tau_h)
-        alpha = damp  # the PC's variable damper [N m s/rad]
-        st["E"] = E1
-        st["tau_prev"] = np.clip(um, -p["tau_max"], p["tau_max"])
-    elif code == C["kim_ryu"]:
-        prev = st["tau_prev"]
-        Dt = tau_h - prev
-        G = -0.5 * Dt * dth  # ZOH-generated energy of the torque change
-        avail = E + p["b_eff"] * dth * dth / T
-        over = G > avail
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scale = np.where(over, avail / np.where(over, G, 1.0), 1.0)
-        Dt = Dt * scale
-        # no displacement: the estimate G = 0 says nothing; allow only changes that
-        # reduce |tau| (documented choice), so a backlog is not released at rest
-        grow = (dth == 0) & (np.abs(prev + Dt) > np.abs(prev))
-        Dt = np.where(grow, 0.0, Dt)
-        um = np.clip(prev + Dt, -p["tau_max"], p["tau_max"])
-        G = -0.5 * (um - prev) * dth
-        st["E"] = np.maximum(avail - G, 0.0)
-        st["tau_prev"] = um
-        ub = np.zeros_like(tau_h)
-        S = np.ones_like(tau_h)
-        alpha = _beta(tau_h, p["tau_max"])
-    else:  # pragma: no cover - codes are validated by simulate()
+    if code in (C.MOTOR_ONLY, C.BRAKE_ONLY, C.BRAKE_DAMPING):
+        um, ub, S, alpha = direct_np(code, tau_h, om, P, p)
+    elif code in (C.POWER_SHARING, C.ENERGY_BOUNDING):
+        um, ub, S, alpha = sharing_np(code, tau_h, sigma, E, p["tau_sat"])
+    elif code in (C.STIFFNESS_BOUNDING, C.ENERGY_STIFFNESS_BOUNDING):
+        um, ub, S, alpha = stiffness_np(code, tau_h, om, dth, P, sigma, E, st, p)
+    elif code == C.PASSIVITY_CONTROLLER:
+        return passivity_np(tau_h, om, dth, T, E, st, p)
+    elif code == C.KIM_RYU:
+        return kim_ryu_np(tau_h, dth, T, E, st, p)
+    else:  # pragma: no cover - codes are validated by build_setup()
         raise ValueError(code)
     ub = np.maximum(ub, 0.0)
-    if code not in (C["passivity_controller"], C["kim_ryu"]):
-        # paper sec. 4.1 observer (logged for every hybrid controller, used by 4 and 6)
-        um_s = np.clip(um, -p["tau_max"], p["tau_max"])
-        tb = -np.sign(om) * np.minimum(ub, p["brake_tau_max"])
-        st["E"] = E - (um_s + tb * sigma) * om * T
+    st["E"] = observer_np(E, um, ub, om, sigma, T, p)
     return um, ub, S, alpha
+
+
+@njit(inline="always", **JIT)
+def control(code, tau_h, om, dth, T, E, tsb, tprev, tau_sat, k_lim, B_brake, b_eff, tau_max, btmax, full):
+    """One controller sample for one member (numba): :func:`control_step` on scalars.
+
+    Returns ``(um, ub, S, alpha, E, tau_sb, tau_prev)``. With ``full=False``
+    the logged-only outputs S and alpha are not computed (returned as 0)
+    where they cost a division; um, ub and the controller state are the same.
+    """
+    P = -tau_h * om
+    sigma = 1.0 if P < 0.0 else 0.0
+    if code == C.PASSIVITY_CONTROLLER:
+        um, ub, S, alpha, E, tprev = passivity_nb(tau_h, om, dth, T, E, tprev, tau_max)
+        return um, ub, S, alpha, E, tsb, tprev
+    if code == C.KIM_RYU:
+        um, ub, S, alpha, E, tprev = kim_ryu_nb(tau_h, dth, T, E, tprev, b_eff, tau_max, full)
+        return um, ub, S, alpha, E, tsb, tprev
+    if code == C.POWER_SHARING or code == C.ENERGY_BOUNDING:
+        um, ub, S, alpha = sharing_nb(code, tau_h, sigma, E, tau_sat)
+    elif code == C.STIFFNESS_BOUNDING or code == C.ENERGY_STIFFNESS_BOUNDING:
+        um, ub, S, alpha, tsb = stiffness_nb(code, tau_h, om, dth, P, sigma, E, tsb, tau_sat, k_lim, full)
+    else:
+        um, ub, S, alpha = direct_nb(code, tau_h, om, P, B_brake, tau_max, full)
+    ub = max(ub, 0.0)
+    return um, ub, S, alpha, observer_nb(E, um, ub, om, sigma, T, tau_max, btmax), tsb, tprev

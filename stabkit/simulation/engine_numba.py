@@ -157,12 +157,14 @@ def _general_runner(s, red):
     inv64 = np.ascontiguousarray(s.inv, dtype=np.int64)
 
     def run(sl, whole):
-        return KN.run_kernel(
-            cfg, fcfg, prm if whole else np.ascontiguousarray(prm[:, sl]),
-            inv64 if whole else np.ascontiguousarray(inv64[sl]), red.PH, red.QW, red.PHT, red.QWT, red.Rth,
-            red.Rom, red.M, red.Ms, red.act, num_a if (whole or lti is None) else np.ascontiguousarray(num_a[sl]),
-            den_a if (whole or lti is None) else np.ascontiguousarray(den_a[sl]),
-            opA, opS, gls, glw2, s.n_rec)
+        def part(x, axis=0):  # the members of this chunk
+            return x if whole else np.ascontiguousarray(x[:, sl] if axis else x[sl])
+
+        args = KN.KernelArgs(cfg=cfg, fcfg=fcfg, prm=part(prm, 1), inv=part(inv64), PH=red.PH, QW=red.QW,
+                             PHT=red.PHT, QWT=red.QWT, Rth=red.Rth, Rom=red.Rom, M=red.M, Ms=red.Ms, act=red.act,
+                             num=num_a if lti is None else part(num_a), den=den_a if lti is None else part(den_a),
+                             opA=opA, opS=opS, GLS=gls, GLW2=glw2)
+        return KN.run_kernel(args, s.n_rec)
     return run
 
 

@@ -1,14 +1,15 @@
-"""Numba JIT kernel of the closed-loop simulator (one member per thread-loop iteration).
+"""Numba JIT kernel of the closed-loop simulator: every controller, environment, brake and operator.
 
-The same algorithm as the numpy engine of :mod:`stabkit.simulation.simulate`
-(which stays the reference), written as plain loops over arrays for
+The same algorithm as the numpy reference engine
+(:mod:`stabkit.simulation.engine_numpy`), written as plain loops for
 ``numba.njit(parallel=True, cache=True)``: members run in a ``prange``, each
 member's whole time loop stays in registers/L1, and with ``keep_series=False``
-only the per-member summaries are written.
-
-Everything per-member is scalar; the Python objects (environment, operator,
-controller) are turned into arrays and integer codes by
-:func:`stabkit.simulation.simulate.simulate` before the call:
+only the per-member summaries are written. The sample's phases (encoder,
+environment, control law, actuators, bookkeeping, events, recording) are the
+shared inline functions of :mod:`stabkit.simulation.kernel_step` and
+:func:`stabkit.simulation.control_laws.control`; this module adds what only
+the general shape needs: LTI environments of any order, the operator's input,
+and the integration between samples:
 
 * linear part: exact ZOH propagators ``Phi = expm(M h)`` and Van Loan ledger
   weights (module :mod:`stabkit.simulation.linear`), restricted to the state
@@ -16,7 +17,7 @@ controller) are turned into arrays and integer codes by
   tau_m]`` for the plain wall: the dropped components are exactly zero, so the
   restriction is exact);
 * Karnopp stick-slip sub-steps with the velocity zero crossing located on the
-  Taylor series (bisection) as in :func:`stabkit.simulation.simulate._substep`;
+  Taylor series (bisection) as in :func:`stabkit.simulation.engine_numpy._substep`;
 * *whole-sample fast path* (no operator, ``substeps > 1``): if the shaft is
   sliding and the sign of the velocity at all ``substeps`` sub-step ends stays
   the same (checked with the precomputed rows of ``Phi^i``), the ``substeps``
@@ -27,19 +28,27 @@ controller) are turned into arrays and integer codes by
   operator stays stuck for the whole sample (its net torque is constant).
   Otherwise the sample is integrated sub-step by sub-step.
 
-Events are recorded into per-member fixed arrays (codes of :data:`EVENT_NAMES`).
+The engine (:mod:`stabkit.simulation.engine_numba`) hands the arrays over as
+one :class:`KernelArgs` record. Events are recorded into per-member fixed
+arrays (codes of :class:`~stabkit.models.codes.EventKind`).
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from ._jit import HAVE_NUMBA, JIT as _JIT, njit, numba, prange  # noqa: F401 (re-exported)
+from ..models.codes import EVENT_NAMES, EnvKind, EventKind, OperatorKind, Why
+from ._jit import HAVE_NUMBA, JIT, njit, numba, prange, sgn  # noqa: F401 (HAVE_NUMBA, numba re-exported)
+from .control_laws import control
+from .kernel_step import (N_PF, N_SUMM, S_ALIVE, S_DIVAT, S_KE0, S_LEDERR, S_MAXPEN, S_MINE,  # noqa: F401
+                          S_MINEM, S_MINW, S_THI, S_TLO, S_WHY, S_WMT, S_WOT, S_XPRE, active_spring, actuators,
+                          bookkeep, delay_line, event, first_reading, ledger_residual, log_events, lti_short,
+                          lti_start, outputs, record, sense, store, unilateral, why_diverged)
 
-__all__ = ["HAVE_NUMBA", "EVENT_NAMES", "PARAM_ORDER", "run_kernel"]
+__all__ = ["HAVE_NUMBA", "EVENT_NAMES", "PARAM_ORDER", "KernelArgs", "run_kernel"]
 
-EVENT_NAMES = ("contact", "release", "motor_saturated", "motor_unsaturated", "brake_on", "brake_off",
-               "observer_negative", "observer_nonnegative", "power_negative", "power_nonnegative",
-               "reversal", "diverged")
+_JIT = JIT
 
 # rows of the per-member parameter matrix (BATCH_PARAMS order, then derived values)
 PARAM_ORDER = ("J", "b", "coulomb", "tau_max", "current_lag", "brake_tau_max", "residual", "viscous",
@@ -55,136 +64,42 @@ N_CFG = 21
 # float configuration
 F_T, F_H, F_Q, F_AF, F_THLIM, F_OMLIM = range(6)
 N_FCFG = 6
-# summaries
-S_ALIVE, S_DIVAT, S_MINW, S_MINEM, S_MINE, S_MAXPEN, S_TLO, S_THI, S_LEDERR, S_KE0, S_WHY, S_XPRE, S_WMT, S_WOT = range(14)
-N_SUMM = 14
-# why a member diverged (S_WHY): the codes of simulate.DIVERGED_REASONS
-WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV = range(4)
-# ledger (LEDGER order of result.py)
-L_WOP, L_WM, L_DB, L_DV, L_DC, L_KE, L_U = range(7)
-# environment kinds (as simulate.py) and operator kinds
-ENV_LTI, ENV_UNI, ENV_ACTIVE, ENV_FN, ENV_NONE = range(5)
-OP_NONE, OP_IMP, OP_TORQUE = range(3)
 N_TAYLOR = 30
 
 
+class KernelArgs(NamedTuple):
+    """The arrays of a run of the general kernel (C-contiguous float64; ``cfg``, ``inv``, ``act``: int64)."""
 
-@njit(inline="always", **_JIT)
-def _sgn(x):
-    if x > 0.0:
-        return 1.0
-    if x < 0.0:
-        return -1.0
-    return x * 0.0  # 0 (and nan for nan, as np.sign)
+    cfg: np.ndarray  # integer configuration (C_*)
+    fcfg: np.ndarray  # float configuration (F_*)
+    prm: np.ndarray  # (len(PARAM_ORDER), nb) per-member parameters
+    inv: np.ndarray  # member -> distinct parameter set u
+    PH: np.ndarray  # (nu, 4, NZ) th, om, tau_m rows of expm(M h), tau_m row of expm(M_stuck h)
+    QW: np.ndarray  # (nu, 3, 28) packed Van Loan weights over h
+    PHT: np.ndarray  # whole-sample propagator rows and weights over T (fast path; else empty)
+    QWT: np.ndarray
+    Rth: np.ndarray  # (nu, N, NZ) theta, omega rows of expm(M h)^j (fast path's sign check)
+    Rom: np.ndarray
+    M: np.ndarray  # (nu, na, na) reduced sliding and stuck matrices (Taylor path)
+    Ms: np.ndarray
+    act: np.ndarray  # full-layout index of each reduced state component
+    num: np.ndarray  # (nb, m) LTI environment coefficients
+    den: np.ndarray
+    opA: np.ndarray  # operator input on the sub-step grid and its slopes
+    opS: np.ndarray
+    GLS: np.ndarray  # Gauss-Legendre nodes on [0, 1] and half weights
+    GLW2: np.ndarray
 
 
-@njit(inline="always", **_JIT)
-def _beta(tau, sat):
-    """Paper eq. (8), beta = 1 at tau = 0."""
-    a = abs(tau)
-    if a > 0.0:
-        return min(a, sat) / a
-    return 1.0
+class KernelOut(NamedTuple):
+    """The outputs of a kernel run (see :func:`stabkit.simulation.kernel_step.outputs`)."""
 
-
-@njit(inline="always", **_JIT)
-def _clip(x, lo, hi):
-    return min(max(x, lo), hi)
-
-
-@njit(inline="always", **_JIT)
-def control(code, tau_h, om, dth, T, E, tsb, tprev, tau_sat, k_lim, B_brake, b_eff, tau_max, btmax, full):
-    """Scalar port of :func:`stabkit.simulation.control_laws.control_step`.
-
-    Returns ``(um, ub, S, alpha, E, tau_sb, tau_prev)``. With ``full=False``
-    the logged-only outputs S and alpha are not computed (returned as 0)
-    where they cost a division; um, ub and the controller state are the same.
-    """
-    P = -tau_h * om
-    sigma = 1.0 if P < 0.0 else 0.0
-    S = 0.0
-    alpha = 0.0
-    if code == 0:  # motor only
-        um = tau_h
-        ub = 0.0
-        S = 1.0
-        if full:
-            alpha = _beta(tau_h, tau_max)
-    elif code == 1:  # brake only
-        um = 0.0
-        ub = abs(tau_h) if P >= 0.0 else 0.0
-        S = 0.0
-        alpha = 1.0 if (P >= 0.0 or tau_h == 0.0) else 0.0
-    elif code == 2:  # brake damping
-        um = tau_h
-        ub = B_brake * abs(om)
-        S = 1.0
-        if full:
-            alpha = _beta(tau_h, tau_max)
-    elif code == 3 or code == 4:  # power sharing, energy bounding
-        beta = _beta(tau_h, tau_sat)
-        alpha = sigma * (beta - 1.0) + 1.0  # eq. (12)
-        S = beta * (1.0 - sigma) + sigma  # eq. (10)
-        if code == 4 and not (E >= 0.0):
-            S = beta * (1.0 - sigma)  # eq. (11)
-        um = S * tau_h
-        ub = abs((1.0 - S) * tau_h)
-    elif code == 5 or code == 6:  # stiffness bounding (+ energy)
-        D = tau_h - tsb
-        step = min(abs(D), k_lim * abs(dth))  # eq. (13) without division
-        tsb = tsb + _sgn(D) * step
-        if code == 6 and tau_h == 0.0:  # release reset (EnergyStiffnessBounding)
-            tsb = 0.0
-        um = _clip(tsb, -tau_sat, tau_sat)  # eq. (14)
-        diff = tau_h - um
-        if om == 0.0:
-            opp = abs(diff)
-        else:
-            opp = max(0.0, -_sgn(om) * diff)
-        ub = opp if P >= 0.0 else 0.0
-        if code == 6 and E < 0.0 and (P < 0.0 or um * om > 0.0):  # eq. (11) + motor's port power
-            um = 0.0
-            ub = abs(tau_h)
-        if full:
-            S = um / tau_h if tau_h != 0.0 else 1.0
-            a = abs(tau_h)
-            b14 = min(abs(tsb), tau_sat) / a if a > 0.0 else 1.0
-            alpha = sigma * (b14 - 1.0) + 1.0
-    elif code == 7:  # Hannaford-Ryu passivity controller
-        E1 = E - tprev * dth
-        if E1 < 0.0 and om != 0.0:
-            damp = -E1 / (T * (om * om))
-        else:
-            damp = 0.0
-        um = tau_h - damp * om
-        ub = 0.0
-        S = 1.0
-        alpha = damp
-        E = E1
-        tprev = _clip(um, -tau_max, tau_max)
-    else:  # 8: Kim-Ryu energy bounding
-        prev = tprev
-        Dt = tau_h - prev
-        G = -0.5 * Dt * dth
-        avail = E + b_eff * dth * dth / T
-        if G > avail:
-            Dt = Dt * (avail / G)
-        if dth == 0.0 and abs(prev + Dt) > abs(prev):
-            Dt = 0.0
-        um = _clip(prev + Dt, -tau_max, tau_max)
-        G = -0.5 * (um - prev) * dth
-        E = max(avail - G, 0.0)
-        tprev = um
-        ub = 0.0
-        S = 1.0
-        if full:
-            alpha = _beta(tau_h, tau_max)
-    ub = max(ub, 0.0)
-    if code != 7 and code != 8:
-        um_s = _clip(um, -tau_max, tau_max)
-        tb = -_sgn(om) * min(ub, btmax)
-        E = E - (um_s + tb * sigma) * om * T
-    return um, ub, S, alpha, E, tsb, tprev
+    summ: np.ndarray
+    fled: np.ndarray
+    rec: np.ndarray
+    ev_t: np.ndarray
+    ev_c: np.ndarray
+    ev_n: np.ndarray
 
 
 # ---------------------------------------------------------------- linear algebra
@@ -303,38 +218,13 @@ def _resolve_crossing(zc, u, M, Ms, kh, Ff, s, h, na, i_f, i_fr, GLS, GLW2, v, t
             rem = 0.0
             active = False
         else:
-            sign = _sgn(tnet)
+            sign = sgn(tnet)
             if i_fr >= 0:
                 zc[i_fr] = -sign * Ff
     if active and rem > 0.0:  # more than 4 reversals in one sub-step: hold (documented limit)
         zc[1] = 0.0
         _stick(Ms, u, zc, rem, v, tmp, na)
     return q0, q1, q2, absd
-
-
-@njit(inline="always", **_JIT)
-def _quantize(th, q, qinv, rnd):
-    """q floor(th/q + 1/2) (rnd) or q floor(th/q), bit-identical to the numpy engine.
-
-    th * (1/q) differs from th / q by at most a few ulps, so its floor is the
-    same unless the argument lies within a few ulps of an integer; only then
-    is the (slow, latency-bound) division done.
-    """
-    y = th * qinv + 0.5 if rnd else th * qinv
-    n = np.floor(y)
-    margin = 1e-9 + 1e-14 * abs(y)
-    if y - n < margin or (n + 1.0) - y < margin or not np.isfinite(y):
-        n = np.floor(th / q + 0.5) if rnd else np.floor(th / q)
-    return q * n
-
-
-@njit(**_JIT)
-def _event(ev_t, ev_c, ev_n, i, t, code, maxev):
-    n = ev_n[i]
-    if n < maxev:
-        ev_t[i, n] = t
-        ev_c[i, n] = code
-        ev_n[i] = n + 1
 
 
 @njit(inline="always", **_JIT)
@@ -365,499 +255,304 @@ def _qf(Q, u, k, th, om, tm, tc, f, f1, fr, lag, op, fric):
     return s
 
 
+
+@njit(inline="always", **_JIT)
+def _lti_long(num, den, i, m, x, xh, yh):
+    """Output y(k) of an LTI environment of order m > 2; shifts its input and output histories."""
+    for j in range(m - 1, 0, -1):
+        xh[j] = xh[j - 1]
+    xh[0] = x
+    y = 0.0
+    for j in range(m):
+        y += num[i, j] * xh[j]
+    s2 = 0.0
+    for j in range(m - 1):
+        s2 += den[i, j + 1] * yh[j]
+    y = (y - s2) / den[i, 0]
+    for j in range(yh.shape[0] - 1, 0, -1):
+        yh[j] = yh[j - 1]
+    yh[0] = y
+    return y
+
+
+@njit(inline="always", **_JIT)
+def _lti_long_start(num, den, i, m, x0, xh, yh):
+    """Rest state at x0 of an LTI environment of order m > 2 (histories filled in place)."""
+    ds = 0.0
+    ns = 0.0
+    for j in range(m):
+        ds += den[i, j]
+        ns += num[i, j]
+    dc = ns / ds if abs(ds) > 1e-300 else 0.0
+    for j in range(m):
+        xh[j] = x0
+    for j in range(yh.shape[0]):
+        yh[j] = dc * x0
+
+
+@njit(inline="always", **_JIT)
+def _environment(a, i, ekind, m, side, x, om_hat, x1, y1, den_one, kchoice, xh, yh):
+    """Reference torque of any kernel environment: ``(tau_h, contact, x(k-1), y(k-1), kchoice)``."""
+    prm = a.prm
+    if ekind == EnvKind.NONE:
+        return 0.0, False, x1, y1, kchoice
+    if ekind == EnvKind.LTI:
+        if m <= 2:
+            n0 = a.num[i, 0]
+            n1 = a.num[i, 1] if m > 1 else 0.0
+            d1 = a.den[i, 1] if m > 1 else 0.0
+            y = lti_short(x, x1, y1, n0, n1, a.den[i, 0], d1, m, den_one)
+            return -y, x > 0.0, x, y, kchoice
+        return -_lti_long(a.num, a.den, i, m, x, xh, yh), x > 0.0, x1, y1, kchoice
+    if ekind == EnvKind.UNILATERAL:
+        tau_h, contact = unilateral(x, side, prm[P_K, i], prm[P_BW, i], om_hat)
+        return tau_h, contact, x1, y1, kchoice
+    tau_h, contact, kchoice = active_spring(x, side, prm[P_K1, i], prm[P_K2, i], om_hat, kchoice)
+    return tau_h, contact, x1, y1, kchoice
+
+
+@njit(inline="always", **_JIT)
+def _operator_at(a, opkind, k, th, om, kh, bh, U):
+    """Operator torque tau_z(kT) and its potential U (kept from the last sample unless an impedance)."""
+    if opkind == OperatorKind.IMPEDANCE:
+        dd = a.opA[k, 0] - th
+        return (kh * a.opA[k, 0] + bh * a.opS[k, 0]) - kh * th - bh * om, 0.5 * kh * (dd * dd)
+    if opkind == OperatorKind.TORQUE:
+        return a.opA[k, 0], U
+    return 0.0, U
+
+
+@njit(inline="always", **_JIT)
+def _whole_sample(a, u, th, om, tm, tc, fr, Ff, kh, lagged, lag_any, fric):
+    """The fast path: one sample in one exact step if nothing happens inside it.
+
+    Returns ``(done, accrue, theta, omega, tau_m, F, q0, q1, |dtheta|)``;
+    ``done`` False: integrate sub-step by sub-step; ``accrue`` False: stuck,
+    nothing moved or accrued.
+    """
+    N = a.Rom.shape[1]
+    fr_on = Ff > 0.0
+    at_rest = fr_on and om == 0.0
+    tnet = tm - kh * th
+    if at_rest and abs(tnet) <= Ff:
+        # not lagged: constant net torque, stays stuck
+        return not lagged, False, th, (0.0 if not lagged else om), tm, fr, 0.0, 0.0, 0.0
+    s = sgn(tnet) if at_rest else sgn(om)
+    if not fr_on:
+        s = 0.0
+    fr = -s * Ff
+    absd = 0.0
+    if fr_on:
+        thp = th
+        for j in range(N):
+            oj = _row(a.Rom, u, j, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+            if not (s * oj > 0.0):
+                return False, False, th, om, tm, fr, 0.0, 0.0, 0.0
+            tj = _row(a.Rth, u, j, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+            absd += abs(tj - thp)
+            thp = tj
+    q0 = _qf(a.QWT, u, 0, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+    q1 = _qf(a.QWT, u, 1, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+    n_th = _row(a.PHT, u, 0, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+    n_om = _row(a.PHT, u, 1, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+    if lag_any:
+        tm = a.PHT[u, 2, 2] * tm + a.PHT[u, 2, 3] * tc
+    if not fr_on:
+        absd = abs(n_th - th)
+    return True, True, n_th, n_om, tm, fr, q0, q1, absd
+
+
+@njit(inline="always", **_JIT)
+def _substep(a, u, th, om, tm, tc, f, f1, kh, Ff, h, lag_any, op, fric, zc, v, tmp):
+    """One sub-step (port of :func:`stabkit.simulation.engine_numpy._substep`): sliding, stuck or crossing.
+
+    Returns ``(theta, omega, tau_m, F, q0, q1, q2, |dtheta|)``.
+    """
+    fr_on = Ff > 0.0
+    at_rest = fr_on and om == 0.0
+    tnet = tm + f - kh * th
+    stuck = at_rest and abs(tnet) <= Ff
+    s = sgn(tnet) if at_rest else sgn(om)
+    if stuck or not fr_on:
+        s = 0.0
+    fr = -s * Ff
+    if stuck:
+        if lag_any:
+            tm = a.PH[u, 3, 2] * tm + a.PH[u, 3, 3] * tc  # row 3: tau_m row of expm(M_stuck h)
+        return th, 0.0, tm, fr, 0.0, 0.0, 0.0, 0.0
+    n_th = _row(a.PH, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
+    n_om = _row(a.PH, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
+    if fr_on and s * n_om < 0.0:
+        # velocity zero crossing inside the sub-step (Karnopp)
+        cfg = a.cfg
+        na = cfg[C_NA]
+        zc[0] = th
+        zc[1] = om
+        zc[2] = tm
+        for r in range(3, na):
+            a_ = a.act[r]
+            zc[r] = tc if a_ == 3 else (f if a_ == 4 else (f1 if a_ == 5 else fr))
+        q0, q1, q2, absd = _resolve_crossing(zc, u, a.M, a.Ms, kh, Ff, s, h, na, cfg[C_IF], cfg[C_IFR],
+                                             a.GLS, a.GLW2, v, tmp)
+        return zc[0], zc[1], zc[2], fr, q0, q1, q2, absd
+    q0 = _qf(a.QW, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
+    q1 = _qf(a.QW, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
+    q2 = _qf(a.QW, u, 2, th, om, tm, tc, f, f1, fr, lag_any, op, fric) if op else 0.0
+    if lag_any:
+        tm = a.PH[u, 2, 2] * tm + a.PH[u, 2, 3] * tc
+    return n_th, n_om, tm, fr, q0, q1, q2, abs(n_th - th)
+
+
+@njit(inline="always", **_JIT)
+def _integrate(a, i, u, k, th, om, tm, tc, f, f1, fr, Fb, Ff, W_op, W_m, D_b, D_v, D_c, zc, v, tmp):
+    """The state and the ledger over one sample: the fast path, else ``substeps`` sub-steps.
+
+    Returns ``(theta, omega, tau_m, f, f1, F, W_operator, W_motor, D_brake, D_viscous, D_coulomb)``.
+    """
+    cfg, prm = a.cfg, a.prm
+    N, opkind = cfg[C_N], cfg[C_OPKIND]
+    lag_any, op, fric = cfg[C_ITC] >= 0, cfg[C_IF] >= 0, cfg[C_IFR] >= 0
+    b_, Fc, visc, kh, bh = prm[P_B, i], prm[P_FC, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i]
+    if cfg[C_FAST] != 0:
+        done, accrue, th, om, tm, fr, q0, q1, absd = _whole_sample(a, u, th, om, tm, tc, fr, Ff, kh,
+                                                                   prm[P_AM, i] > 0.0, lag_any, fric)
+        if accrue:
+            W_m += q1
+            D_v += b_ * q0
+            D_b += visc * q0 + Fb * absd
+            D_c += Fc * absd
+            W_op += -bh * q0
+        if done:
+            return th, om, tm, f, f1, fr, W_op, W_m, D_b, D_v, D_c
+    h = a.fcfg[F_H]
+    for jj in range(N):
+        if op:
+            if opkind == OperatorKind.IMPEDANCE:
+                f = kh * a.opA[k, jj] + bh * a.opS[k, jj]
+                f1 = kh * a.opS[k, jj]
+            else:
+                f = a.opA[k, jj]
+                f1 = a.opS[k, jj]
+        th_a = th
+        th, om, tm, fr, q0, q1, q2, absd = _substep(a, u, th, om, tm, tc, f, f1, kh, Ff, h, lag_any, op, fric,
+                                                    zc, v, tmp)
+        W_m += q1
+        D_v += b_ * q0
+        D_b += visc * q0 + Fb * absd
+        D_c += Fc * absd
+        W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
+    return th, om, tm, f, f1, fr, W_op, W_m, D_b, D_v, D_c
+
+
 @njit(**_JIT)
-def _member(i, cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num, den,
-            opA, opS, GLS, GLW2, summ, fled, rec, ev_t, ev_c, ev_n):
-    code = cfg[C_CODE]
-    ekind = cfg[C_EKIND]
-    side = float(cfg[C_SIDE])
-    n_steps = cfg[C_NSTEPS]
-    N = cfg[C_N]
-    d = cfg[C_DELAY]
-    qmode = cfg[C_QMODE]
-    opkind = cfg[C_OPKIND]
-    keep = cfg[C_KEEP] != 0
-    rec_every = cfg[C_RECEVERY]
-    events = cfg[C_EVENTS] != 0
-    maxev = cfg[C_MAXEV]
-    tail_start = cfg[C_TAIL]
-    fast = cfg[C_FAST] != 0
-    na = cfg[C_NA]
-    i_f = cfg[C_IF]
-    i_fr = cfg[C_IFR]
-    has_brake = cfg[C_BRAKE] != 0
-    m = cfg[C_NLTI]
-    lag_any = cfg[C_ITC] >= 0
-    op = i_f >= 0
-    fric = i_fr >= 0
-    T = fcfg[F_T]
-    h = fcfg[F_H]
-    q = fcfg[F_Q]
-    a_f = fcfg[F_AF]
-    th_lim = fcfg[F_THLIM]
-    om_lim = fcfg[F_OMLIM]
-
-    u = inv[i]
-    b_ = prm[P_B, i]
-    Fc = prm[P_FC, i]
-    tmax = prm[P_TMAX, i]
-    btmax = prm[P_BTMAX, i]
-    resid_b = prm[P_RES, i]
-    visc = prm[P_VISC, i]
-    bh = prm[P_BH, i]
-    kh = prm[P_KH, i]
-    Kw = prm[P_K, i]
-    Bw = prm[P_BW, i]
-    thw = prm[P_THW, i]
-    k1 = prm[P_K1, i]
-    k2 = prm[P_K2, i]
-    Bbr = prm[P_BBR, i]
-    tsat = prm[P_TSAT, i]
-    klim = prm[P_KLIM, i]
-    beff = prm[P_BEFF, i]
-    Jt = prm[P_JT, i]
-    a_m = prm[P_AM, i]
-    lagged = a_m > 0.0
-    hJt = 0.5 * Jt
-
-    # state (full layout names; components absent from the run stay 0)
-    th = prm[P_TH0, i]
-    om = prm[P_OM0, i]
-    tm = 0.0
-    tc = 0.0
-    f = 0.0
-    f1 = 0.0
-    fr = 0.0
-    zc = np.zeros(8)  # reduced state for the Taylor (stick-slip) path
-    v = np.zeros((N_TAYLOR + 1, 8))
-    tmp = np.zeros(8)
-
-    noquant = qmode == 0
-    if noquant:
-        thq_prev = th
-    elif qmode == 1:
-        thq_prev = q * np.floor(th / q + 0.5)
-    else:
-        thq_prev = q * np.floor(th / q)
-    om_hat = 0.0
-
-    # environment state: scalars for first-order H (spring-damper), arrays otherwise
-    mh = max(m - 1, 1)
-    xh = np.zeros(max(m, 1))
-    yh = np.zeros(mh)
-    x1 = 0.0
-    y1 = 0.0
-    n0 = n1 = d0 = d1 = 0.0
+def _member(i, a, o):
+    """Member i's whole run: the shared sample phases of kernel_step, then :func:`_integrate`."""
+    cfg, fcfg, prm = a.cfg, a.fcfg, a.prm
+    code, ekind, side, n_steps, d = cfg[C_CODE], cfg[C_EKIND], float(cfg[C_SIDE]), cfg[C_NSTEPS], cfg[C_DELAY]
+    keep, rec_every, events, maxev = cfg[C_KEEP] != 0, cfg[C_RECEVERY], cfg[C_EVENTS] != 0, cfg[C_MAXEV]
+    tail_start, has_brake, opkind, m = cfg[C_TAIL], cfg[C_BRAKE] != 0, cfg[C_OPKIND], cfg[C_NLTI]
+    T, q, a_f, th_lim, om_lim = fcfg[F_T], fcfg[F_Q], fcfg[F_AF], fcfg[F_THLIM], fcfg[F_OMLIM]
+    noquant, rnd = cfg[C_QMODE] == 0, cfg[C_QMODE] == 1
+    qinv = 1.0 / q if q > 0.0 else 0.0
+    u, tmax, btmax, Fc, thw = a.inv[i], prm[P_TMAX, i], prm[P_BTMAX, i], prm[P_FC, i], prm[P_THW, i]
+    lagged = prm[P_AM, i] > 0.0
+    hJt = 0.5 * prm[P_JT, i]
+    th, om = prm[P_TH0, i], prm[P_OM0, i]
+    tm = tc = f = f1 = fr = 0.0  # state (full layout names; components absent from the run stay 0)
+    zc, v, tmp = np.zeros(8), np.zeros((N_TAYLOR + 1, 8)), np.zeros(8)  # the Taylor (stick-slip) path
+    thq_prev = first_reading(th, noquant, rnd, q)
+    xh, yh = np.zeros(max(m, 1)), np.zeros(max(m - 1, 1))
+    x1 = y1 = om_hat = E = tsb = tprev = W_op = W_m = D_b = D_v = D_c = U = 0.0
     den_one = False
-    if ekind == ENV_LTI:
-        x0 = thq_prev - thw
-        for j in range(m):
-            xh[j] = x0
-        ds = 0.0
-        ns = 0.0
-        for j in range(m):
-            ds += den[i, j]
-            ns += num[i, j]
-        dc = ns / ds if abs(ds) > 1e-300 else 0.0
-        for j in range(mh):
-            yh[j] = dc * x0
-        x1 = x0
-        y1 = dc * x0
-        n0 = num[i, 0]
-        d0 = den[i, 0]
-        if m > 1:
-            n1 = num[i, 1]
-            d1 = den[i, 1]
-        den_one = d0 == 1.0
-    kchoice = k1
-
-    E = 0.0
-    tsb = 0.0
-    tprev = 0.0
-    buf_um = np.zeros(d + 1)
-    buf_ub = np.zeros(d + 1)
-    slot = 0  # k mod (d + 1)
-
-    W_op = 0.0
-    W_m = 0.0
-    D_b = 0.0
-    D_v = 0.0
-    D_c = 0.0
+    if ekind == EnvKind.LTI:
+        if m <= 2:
+            x1, y1, den_one = lti_start(thq_prev - thw, a.num[i, 0], a.num[i, 1] if m > 1 else 0.0,
+                                        a.den[i, 0], a.den[i, 1] if m > 1 else 0.0, m)
+        else:
+            _lti_long_start(a.num, a.den, i, m, thq_prev - thw, xh, yh)
+    kchoice = prm[P_K1, i]
+    buf_um, buf_ub, pf = np.zeros(d + 1), np.zeros(d + 1), np.zeros(N_PF)
+    slot = rcount = 0
     KE0 = hJt * (om * om)
     KE = KE0
-    U = 0.0
-
     alive = True
-    div_at = np.inf
-    why = WHY_NONE
-    xpre = 0.0  # max |theta - theta_w| up to the tail's first sample (the runaway test of simulate._result)
-    wm_t = 0.0  # W_motor and W_operator at the tail's first sample
-    wo_t = 0.0
-    min_W = 0.0
-    min_Em = 0.0
-    min_E = 0.0
-    max_pen = 0.0
-    tail_lo = np.inf
-    tail_hi = -np.inf
-    led_err = 0.0
-    last_sign = 0.0
-    pf_contact = False
-    pf_msat = False
-    pf_brake = False
-    pf_E = False
-    pf_P = False
-    rcount = 0  # k mod rec_every
+    div_at = tlo = np.inf
+    thi = -np.inf
+    why = Why.NONE.value
+    xpre = wm_t = wo_t = min_W = min_Em = min_E = max_pen = lerr = 0.0
     tsat_lo = tmax * (1 - 1e-12)
-
-    qinv = 1.0 / q if q > 0.0 else 0.0
-    rnd = qmode == 1
-    last_dth = 0.0
-    last_omr = 0.0
     for k in range(n_steps + 1):
-        tk = k * T
-        if noquant:
-            thq = th
-        else:
-            thq = _quantize(th, q, qinv, rnd)
-        dth = thq - thq_prev
-        if k > 0:
-            # dth / T, cached: with an encoder dth takes few distinct values
-            if dth != last_dth:
-                last_dth = dth
-                last_omr = dth / T
-            om_hat = a_f * om_hat + (1.0 - a_f) * last_omr
-        else:
-            om_hat = 0.0
-            dth = 0.0
+        thq, dth, om_hat = sense(k, th, thq_prev, om_hat, noquant, q, qinv, rnd, a_f, T)
         thq_prev = thq
-        # ---- environment ----
-        if ekind == ENV_NONE:
-            tau_h = 0.0
-            contact = False
-        elif ekind == ENV_LTI:
-            x = thq - thw
-            if m <= 2:
-                if m == 2:
-                    y = n0 * x + n1 * x1
-                    y = y - d1 * y1
-                else:
-                    y = n0 * x
-                if not den_one:
-                    y = y / d0
-                x1 = x
-                y1 = y
-            else:
-                for j in range(m - 1, 0, -1):
-                    xh[j] = xh[j - 1]
-                xh[0] = x
-                y = 0.0
-                for j in range(m):
-                    y += num[i, j] * xh[j]
-                s2 = 0.0
-                for j in range(m - 1):
-                    s2 += den[i, j + 1] * yh[j]
-                y = (y - s2) / d0
-                for j in range(mh - 1, 0, -1):
-                    yh[j] = yh[j - 1]
-                yh[0] = y
-            tau_h = -y
-            contact = x > 0.0
-        else:
-            x = thq - thw
-            pen = side * x > 0.0
-            contact = pen
-            if ekind == ENV_UNI:
-                tau_h = -Kw * x - Bw * om_hat if pen else 0.0
-            else:  # active spring
-                sv = side * om_hat
-                if sv > 0.0:
-                    kchoice = k1
-                elif sv < 0.0:
-                    kchoice = k2
-                if not pen:
-                    kchoice = k1
-                tau_h = -kchoice * x if pen else 0.0
-        # ---- controller ----
-        um, ub, S, alpha, E, tsb, tprev = control(code, tau_h, om_hat, dth, T, E, tsb, tprev, tsat,
-                                                  klim, Bbr, beff, tmax, btmax, keep)
+        tau_h, contact, x1, y1, kchoice = _environment(a, i, ekind, m, side, thq - thw, om_hat, x1, y1, den_one,
+                                                       kchoice, xh, yh)
+        um, ub, S, alpha, E, tsb, tprev = control(code, tau_h, om_hat, dth, T, E, tsb, tprev, prm[P_TSAT, i],
+                                                  prm[P_KLIM, i], prm[P_BBR, i], prm[P_BEFF, i], tmax, btmax, keep)
         P = -tau_h * om_hat
-        if d == 0:
-            um_a = um
-            ub_a = ub
-        else:
-            buf_um[slot] = um
-            buf_ub[slot] = ub
-            slot = slot + 1 if slot < d else 0  # (k + 1) mod (d + 1) == (k - d) mod (d + 1)
-            um_a = buf_um[slot]
-            ub_a = buf_ub[slot]
-        tcmd = _clip(um_a, -tmax, tmax)
-        tc = tcmd
+        um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
+        tc, Fb = actuators(um_a, ub_a, tmax, has_brake, btmax, prm[P_RES, i])
         if not lagged:
-            tm = tcmd
-        if has_brake:
-            Fb = max(min(ub_a, btmax), resid_b)
-        else:
-            Fb = 0.0
-        Ff = Fb + Fc
-        # ---- operator ----
-        if opkind == OP_IMP:
-            dd = opA[k, 0] - th
-            U = 0.5 * kh * (dd * dd)
-            tau_z = (kh * opA[k, 0] + bh * opS[k, 0]) - kh * th - bh * om
-        elif opkind == OP_TORQUE:
-            tau_z = opA[k, 0]
-        else:
-            tau_z = 0.0
-        # ---- bookkeeping at kT ----
-        res = KE - KE0 - (W_op + W_m - D_b - D_v - D_c)
-        if not abs(res) <= led_err:  # a NaN residual stays visible (max() would drop it)
-            led_err = abs(res)
-        min_W = min(min_W, W_op)
-        min_Em = min(min_Em, -W_m)
-        min_E = min(min_E, E)
-        if ekind != ENV_NONE:
-            max_pen = max(max_pen, side * (th - thw))
-        if k >= tail_start:
-            tail_lo = min(tail_lo, th)
-            tail_hi = max(tail_hi, th)
-        if k <= tail_start:
-            xpre = max(xpre, abs(th - thw))
-            if k == tail_start:
-                wm_t = W_m
-                wo_t = W_op
+            tm = tc
+        tau_z, U = _operator_at(a, opkind, k, th, om, prm[P_KH, i], prm[P_BH, i], U)
+        res = ledger_residual(KE, KE0, W_op, W_m, D_b, D_v, D_c)
+        lerr, min_W, min_Em, min_E, max_pen, tlo, thi, xpre, wm_t, wo_t = bookkeep(
+            k, tail_start, th, thw, side, ekind != EnvKind.NONE, res, E, W_op, W_m, lerr, min_W, min_Em, min_E,
+            max_pen, tlo, thi, xpre, wm_t, wo_t)
         if events:
-            first = k == 0
-            msat = (abs(um) >= tsat_lo) and (tmax > 0.0) and (um != 0.0)
-            brk = ub > 1e-12
-            eneg = E < 0.0
-            pneg = P < 0.0
-            if alive:
-                if (first and contact) or (not first and contact != pf_contact):
-                    _event(ev_t, ev_c, ev_n, i, tk, 0 if contact else 1, maxev)
-                if (first and msat) or (not first and msat != pf_msat):
-                    _event(ev_t, ev_c, ev_n, i, tk, 2 if msat else 3, maxev)
-                if (first and brk) or (not first and brk != pf_brake):
-                    _event(ev_t, ev_c, ev_n, i, tk, 4 if brk else 5, maxev)
-                if (first and eneg) or (not first and eneg != pf_E):
-                    _event(ev_t, ev_c, ev_n, i, tk, 6 if eneg else 7, maxev)
-                if (first and pneg) or (not first and pneg != pf_P):
-                    _event(ev_t, ev_c, ev_n, i, tk, 8 if pneg else 9, maxev)
-            pf_contact = contact
-            pf_msat = msat
-            pf_brake = brk
-            pf_E = eneg
-            pf_P = pneg
-            sg = _sgn(om_hat)
-            if sg != 0.0:
-                if last_sign != 0.0 and sg != last_sign and alive:
-                    _event(ev_t, ev_c, ev_n, i, tk, 10, maxev)
-                last_sign = sg
-        if keep:
-            if rcount == 0:
-                r = k // rec_every
-                rec[0, i, r] = th
-                rec[1, i, r] = om
-                rec[2, i, r] = thq
-                rec[3, i, r] = om_hat
-                rec[4, i, r] = tau_h
-                rec[5, i, r] = tm
-                rec[6, i, r] = Fb
-                rec[7, i, r] = tau_z
-                rec[8, i, r] = S
-                rec[9, i, r] = alpha
-                rec[10, i, r] = E
-                rec[11, i, r] = P
-                rec[12, i, r] = W_op
-                rec[13, i, r] = W_m
-                rec[14, i, r] = D_b
-                rec[15, i, r] = D_v
-                rec[16, i, r] = D_c
-                rec[17, i, r] = KE
-                rec[18, i, r] = U
-            rcount = rcount + 1 if rcount < rec_every - 1 else 0
+            log_events(o.ev_t, o.ev_c, o.ev_n, i, k, k * T, alive, maxev, pf, contact, um, tsat_lo, tmax, ub, E,
+                       P, om_hat)
+        if keep and rcount == 0:
+            record(o.rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm, Fb, tau_z, S, alpha, E, P, W_op, W_m,
+                   D_b, D_v, D_c, KE, U)
+        rcount = rcount + 1 if rcount < rec_every - 1 else 0
         if k == n_steps:
             break
         if not alive:
             continue  # frozen: the numpy engine integrates and restores; same state
-        # ---- integrate one sample ----
-        o_th, o_om, o_tm, o_tc = th, om, tm, tc
-        o_led = (W_op, W_m, D_b, D_v, D_c, KE)
-        done = False
-        if fast:
-            # whole-sample propagator when nothing happens inside the sample (no operator)
-            fr_on = Ff > 0.0
-            at_rest = fr_on and om == 0.0
-            tnet = tm - kh * th
-            if at_rest and abs(tnet) <= Ff:
-                if not lagged:  # constant net torque: stays stuck, nothing moves or accrues
-                    om = 0.0
-                    done = True
-            else:
-                s = _sgn(tnet) if at_rest else _sgn(om)
-                if not fr_on:
-                    s = 0.0
-                fr = -s * Ff
-                ok = True
-                absd = 0.0
-                if fr_on:
-                    thp = th
-                    for j in range(N):
-                        oj = _row(Rom, u, j, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                        if not (s * oj > 0.0):
-                            ok = False
-                            break
-                        tj = _row(Rth, u, j, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                        absd += abs(tj - thp)
-                        thp = tj
-                if ok:
-                    q0 = _qf(QWT, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                    q1 = _qf(QWT, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                    n_th = _row(PHT, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                    n_om = _row(PHT, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                    if lag_any:
-                        tm = PHT[u, 2, 2] * tm + PHT[u, 2, 3] * tc
-                    if not fr_on:
-                        absd = abs(n_th - th)
-                    th = n_th
-                    om = n_om
-                    W_m += q1
-                    D_v += b_ * q0
-                    D_b += visc * q0 + Fb * absd
-                    D_c += Fc * absd
-                    W_op += -bh * q0
-                    done = True
-        if not done:
-            for jj in range(N):
-                if op:
-                    if opkind == OP_IMP:
-                        f = kh * opA[k, jj] + bh * opS[k, jj]
-                        f1 = kh * opS[k, jj]
-                    else:
-                        f = opA[k, jj]
-                        f1 = opS[k, jj]
-                th_a = th
-                # ---- one sub-step (port of simulate._substep) ----
-                fr_on = Ff > 0.0
-                at_rest = fr_on and om == 0.0
-                tnet = tm + f - kh * th
-                stuck = at_rest and abs(tnet) <= Ff
-                s = _sgn(tnet) if at_rest else _sgn(om)
-                if stuck or not fr_on:
-                    s = 0.0
-                fr = -s * Ff
-                absd = 0.0
-                q0 = q1 = q2 = 0.0
-                if stuck:
-                    om = 0.0
-                    if lag_any:
-                        tm = PH[u, 3, 2] * tm + PH[u, 3, 3] * tc  # row 3: tau_m row of expm(M_stuck h)
-                else:
-                    n_th = _row(PH, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                    n_om = _row(PH, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                    if fr_on and s * n_om < 0.0:
-                        # velocity zero crossing inside the sub-step (Karnopp)
-                        zc[0] = th
-                        zc[1] = om
-                        zc[2] = tm
-                        for r in range(3, na):
-                            a_ = act[r]
-                            zc[r] = tc if a_ == 3 else (f if a_ == 4 else (f1 if a_ == 5 else fr))
-                        q0, q1, q2, absd = _resolve_crossing(zc, u, M, Ms, kh, Ff, s, h, na, i_f, i_fr,
-                                                             GLS, GLW2, v, tmp)
-                        th = zc[0]
-                        om = zc[1]
-                        tm = zc[2]
-                    else:
-                        q0 = _qf(QW, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                        q1 = _qf(QW, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                        if op:
-                            q2 = _qf(QW, u, 2, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-                        if lag_any:
-                            tm = PH[u, 2, 2] * tm + PH[u, 2, 3] * tc
-                        absd = abs(n_th - th)
-                        th = n_th
-                        om = n_om
-                W_m += q1
-                D_v += b_ * q0
-                D_b += visc * q0 + Fb * absd
-                D_c += Fc * absd
-                W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
+        o_state = (th, om, tm, tc, W_op, W_m, D_b, D_v, D_c, KE)
+        th, om, tm, f, f1, fr, W_op, W_m, D_b, D_v, D_c = _integrate(
+            a, i, u, k, th, om, tm, tc, f, f1, fr, Fb, Fb + Fc, W_op, W_m, D_b, D_v, D_c, zc, v, tmp)
         KE = hJt * (om * om)
-        env_bad = not abs(tau_h) < np.inf  # the environment's own state overflowed (e.g. an unstable H)
-        bad = not (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm)
-                   and np.isfinite(W_op + W_m + D_b + D_v + D_c))
-        if env_bad:
-            why = WHY_ENV
-        elif bad:
-            why = WHY_NONFINITE
-        elif abs(th) > th_lim or abs(om) > om_lim:
-            why = WHY_LIMIT
-        if why != WHY_NONE:
+        finite = (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm)
+                  and np.isfinite(W_op + W_m + D_b + D_v + D_c))
+        why = why_diverged(abs(tau_h) < np.inf, finite, not (abs(th) > th_lim or abs(om) > om_lim))
+        if why != Why.NONE:
             div_at = (k + 1) * T
             alive = False
             if events:
-                _event(ev_t, ev_c, ev_n, i, (k + 1) * T, 11, maxev)
-            th, om, tm, tc = o_th, o_om, o_tm, o_tc
-            W_op, W_m, D_b, D_v, D_c, KE = o_led
-
-    summ[S_ALIVE, i] = 1.0 if alive else 0.0
-    summ[S_DIVAT, i] = div_at
-    summ[S_MINW, i] = min_W
-    summ[S_MINEM, i] = min_Em
-    summ[S_MINE, i] = min_E
-    summ[S_MAXPEN, i] = max_pen
-    summ[S_TLO, i] = tail_lo
-    summ[S_THI, i] = tail_hi
-    summ[S_LEDERR, i] = led_err
-    summ[S_KE0, i] = KE0
-    summ[S_WHY, i] = why
-    summ[S_XPRE, i] = xpre
-    summ[S_WMT, i] = wm_t
-    summ[S_WOT, i] = wo_t
-    fled[L_WOP, i] = W_op
-    fled[L_WM, i] = W_m
-    fled[L_DB, i] = D_b
-    fled[L_DV, i] = D_v
-    fled[L_DC, i] = D_c
-    fled[L_KE, i] = KE
-    fled[L_U, i] = U
+                event(o.ev_t, o.ev_c, o.ev_n, i, (k + 1) * T, EventKind.DIVERGED, maxev)
+            th, om, tm, tc, W_op, W_m, D_b, D_v, D_c, KE = o_state
+    store(o.summ, o.fled, i, alive, div_at, min_W, min_Em, min_E, max_pen, tlo, thi, lerr, KE0, why, xpre, wm_t,
+          wo_t, W_op, W_m, D_b, D_v, D_c, KE, U)
 
 
 @njit(parallel=True, **_JIT)
-def _kernel(cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num, den, opA, opS,
-            GLS, GLW2, summ, fled, rec, ev_t, ev_c, ev_n):
-    nb = prm.shape[1]
-    for i in prange(nb):
-        _member(i, cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num, den,
-                opA, opS, GLS, GLW2, summ, fled, rec, ev_t, ev_c, ev_n)
+def _kernel(a, o):
+    for i in prange(a.prm.shape[1]):
+        _member(i, a, o)
 
 
-def run_kernel(cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num, den, opA, opS,
-               GLS, GLW2, n_rec):
+def run_kernel(a: KernelArgs, n_rec: int) -> KernelOut:
     """Allocate the outputs and run the JIT kernel over all members.
 
-    All array arguments must be C-contiguous float64 (``cfg``, ``inv``:
-    int64) so that one compiled (and cached) signature serves every run.
+    Parameters
+    ----------
+    a : KernelArgs
+        All arrays C-contiguous float64 (``cfg``, ``inv``, ``act``: int64), so
+        that one compiled (and cached) signature serves every run.
+    n_rec : int
+        Recorded samples per member.
 
     Returns
     -------
-    summ : (N_SUMM, nb) ; fled : (7, nb) ; rec : (19, nb, n_rec) or empty ;
-    ev_t, ev_c, ev_n : event arrays (times, codes into EVENT_NAMES, counts).
+    KernelOut
+        summ (N_SUMM, nb), fled (7, nb), rec (19, nb, n_rec) or empty, ev_t,
+        ev_c, ev_n: event times, codes (EventKind), counts.
     """
-    nb = prm.shape[1]
-    keep = cfg[C_KEEP] != 0
-    maxev = int(cfg[C_MAXEV]) if cfg[C_EVENTS] else 0
-    summ = np.empty((N_SUMM, nb))
-    fled = np.empty((7, nb))
-    rec = np.empty((19, nb, n_rec)) if keep else np.empty((19, 0, 0))
-    ev_t = np.empty((nb if maxev else 0, maxev))
-    ev_c = np.empty((nb if maxev else 0, maxev), dtype=np.int8)
-    ev_n = np.zeros(nb if maxev else 0, dtype=np.int64)
-    if maxev == 0:
-        ev_n = np.zeros(0, dtype=np.int64)
-    _kernel(cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num, den, opA, opS,
-            GLS, GLW2, summ, fled, rec, ev_t, ev_c, ev_n)
-    return summ, fled, rec, ev_t, ev_c, ev_n
+    cfg = a.cfg
+    o = KernelOut(*outputs(a.prm.shape[1], n_rec, cfg[C_KEEP] != 0, int(cfg[C_MAXEV]) if cfg[C_EVENTS] else 0))
+    _kernel(a, o)
+    return o
 
 
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2),
@@ -875,3 +570,4 @@ def pack_quadratic(W):
     for j, (r, c) in enumerate(_PAIRS):
         out[..., j] = W[..., r, c] if r == c else W[..., r, c] + W[..., c, r]
     return np.ascontiguousarray(out)
+
