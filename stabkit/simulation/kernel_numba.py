@@ -291,46 +291,43 @@ def _lti_long_start(num, den, i, m, x0, xh, yh):
 
 
 @njit(inline="always", **_JIT)
-def _environment(a, i, ekind, m, side, x, om_hat, x1, y1, den_one, kchoice, xh, yh):
-    """Reference torque of any kernel environment: ``(tau_h, contact, x(k-1), y(k-1), kchoice)``."""
-    prm = a.prm
+def _environment(ekind, m, side, x, om_hat, x1, y1, n0, n1, d0, d1, den_one, Kw, Bw, k1, k2, kchoice):
+    """Reference torque of an environment other than an LTI one of order > 2 (:func:`_lti_long`).
+
+    Returns ``(tau_h, contact, x(k-1), y(k-1), kchoice)``.
+    """
     if ekind == EnvKind.NONE:
         return 0.0, False, x1, y1, kchoice
     if ekind == EnvKind.LTI:
-        if m <= 2:
-            n0 = a.num[i, 0]
-            n1 = a.num[i, 1] if m > 1 else 0.0
-            d1 = a.den[i, 1] if m > 1 else 0.0
-            y = lti_short(x, x1, y1, n0, n1, a.den[i, 0], d1, m, den_one)
-            return -y, x > 0.0, x, y, kchoice
-        return -_lti_long(a.num, a.den, i, m, x, xh, yh), x > 0.0, x1, y1, kchoice
+        y = lti_short(x, x1, y1, n0, n1, d0, d1, m, den_one)
+        return -y, x > 0.0, x, y, kchoice
     if ekind == EnvKind.UNILATERAL:
-        tau_h, contact = unilateral(x, side, prm[P_K, i], prm[P_BW, i], om_hat)
+        tau_h, contact = unilateral(x, side, Kw, Bw, om_hat)
         return tau_h, contact, x1, y1, kchoice
-    tau_h, contact, kchoice = active_spring(x, side, prm[P_K1, i], prm[P_K2, i], om_hat, kchoice)
+    tau_h, contact, kchoice = active_spring(x, side, k1, k2, om_hat, kchoice)
     return tau_h, contact, x1, y1, kchoice
 
 
 @njit(inline="always", **_JIT)
-def _operator_at(a, opkind, k, th, om, kh, bh, U):
+def _operator_at(opA, opS, opkind, k, th, om, kh, bh, U):
     """Operator torque tau_z(kT) and its potential U (kept from the last sample unless an impedance)."""
     if opkind == OperatorKind.IMPEDANCE:
-        dd = a.opA[k, 0] - th
-        return (kh * a.opA[k, 0] + bh * a.opS[k, 0]) - kh * th - bh * om, 0.5 * kh * (dd * dd)
+        dd = opA[k, 0] - th
+        return (kh * opA[k, 0] + bh * opS[k, 0]) - kh * th - bh * om, 0.5 * kh * (dd * dd)
     if opkind == OperatorKind.TORQUE:
-        return a.opA[k, 0], U
+        return opA[k, 0], U
     return 0.0, U
 
 
 @njit(inline="always", **_JIT)
-def _whole_sample(a, u, th, om, tm, tc, fr, Ff, kh, lagged, lag_any, fric):
+def _whole_sample(PHT, QWT, Rth, Rom, u, th, om, tm, tc, fr, Ff, kh, lagged, lag_any, fric):
     """The fast path: one sample in one exact step if nothing happens inside it.
 
     Returns ``(done, accrue, theta, omega, tau_m, F, q0, q1, |dtheta|)``;
     ``done`` False: integrate sub-step by sub-step; ``accrue`` False: stuck,
     nothing moved or accrued.
     """
-    N = a.Rom.shape[1]
+    N = Rom.shape[1]
     fr_on = Ff > 0.0
     at_rest = fr_on and om == 0.0
     tnet = tm - kh * th
@@ -345,28 +342,29 @@ def _whole_sample(a, u, th, om, tm, tc, fr, Ff, kh, lagged, lag_any, fric):
     if fr_on:
         thp = th
         for j in range(N):
-            oj = _row(a.Rom, u, j, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+            oj = _row(Rom, u, j, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
             if not (s * oj > 0.0):
                 return False, False, th, om, tm, fr, 0.0, 0.0, 0.0
-            tj = _row(a.Rth, u, j, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+            tj = _row(Rth, u, j, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
             absd += abs(tj - thp)
             thp = tj
-    q0 = _qf(a.QWT, u, 0, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
-    q1 = _qf(a.QWT, u, 1, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
-    n_th = _row(a.PHT, u, 0, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
-    n_om = _row(a.PHT, u, 1, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+    q0 = _qf(QWT, u, 0, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+    q1 = _qf(QWT, u, 1, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+    n_th = _row(PHT, u, 0, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
+    n_om = _row(PHT, u, 1, th, om, tm, tc, 0.0, 0.0, fr, lag_any, False, fric)
     if lag_any:
-        tm = a.PHT[u, 2, 2] * tm + a.PHT[u, 2, 3] * tc
+        tm = PHT[u, 2, 2] * tm + PHT[u, 2, 3] * tc
     if not fr_on:
         absd = abs(n_th - th)
     return True, True, n_th, n_om, tm, fr, q0, q1, absd
 
 
 @njit(inline="always", **_JIT)
-def _substep(a, u, th, om, tm, tc, f, f1, kh, Ff, h, lag_any, op, fric, zc, v, tmp):
-    """One sub-step (port of :func:`stabkit.simulation.engine_numpy._substep`): sliding, stuck or crossing.
+def _substep(PH, QW, u, th, om, tm, tc, f, f1, kh, Ff, lag_any, op, fric):
+    """One sub-step (port of :func:`stabkit.simulation.engine_numpy._substep`): sliding or stuck.
 
-    Returns ``(theta, omega, tau_m, F, q0, q1, q2, |dtheta|)``.
+    Returns ``(cross, theta, omega, tau_m, F, s, q0, q1, q2, |dtheta|)``; ``cross``: the velocity
+    crosses zero inside the sub-step, the state is unchanged and :func:`_crossing` takes over.
     """
     fr_on = Ff > 0.0
     at_rest = fr_on and om == 0.0
@@ -378,85 +376,69 @@ def _substep(a, u, th, om, tm, tc, f, f1, kh, Ff, h, lag_any, op, fric, zc, v, t
     fr = -s * Ff
     if stuck:
         if lag_any:
-            tm = a.PH[u, 3, 2] * tm + a.PH[u, 3, 3] * tc  # row 3: tau_m row of expm(M_stuck h)
-        return th, 0.0, tm, fr, 0.0, 0.0, 0.0, 0.0
-    n_th = _row(a.PH, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-    n_om = _row(a.PH, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
+            tm = PH[u, 3, 2] * tm + PH[u, 3, 3] * tc  # row 3: tau_m row of expm(M_stuck h)
+        return False, th, 0.0, tm, fr, s, 0.0, 0.0, 0.0, 0.0
+    n_th = _row(PH, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
+    n_om = _row(PH, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
     if fr_on and s * n_om < 0.0:
-        # velocity zero crossing inside the sub-step (Karnopp)
-        cfg = a.cfg
-        na = cfg[C_NA]
-        zc[0] = th
-        zc[1] = om
-        zc[2] = tm
-        for r in range(3, na):
-            a_ = a.act[r]
-            zc[r] = tc if a_ == 3 else (f if a_ == 4 else (f1 if a_ == 5 else fr))
-        q0, q1, q2, absd = _resolve_crossing(zc, u, a.M, a.Ms, kh, Ff, s, h, na, cfg[C_IF], cfg[C_IFR],
-                                             a.GLS, a.GLW2, v, tmp)
-        return zc[0], zc[1], zc[2], fr, q0, q1, q2, absd
-    q0 = _qf(a.QW, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-    q1 = _qf(a.QW, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
-    q2 = _qf(a.QW, u, 2, th, om, tm, tc, f, f1, fr, lag_any, op, fric) if op else 0.0
+        return True, th, om, tm, fr, s, 0.0, 0.0, 0.0, 0.0
+    q0 = _qf(QW, u, 0, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
+    q1 = _qf(QW, u, 1, th, om, tm, tc, f, f1, fr, lag_any, op, fric)
+    q2 = _qf(QW, u, 2, th, om, tm, tc, f, f1, fr, lag_any, op, fric) if op else 0.0
     if lag_any:
-        tm = a.PH[u, 2, 2] * tm + a.PH[u, 2, 3] * tc
-    return n_th, n_om, tm, fr, q0, q1, q2, abs(n_th - th)
+        tm = PH[u, 2, 2] * tm + PH[u, 2, 3] * tc
+    return False, n_th, n_om, tm, fr, s, q0, q1, q2, abs(n_th - th)
+
+
+@njit(**_JIT)
+def _crossing(M, Ms, act, GLS, GLW2, zc, v, tmp, u, th, om, tm, tc, f, f1, fr, kh, Ff, s, h, na, i_f, i_fr):
+    """A velocity zero crossing inside the sub-step (Karnopp): ``(theta, omega, tau_m, q0, q1, q2, |dtheta|)``.
+
+    Not inlined: it is rare, and its arrays would cost reference counting at every sub-step.
+    """
+    zc[0] = th
+    zc[1] = om
+    zc[2] = tm
+    for r in range(3, na):
+        a_ = act[r]
+        zc[r] = tc if a_ == 3 else (f if a_ == 4 else (f1 if a_ == 5 else fr))
+    q0, q1, q2, absd = _resolve_crossing(zc, u, M, Ms, kh, Ff, s, h, na, i_f, i_fr, GLS, GLW2, v, tmp)
+    return zc[0], zc[1], zc[2], q0, q1, q2, absd
 
 
 @njit(inline="always", **_JIT)
-def _integrate(a, i, u, k, th, om, tm, tc, f, f1, fr, Fb, Ff, W_op, W_m, D_b, D_v, D_c, zc, v, tmp):
-    """The state and the ledger over one sample: the fast path, else ``substeps`` sub-steps.
-
-    Returns ``(theta, omega, tau_m, f, f1, F, W_operator, W_motor, D_brake, D_viscous, D_coulomb)``.
-    """
-    cfg, prm = a.cfg, a.prm
-    N, opkind = cfg[C_N], cfg[C_OPKIND]
-    lag_any, op, fric = cfg[C_ITC] >= 0, cfg[C_IF] >= 0, cfg[C_IFR] >= 0
-    b_, Fc, visc, kh, bh = prm[P_B, i], prm[P_FC, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i]
-    if cfg[C_FAST] != 0:
-        done, accrue, th, om, tm, fr, q0, q1, absd = _whole_sample(a, u, th, om, tm, tc, fr, Ff, kh,
-                                                                   prm[P_AM, i] > 0.0, lag_any, fric)
-        if accrue:
-            W_m += q1
-            D_v += b_ * q0
-            D_b += visc * q0 + Fb * absd
-            D_c += Fc * absd
-            W_op += -bh * q0
-        if done:
-            return th, om, tm, f, f1, fr, W_op, W_m, D_b, D_v, D_c
-    h = a.fcfg[F_H]
-    for jj in range(N):
-        if op:
-            if opkind == OperatorKind.IMPEDANCE:
-                f = kh * a.opA[k, jj] + bh * a.opS[k, jj]
-                f1 = kh * a.opS[k, jj]
-            else:
-                f = a.opA[k, jj]
-                f1 = a.opS[k, jj]
-        th_a = th
-        th, om, tm, fr, q0, q1, q2, absd = _substep(a, u, th, om, tm, tc, f, f1, kh, Ff, h, lag_any, op, fric,
-                                                    zc, v, tmp)
-        W_m += q1
-        D_v += b_ * q0
-        D_b += visc * q0 + Fb * absd
-        D_c += Fc * absd
-        W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
-    return th, om, tm, f, f1, fr, W_op, W_m, D_b, D_v, D_c
+def _feed(opA, opS, opkind, k, jj, kh, bh):
+    """The operator's feed-forward (f, f1) over sub-step jj of sample k (first-order hold)."""
+    if opkind == OperatorKind.IMPEDANCE:
+        return kh * opA[k, jj] + bh * opS[k, jj], kh * opS[k, jj]
+    return opA[k, jj], opS[k, jj]
 
 
 @njit(**_JIT)
 def _member(i, a, o):
-    """Member i's whole run: the shared sample phases of kernel_step, then :func:`_integrate`."""
-    cfg, fcfg, prm = a.cfg, a.fcfg, a.prm
+    """Member i's whole run: the shared sample phases of kernel_step, then the integration of the sample.
+
+    The arrays are taken out of the records once, and the sub-step loop is
+    written here rather than in a helper: an array passed on inside a tuple
+    costs reference counting at every step (it made the kernel several times
+    slower), and numba inlines no call of 30 arguments or more.
+    """
+    cfg, fcfg, prm, inv, num, den, opA, opS = a.cfg, a.fcfg, a.prm, a.inv, a.num, a.den, a.opA, a.opS
+    PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, GLS, GLW2 = (a.PH, a.QW, a.PHT, a.QWT, a.Rth, a.Rom, a.M, a.Ms, a.act,
+                                                        a.GLS, a.GLW2)
+    summ, fled, rec, ev_t, ev_c, ev_n = o.summ, o.fled, o.rec, o.ev_t, o.ev_c, o.ev_n
     code, ekind, side, n_steps, d = cfg[C_CODE], cfg[C_EKIND], float(cfg[C_SIDE]), cfg[C_NSTEPS], cfg[C_DELAY]
     keep, rec_every, events, maxev = cfg[C_KEEP] != 0, cfg[C_RECEVERY], cfg[C_EVENTS] != 0, cfg[C_MAXEV]
     tail_start, has_brake, opkind, m = cfg[C_TAIL], cfg[C_BRAKE] != 0, cfg[C_OPKIND], cfg[C_NLTI]
     T, q, a_f, th_lim, om_lim = fcfg[F_T], fcfg[F_Q], fcfg[F_AF], fcfg[F_THLIM], fcfg[F_OMLIM]
     noquant, rnd = cfg[C_QMODE] == 0, cfg[C_QMODE] == 1
     qinv = 1.0 / q if q > 0.0 else 0.0
-    u, tmax, btmax, Fc, thw = a.inv[i], prm[P_TMAX, i], prm[P_BTMAX, i], prm[P_FC, i], prm[P_THW, i]
+    u, tmax, btmax, Fc, thw = inv[i], prm[P_TMAX, i], prm[P_BTMAX, i], prm[P_FC, i], prm[P_THW, i]
     lagged = prm[P_AM, i] > 0.0
     hJt = 0.5 * prm[P_JT, i]
+    fast, lag_any, fric, op = cfg[C_FAST] != 0, cfg[C_ITC] >= 0, cfg[C_IFR] >= 0, cfg[C_IF] >= 0
+    N, h, na, i_f, i_fr = cfg[C_N], fcfg[F_H], cfg[C_NA], cfg[C_IF], cfg[C_IFR]
+    b_, visc, kh, bh = prm[P_B, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i]
     th, om = prm[P_TH0, i], prm[P_OM0, i]
     tm = tc = f = f1 = fr = 0.0  # state (full layout names; components absent from the run stay 0)
     zc, v, tmp = np.zeros(8), np.zeros((N_TAYLOR + 1, 8)), np.zeros(8)  # the Taylor (stick-slip) path
@@ -464,13 +446,15 @@ def _member(i, a, o):
     xh, yh = np.zeros(max(m, 1)), np.zeros(max(m - 1, 1))
     x1 = y1 = om_hat = E = tsb = tprev = W_op = W_m = D_b = D_v = D_c = U = 0.0
     den_one = False
-    if ekind == EnvKind.LTI:
-        if m <= 2:
-            x1, y1, den_one = lti_start(thq_prev - thw, a.num[i, 0], a.num[i, 1] if m > 1 else 0.0,
-                                        a.den[i, 0], a.den[i, 1] if m > 1 else 0.0, m)
-        else:
-            _lti_long_start(a.num, a.den, i, m, thq_prev - thw, xh, yh)
-    kchoice = prm[P_K1, i]
+    n0 = num[i, 0]
+    n1, d0, d1 = num[i, 1] if m > 1 else 0.0, den[i, 0], den[i, 1] if m > 1 else 0.0
+    if m > 2:
+        _lti_long_start(num, den, i, m, thq_prev - thw, xh, yh)
+    elif ekind == EnvKind.LTI:
+        x1, y1, den_one = lti_start(thq_prev - thw, n0, n1, d0, d1, m)
+    Kw, Bw, k1, k2 = prm[P_K, i], prm[P_BW, i], prm[P_K1, i], prm[P_K2, i]
+    kchoice = k1
+    tsat, klim, Bbr, beff, resid = prm[P_TSAT, i], prm[P_KLIM, i], prm[P_BBR, i], prm[P_BEFF, i], prm[P_RES, i]
     buf_um, buf_ub, pf = np.zeros(d + 1), np.zeros(d + 1), np.zeros(N_PF)
     slot = rcount = 0
     KE0 = hJt * (om * om)
@@ -484,25 +468,33 @@ def _member(i, a, o):
     for k in range(n_steps + 1):
         thq, dth, om_hat = sense(k, th, thq_prev, om_hat, noquant, q, qinv, rnd, a_f, T)
         thq_prev = thq
-        tau_h, contact, x1, y1, kchoice = _environment(a, i, ekind, m, side, thq - thw, om_hat, x1, y1, den_one,
-                                                       kchoice, xh, yh)
-        um, ub, S, alpha, E, tsb, tprev = control(code, tau_h, om_hat, dth, T, E, tsb, tprev, prm[P_TSAT, i],
-                                                  prm[P_KLIM, i], prm[P_BBR, i], prm[P_BEFF, i], tmax, btmax, keep)
+        if m > 2:
+            tau_h = -_lti_long(num, den, i, m, thq - thw, xh, yh)
+            contact = thq - thw > 0.0
+        else:
+            tau_h, contact, x1, y1, kchoice = _environment(ekind, m, side, thq - thw, om_hat, x1, y1, n0, n1, d0, d1,
+                                                           den_one, Kw, Bw, k1, k2, kchoice)
+        um, ub, S, alpha, E, tsb, tprev = control(code, tau_h, om_hat, dth, T, E, tsb, tprev, tsat, klim, Bbr, beff,
+                                                  tmax, btmax, keep)
         P = -tau_h * om_hat
-        um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
-        tc, Fb = actuators(um_a, ub_a, tmax, has_brake, btmax, prm[P_RES, i])
+        um_a, ub_a = um, ub
+        if d > 0:
+            um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
+        tc, Fb = actuators(um_a, ub_a, tmax, has_brake, btmax, resid)
         if not lagged:
             tm = tc
-        tau_z, U = _operator_at(a, opkind, k, th, om, prm[P_KH, i], prm[P_BH, i], U)
+        tau_z = 0.0
+        if opkind != OperatorKind.NONE:
+            tau_z, U = _operator_at(opA, opS, opkind, k, th, om, kh, bh, U)
         res = ledger_residual(KE, KE0, W_op, W_m, D_b, D_v, D_c)
         lerr, min_W, min_Em, min_E, max_pen, tlo, thi, xpre, wm_t, wo_t = bookkeep(
             k, tail_start, th, thw, side, ekind != EnvKind.NONE, res, E, W_op, W_m, lerr, min_W, min_Em, min_E,
             max_pen, tlo, thi, xpre, wm_t, wo_t)
         if events:
-            log_events(o.ev_t, o.ev_c, o.ev_n, i, k, k * T, alive, maxev, pf, contact, um, tsat_lo, tmax, ub, E,
+            log_events(ev_t, ev_c, ev_n, i, k, k * T, alive, maxev, pf, contact, um, tsat_lo, tmax, ub, E,
                        P, om_hat)
         if keep and rcount == 0:
-            record(o.rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm, Fb, tau_z, S, alpha, E, P, W_op, W_m,
+            record(rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm, Fb, tau_z, S, alpha, E, P, W_op, W_m,
                    D_b, D_v, D_c, KE, U)
         rcount = rcount + 1 if rcount < rec_every - 1 else 0
         if k == n_steps:
@@ -510,8 +502,31 @@ def _member(i, a, o):
         if not alive:
             continue  # frozen: the numpy engine integrates and restores; same state
         o_state = (th, om, tm, tc, W_op, W_m, D_b, D_v, D_c, KE)
-        th, om, tm, f, f1, fr, W_op, W_m, D_b, D_v, D_c = _integrate(
-            a, i, u, k, th, om, tm, tc, f, f1, fr, Fb, Fb + Fc, W_op, W_m, D_b, D_v, D_c, zc, v, tmp)
+        Ff = Fb + Fc
+        done = False
+        if fast:  # the whole sample in one exact step if nothing happens inside it
+            done, accrue, th, om, tm, fr, q0, q1, absd = _whole_sample(PHT, QWT, Rth, Rom, u, th, om, tm, tc, fr, Ff,
+                                                                       kh, lagged, lag_any, fric)
+            if accrue:
+                W_m += q1
+                D_v += b_ * q0
+                D_b += visc * q0 + Fb * absd
+                D_c += Fc * absd
+                W_op += -bh * q0
+        for jj in range(0 if done else N):  # sub-step by sub-step, the ledger accruing each one's integrals
+            if op:
+                f, f1 = _feed(opA, opS, opkind, k, jj, kh, bh)
+            th_a = th
+            cross, th, om, tm, fr, sg, q0, q1, q2, absd = _substep(PH, QW, u, th, om, tm, tc, f, f1, kh, Ff, lag_any,
+                                                                   op, fric)
+            if cross:
+                th, om, tm, q0, q1, q2, absd = _crossing(M, Ms, act, GLS, GLW2, zc, v, tmp, u, th, om, tm, tc, f, f1,
+                                                         fr, kh, Ff, sg, h, na, i_f, i_fr)
+            W_m += q1
+            D_v += b_ * q0
+            D_b += visc * q0 + Fb * absd
+            D_c += Fc * absd
+            W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
         KE = hJt * (om * om)
         finite = (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm)
                   and np.isfinite(W_op + W_m + D_b + D_v + D_c))
@@ -520,9 +535,9 @@ def _member(i, a, o):
             div_at = (k + 1) * T
             alive = False
             if events:
-                event(o.ev_t, o.ev_c, o.ev_n, i, (k + 1) * T, EventKind.DIVERGED, maxev)
+                event(ev_t, ev_c, ev_n, i, (k + 1) * T, EventKind.DIVERGED, maxev)
             th, om, tm, tc, W_op, W_m, D_b, D_v, D_c, KE = o_state
-    store(o.summ, o.fled, i, alive, div_at, min_W, min_Em, min_E, max_pen, tlo, thi, lerr, KE0, why, xpre, wm_t,
+    store(summ, fled, i, alive, div_at, min_W, min_Em, min_E, max_pen, tlo, thi, lerr, KE0, why, xpre, wm_t,
           wo_t, W_op, W_m, D_b, D_v, D_c, KE, U)
 
 

@@ -68,7 +68,9 @@ def sense(k, th, thq_prev, om_hat, noquant, q, qinv, rnd, a_f, T):
     """Reading theta*(k), its increment and the (filtered) backward-difference velocity omega_hat(k).
 
     Returns ``(theta*, dtheta*, omega_hat)``; at k = 0 both the increment and
-    the velocity are 0.
+    the velocity are 0. (Caching dtheta*/T, since an encoder gives few
+    distinct increments, measured slower in the wall kernel: the branch
+    mispredicts where the reading changes every few samples.)
     """
     thq = th if noquant else quantize(th, q, qinv, rnd)
     if k == 0:

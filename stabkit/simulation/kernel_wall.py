@@ -157,7 +157,9 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
         um, ub, S, alpha, E, tsb, tprev = control(ControllerCode.MOTOR_ONLY, tau_h, om_hat, dth, T, E, tsb, tprev,
                                                   tmax, 0.0, 0.0, 0.0, tmax, 0.0, keep)
         P = -tau_h * om_hat
-        um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
+        um_a, ub_a = um, ub
+        if d > 0:
+            um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
         tm, Fb = actuators(um_a, ub_a, tmax, False, 0.0, 0.0)
         res = ledger_residual(KE, KE0, 0.0, Wm, Db, Dv, 0.0)
         lerr, min_W, min_Em, min_E, max_pen, tlo, thi, xpre, wm_t, wo_t = bookkeep(
