@@ -18,16 +18,22 @@ code. This kernel keeps only what that shape needs:
 * the operator work, the Coulomb and the brake dissipation are identically
   zero in this shape (and the brake's viscous part only adds ``visc int omega^2``).
 
-Every arithmetic expression is written in the same order as in the general
-kernel, so that the results are the same to the last bit (the tests check
-1e-12 relative and flags/events exactly).
+The sample's phases (encoder, environment, control law, actuators,
+bookkeeping, events, recording, final summaries) are the shared inline
+functions of :mod:`stabkit.simulation.kernel_step` and
+:func:`stabkit.simulation.control_laws.control`, the same as the general
+kernel's, so the results are the same to the last bit
+(tests/test_sim_bit_identity.py); only the update between samples
+(:func:`_sample`) is this shape's own.
 
 Speed: the state and coefficients of a member are scalars held in registers
-(no per-sample array traffic), one member per ``prange`` iteration
-(:func:`_one`). About 6e7 samples/s per core on the sweep's shape, against
-4e7 for an earlier variant that advanced two members per loop through
-tuples of their states (measured 2026-12-14: the tuples spill to the stack,
-which costs more than the overlap of the two dependency chains gains).
+(no per-sample array traffic; the update's coefficients are one tuple of
+floats loaded before the loop), one member per ``prange`` iteration
+(:func:`_one`); the shared helpers take and return scalars only, since an
+array passed to an inlined helper at every sample costs reference counting.
+Advancing two members per loop through tuples of their states was slower
+(the tuples spill to the stack, which costs more than the overlap of the two
+dependency chains gains).
 
 The kernel can also take, every ``record_every`` samples, the measurements
 of a released device that the sweep's ``measure_released`` would otherwise
