@@ -182,6 +182,11 @@ def _wall_runner(s, wallC, MC, maxev):
 def run(s):
     """Simulate the run described by ``s`` (a :class:`~stabkit.simulation.setup.SimSetup`) on a JIT kernel.
 
+    Parameters
+    ----------
+    s : SimSetup
+        The validated, discretised run (:func:`stabkit.simulation.setup.build_setup`).
+
     Returns
     -------
     SimResult

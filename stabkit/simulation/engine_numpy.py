@@ -305,6 +305,11 @@ class _Loop:
 def run(s):
     """Simulate the run described by ``s`` (a :class:`~stabkit.simulation.setup.SimSetup`).
 
+    Parameters
+    ----------
+    s : SimSetup
+        The validated, discretised run (:func:`stabkit.simulation.setup.build_setup`).
+
     Returns
     -------
     SimResult
