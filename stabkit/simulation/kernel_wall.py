@@ -18,22 +18,22 @@ code. This kernel keeps only what that shape needs:
 * the operator work, the Coulomb and the brake dissipation are identically
   zero in this shape (and the brake's viscous part only adds ``visc int omega^2``).
 
-The sample's phases (encoder, environment, control law, actuators,
-bookkeeping, events, recording, final summaries) are the shared inline
-functions of :mod:`stabkit.simulation.kernel_step` and
-:func:`stabkit.simulation.control_laws.control`, the same as the general
-kernel's, so the results are the same to the last bit
-(tests/test_sim_bit_identity.py); only the update between samples
-(:func:`_sample`) is this shape's own.
+Why this kernel keeps its own sample loop instead of the shared phases of
+:mod:`stabkit.simulation.kernel_step` (which the general kernel uses): written
+with those inline helpers it ran the unilateral wall at 0.63 and the
+spring-damper wall at 0.95 of this loop's speed (measured in one process,
+both versions interleaved), and its speed is the sweep's throughput. Every
+arithmetic expression is written in the same order as in the shared phases
+and :func:`stabkit.simulation.control_laws.control`, so that the results
+are the same to the last bit (tests/test_sim_bit_identity.py checks both
+kernels against the recorded reference, tests/test_sim_fastpath.py against
+each other); a change to a phase there must be made here too.
 
 Speed: the state and coefficients of a member are scalars held in registers
-(no per-sample array traffic; the update's coefficients are one tuple of
-floats loaded before the loop), one member per ``prange`` iteration
-(:func:`_one`); the shared helpers take and return scalars only, since an
-array passed to an inlined helper at every sample costs reference counting.
-Advancing two members per loop through tuples of their states was slower
-(the tuples spill to the stack, which costs more than the overlap of the two
-dependency chains gains).
+(no per-sample array traffic), one member per ``prange`` iteration
+(:func:`_one`). Advancing two members per loop through tuples of their
+states was slower (the tuples spill to the stack, which costs more than the
+overlap of the two dependency chains gains).
 
 The kernel can also take, every ``record_every`` samples, the measurements
 of a released device that the sweep's ``measure_released`` would otherwise
@@ -45,11 +45,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..models.codes import ControllerCode, EventKind, Why
-from ._jit import HAVE_NUMBA, JIT, njit, prange
-from .control_laws import control
-from .kernel_step import (N_PF, actuators, bookkeep, delay_line, event, first_reading, ledger_residual,
-                          log_events, lti_short, lti_start, outputs, record, sense, store, unilateral, why_diverged)
+from ..models.codes import EventKind as EV
+from ..models.codes import Why
+from ._jit import HAVE_NUMBA, JIT as _JIT, njit, prange
+from ._jit import sgn as _sgn
+from .kernel_step import outputs, record, store
+from .kernel_step import event as _event
+from .kernel_step import quantize as _quantize
+
+WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV = Why.NONE.value, Why.LIMIT.value, Why.NONFINITE.value, Why.ENV.value
 
 __all__ = ["HAVE_NUMBA", "run_wall"]
 
@@ -67,7 +71,7 @@ N_MC = 7
 N_M = 9
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **_JIT)
 def _measure(acc, MC, i, k, th, om, tm):
     """Storage function and least-squares sums at one recorded instant (see ``measure_released``).
 
@@ -101,7 +105,7 @@ def _measure(acc, MC, i, k, th, om, tm):
         acc[M_WT] += om * t
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **_JIT)
 def _acc0():
     acc = np.zeros(N_M)
     acc[M_HMIN] = np.inf
@@ -110,122 +114,232 @@ def _acc0():
     return acc
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **_JIT)
 def _store_meas(i, acc, wm):
     for r in range(N_M):
         wm[r, i] = acc[r]
 
 
-@njit(inline="always", **JIT)
+@njit(inline="always", **_JIT)
 def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm):
-    """Member i: the shared sample phases of :mod:`~stabkit.simulation.kernel_step`, the wall's own update."""
-    n_steps, d, qmode, rec_every, maxev, tail_start, m = cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6]
-    T, q, a_f, th_lim, om_lim, side = fcfg[0], fcfg[1], fcfg[2], fcfg[3], fcfg[4], fcfg[5]
+    """Member i: the whole sample loop, state in scalars; same arithmetic as the general kernel."""
+    n_steps = cfg[0]
+    d = cfg[1]
+    qmode = cfg[2]
+    rec_every = cfg[3]
+    maxev = cfg[4]
+    tail_start = cfg[5]
+    m = cfg[6]
+    T = fcfg[0]
+    q = fcfg[1]
+    a_f = fcfg[2]
+    th_lim = fcfg[3]
+    om_lim = fcfg[4]
+    side = fcfg[5]
     uni = cfg[8] != 0
-    meas = cfg[9] != 0
     noquant = qmode == 0
     rnd = qmode == 1
     qinv = 1.0 / q if q > 0.0 else 0.0
-    n0, n1, d0, d1 = C[i, W_N0], C[i, W_N1], C[i, W_D0], C[i, W_D1]
-    thw, tmax, hJt = C[i, W_THW], C[i, W_TMAX], C[i, W_HJT]
-    Z = _update_columns(C, i)
+    one_af = 1.0 - a_f
+
+    P00 = C[i, W_P00]
+    P01 = C[i, W_P01]
+    P02 = C[i, W_P02]
+    P10 = C[i, W_P10]
+    P11 = C[i, W_P11]
+    P12 = C[i, W_P12]
+    A0 = C[i, W_A0]
+    A1 = C[i, W_A1]
+    A2 = C[i, W_A2]
+    A3 = C[i, W_A3]
+    A4 = C[i, W_A4]
+    A5 = C[i, W_A5]
+    B0 = C[i, W_B0]
+    B1 = C[i, W_B1]
+    B2 = C[i, W_B2]
+    B3 = C[i, W_B3]
+    B4 = C[i, W_B4]
+    B5 = C[i, W_B5]
+    n0 = C[i, W_N0]
+    n1 = C[i, W_N1]
+    d0 = C[i, W_D0]
+    d1 = C[i, W_D1]
+    thw = C[i, W_THW]
+    tmax = C[i, W_TMAX]
+    bv = C[i, W_BV]
+    visc = C[i, W_VISC]
+    hJt = C[i, W_HJT]
+
     th = C[i, W_TH0]
     om = C[i, W_OM0]
-    thq_prev = first_reading(th, noquant, rnd, q)
-    x1, y1, den_one = lti_start(thq_prev - thw, n0, n1, d0, d1, m)
+    if noquant:
+        thq_prev = th
+    elif rnd:
+        thq_prev = q * np.floor(th / q + 0.5)
+    else:
+        thq_prev = q * np.floor(th / q)
+    x0 = thq_prev - thw
+    if m == 2:
+        ds = (0.0 + d0) + d1
+        ns = (0.0 + n0) + n1
+    else:
+        ds = 0.0 + d0
+        ns = 0.0 + n0
+    dc = ns / ds if abs(ds) > 1e-300 else 0.0
+    x1 = x0
+    y1 = dc * x0
+    den_one = d0 == 1.0
     KE0 = hJt * (om * om)
     KE = KE0
     tsat_lo = tmax * (1 - 1e-12)
-    om_hat = E = Wm = Db = Dv = xpre = wm_t = wo_t = min_W = min_Em = min_E = max_pen = lerr = tsb = tprev = 0.0
+    om_hat = 0.0
+    E = 0.0
+    Wm = 0.0
+    Db = 0.0
+    Dv = 0.0
     alive = True
     div_at = np.inf
-    why = Why.NONE.value
+    why = WHY_NONE
+    xpre = 0.0
+    wm_t = 0.0
+    min_Em = 0.0
+    min_E = 0.0
+    max_pen = 0.0
     tlo = np.inf
     thi = -np.inf
-    pf = np.zeros(N_PF)
-    buf_um = np.zeros(d + 1)
-    buf_ub = np.zeros(d + 1)
+    lerr = 0.0
+    last_sign = 0.0
+    pf_c = False
+    pf_m = False
+    pf_e = False
+    pf_p = False
+    buf = np.zeros(d + 1)
     slot = 0
     rcount = 0
+    meas = cfg[9] != 0
     acc = _acc0()
     for k in range(n_steps + 1):
-        thq, dth, om_hat = sense(k, th, thq_prev, om_hat, noquant, q, qinv, rnd, a_f, T)
+        if noquant:
+            thq = th
+        else:
+            thq = _quantize(th, q, qinv, rnd)
+        dth = thq - thq_prev
+        if k > 0:
+            om_hat = a_f * om_hat + one_af * (dth / T)
+        else:
+            om_hat = 0.0
         thq_prev = thq
         x = thq - thw
         if uni:
-            tau_h, contact = unilateral(x, side, n0, n1, om_hat)
+            contact = side * x > 0.0
+            tau_h = -n0 * x - n1 * om_hat if contact else 0.0
         else:
-            y = lti_short(x, x1, y1, n0, n1, d0, d1, m, den_one)
+            if m == 2:
+                y = n0 * x + n1 * x1
+                y = y - d1 * y1
+            else:
+                y = n0 * x
+            if not den_one:
+                y = y / d0
             x1 = x
             y1 = y
             tau_h = -y
             contact = x > 0.0
-        um, ub, S, alpha, E, tsb, tprev = control(ControllerCode.MOTOR_ONLY, tau_h, om_hat, dth, T, E, tsb, tprev,
-                                                  tmax, 0.0, 0.0, 0.0, tmax, 0.0, keep)
+        um = tau_h
+        um_s = min(max(um, -tmax), tmax)
+        E = E - um_s * om_hat * T
         P = -tau_h * om_hat
-        um_a, ub_a = um, ub
-        if d > 0:
-            um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
-        tm, Fb = actuators(um_a, ub_a, tmax, False, 0.0, 0.0)
-        res = ledger_residual(KE, KE0, 0.0, Wm, Db, Dv, 0.0)
-        lerr, min_W, min_Em, min_E, max_pen, tlo, thi, xpre, wm_t, wo_t = bookkeep(
-            k, tail_start, th, thw, side, True, res, E, 0.0, Wm, lerr, min_W, min_Em, min_E, max_pen, tlo, thi,
-            xpre, wm_t, wo_t)
+        if d == 0:
+            um_a = um
+        else:
+            buf[slot] = um
+            slot = slot + 1 if slot < d else 0
+            um_a = buf[slot]
+        tm = min(max(um_a, -tmax), tmax)
+        res = KE - KE0 - (0.0 + Wm - Db - Dv - 0.0)
+        if not abs(res) <= lerr:  # a NaN residual stays visible, as in the general kernel
+            lerr = abs(res)
+        min_Em = min(min_Em, -Wm)
+        min_E = min(min_E, E)
+        max_pen = max(max_pen, side * (th - thw))
+        if k >= tail_start:
+            tlo = min(tlo, th)
+            thi = max(thi, th)
+        if k <= tail_start:
+            xpre = max(xpre, abs(th - thw))
+            if k == tail_start:
+                wm_t = Wm
         if events:
-            log_events(ev_t, ev_c, ev_n, i, k, k * T, alive, maxev, pf, contact, um, tsat_lo, tmax, ub, E, P,
-                       om_hat)
+            tk = k * T
+            first = k == 0
+            msat = (abs(um) >= tsat_lo) and (tmax > 0.0) and (um != 0.0)
+            eneg = E < 0.0
+            pneg = P < 0.0
+            if alive:
+                if (first and contact) or (not first and contact != pf_c):
+                    _event(ev_t, ev_c, ev_n, i, tk, EV.CONTACT if contact else EV.RELEASE, maxev)
+                if (first and msat) or (not first and msat != pf_m):
+                    _event(ev_t, ev_c, ev_n, i, tk, EV.MOTOR_SATURATED if msat else EV.MOTOR_UNSATURATED, maxev)
+                if (first and eneg) or (not first and eneg != pf_e):
+                    _event(ev_t, ev_c, ev_n, i, tk, EV.OBSERVER_NEGATIVE if eneg else EV.OBSERVER_NONNEGATIVE, maxev)
+                if (first and pneg) or (not first and pneg != pf_p):
+                    _event(ev_t, ev_c, ev_n, i, tk, EV.POWER_NEGATIVE if pneg else EV.POWER_NONNEGATIVE, maxev)
+            pf_c = contact
+            pf_m = msat
+            pf_e = eneg
+            pf_p = pneg
+            sg = _sgn(om_hat)
+            if sg != 0.0:
+                if last_sign != 0.0 and sg != last_sign and alive:
+                    _event(ev_t, ev_c, ev_n, i, tk, EV.REVERSAL, maxev)
+                last_sign = sg
         if meas and rcount == 0:
             _measure(acc, MC, i, k, th, om, tm)
-        if keep and rcount == 0:
-            record(rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm, Fb, 0.0, S, alpha, E, P, 0.0, Wm, Db,
-                   Dv, 0.0, KE, 0.0)
+        if keep:
+            if rcount == 0:
+                a = abs(tau_h)
+                record(rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm, 0.0, 0.0, 1.0,
+                       min(a, tmax) / a if a > 0.0 else 1.0, E, P, 0.0, Wm, Db, Dv, 0.0, KE, 0.0)
         rcount = rcount + 1 if rcount < rec_every - 1 else 0
         if k == n_steps:
             break
-        if alive:
-            th, om, Wm, Db, Dv, KE, why = _sample(Z, th, om, tm, Wm, Db, Dv, KE, tau_h, th_lim, om_lim)
-            if why != Why.NONE:
-                div_at = (k + 1) * T
-                alive = False
-                if events:
-                    event(ev_t, ev_c, ev_n, i, (k + 1) * T, EventKind.DIVERGED, maxev)
-    store(summ, fled, i, alive, div_at, min_W, min_Em, min_E, max_pen, tlo, thi, lerr, KE0, why, xpre, wm_t, wo_t,
+        if not alive:
+            continue
+        n_th = P00 * th + P01 * om + P02 * tm
+        n_om = P10 * th + P11 * om + P12 * tm
+        q0 = (A0 * th + A1 * om + A2 * tm) * th + (A3 * om + A4 * tm) * om + A5 * tm * tm
+        q1 = (B0 * th + B1 * om + B2 * tm) * th + (B3 * om + B4 * tm) * om + B5 * tm * tm
+        ke = hJt * (n_om * n_om)
+        # = not finite(ke, theta, omega, tau_m) or |theta| > limit or |omega| > limit (NaN compares
+        # false); ke is finite whenever |omega| <= omega_limit (run_wall's precondition)
+        if not (abs(n_th) <= th_lim and abs(n_om) <= om_lim and abs(tm) < np.inf and abs(tau_h) < np.inf
+                and abs(q1) < np.inf):
+            # the general kernel's reasons, in its order of precedence
+            if not abs(tau_h) < np.inf:
+                why = WHY_ENV
+            elif not (abs(n_th) < np.inf and abs(n_om) < np.inf and abs(tm) < np.inf and abs(q1) < np.inf):
+                why = WHY_NONFINITE
+            else:
+                why = WHY_LIMIT
+            div_at = (k + 1) * T
+            alive = False
+            if events:
+                _event(ev_t, ev_c, ev_n, i, (k + 1) * T, EV.DIVERGED, maxev)
+        else:
+            th = n_th
+            om = n_om
+            Wm = Wm + q1
+            Dv = Dv + bv * q0
+            Db = Db + visc * q0
+            KE = ke
+
+    store(summ, fled, i, alive, div_at, 0.0, min_Em, min_E, max_pen, tlo, thi, lerr, KE0, why, xpre, wm_t, 0.0,
           0.0, Wm, Db, Dv, 0.0, KE, 0.0)
     if meas:
         _store_meas(i, acc, wm)
 
 
-@njit(inline="always", **JIT)
-def _sample(Z, th, om, tm, Wm, Db, Dv, KE, tau_h, th_lim, om_lim):
-    """The exact ZOH update over one sample and its ledger integrals, or the state kept and why it stops.
-
-    ``Z``: the member's columns ``W_P00`` .. ``W_B5``, ``W_BV``, ``W_VISC``, ``W_HJT`` (a tuple, loaded once).
-    Returns ``(theta, omega, W_motor, D_brake, D_viscous, KE, why)``.
-    """
-    P00, P01, P02, P10, P11, P12, A0, A1, A2, A3, A4, A5, B0, B1, B2, B3, B4, B5, bv, visc, hJt = Z
-    n_th = P00 * th + P01 * om + P02 * tm
-    n_om = P10 * th + P11 * om + P12 * tm
-    q0 = (A0 * th + A1 * om + A2 * tm) * th + (A3 * om + A4 * tm) * om + A5 * tm * tm
-    q1 = (B0 * th + B1 * om + B2 * tm) * th + (B3 * om + B4 * tm) * om + B5 * tm * tm
-    # = not finite(ke, theta, omega, tau_m) or |theta| > limit or |omega| > limit (NaN compares
-    # false); ke is finite whenever |omega| <= omega_limit (run_wall's precondition)
-    if not (abs(n_th) <= th_lim and abs(n_om) <= om_lim and abs(tm) < np.inf and abs(tau_h) < np.inf
-            and abs(q1) < np.inf):
-        finite = abs(n_th) < np.inf and abs(n_om) < np.inf and abs(tm) < np.inf and abs(q1) < np.inf
-        return th, om, Wm, Db, Dv, KE, why_diverged(abs(tau_h) < np.inf, finite, False)
-    return n_th, n_om, Wm + q1, Db + visc * q0, Dv + bv * q0, hJt * (n_om * n_om), Why.NONE.value
-
-
-@njit(inline="always", **JIT)
-def _update_columns(C, i):
-    """Member i's coefficients of :func:`_sample`, as a tuple."""
-    return (C[i, W_P00], C[i, W_P01], C[i, W_P02], C[i, W_P10], C[i, W_P11], C[i, W_P12],
-            C[i, W_A0], C[i, W_A1], C[i, W_A2], C[i, W_A3], C[i, W_A4], C[i, W_A5],
-            C[i, W_B0], C[i, W_B1], C[i, W_B2], C[i, W_B3], C[i, W_B4], C[i, W_B5],
-            C[i, W_BV], C[i, W_VISC], C[i, W_HJT])
-
-
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **_JIT)
 def _kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
     nb = C.shape[0]
     keep = cfg[7] != 0
