@@ -174,7 +174,7 @@ def test_relative_imports_resolve():
 # ----------------------------------------------------------------------------- citations
 # Files another change is rewriting; their citations go with that rewrite.
 # Remove an entry once the file is clean (the test then holds it clean).
-PENDING = {"simulation/simulate.py", "simulation/kernel_wall.py"}
+PENDING: set[str] = set()  # modules still to be reworded (none left)
 REPO = ROOT.parent
 
 

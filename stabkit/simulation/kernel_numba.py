@@ -176,7 +176,7 @@ def _stick(Ms, u, zc, rem, v, tmp, na):
 
 @njit(**_JIT)
 def _resolve_crossing(zc, u, M, Ms, kh, Ff, s, h, na, i_f, i_fr, GLS, GLW2, v, tmp):
-    """Karnopp stick-slip inside one sub-step (port of simulate._resolve_crossings)."""
+    """Karnopp stick-slip inside one sub-step (port of engine_numpy._resolve_crossings)."""
     q0 = 0.0
     q1 = 0.0
     q2 = 0.0

@@ -1,8 +1,10 @@
 """One sample of the closed loop, for one member: the phases shared by the numba kernels.
 
-The general kernel (:mod:`stabkit.simulation.kernel_numba`) and the dedicated
-wall kernel (:mod:`stabkit.simulation.kernel_wall`) run the same sample in
-the same order: the encoder and the velocity estimate (:func:`sense`), the
+The general kernel (:mod:`stabkit.simulation.kernel_numba`) runs every phase
+below; the dedicated wall kernel (:mod:`stabkit.simulation.kernel_wall`) keeps
+its own sample loop for speed and shares the quantizer, the events, the
+recording and the summaries (its module docstring says which and why). The
+phases, in the order the numpy engine runs them: the encoder and the velocity estimate (:func:`sense`), the
 environment (:func:`lti_short`, :func:`unilateral`, :func:`active_spring`),
 the control law (:func:`stabkit.simulation.control_laws.control`), the
 delayed and held actuator commands (:func:`delay_line`, :func:`actuators`),

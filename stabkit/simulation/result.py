@@ -8,13 +8,14 @@ import numpy as np
 
 from ..analysis._result import Result
 from ..errors import InputError, StabkitError
+from ..models.codes import Why
 
 SERIES = ("theta", "omega", "theta_q", "omega_hat", "tau_h", "tau_m", "tau_b", "tau_z",
           "S", "alpha", "E", "P")
 LEDGER = ("W_operator", "W_motor", "D_brake", "D_viscous", "D_coulomb", "KE", "U_operator")
 
-#: why a member diverged: the kernels' codes (kernel_numba.WHY_*) and the runaway found after the run
-WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV, WHY_RUNAWAY, WHY_START = range(6)
+#: why a member diverged: the kernels' codes and the runaway found after the run (:class:`Why`)
+WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV, WHY_RUNAWAY, WHY_START = (int(w) for w in Why)
 #: runaway: the last quarter reaches this factor beyond the farthest |theta - theta_w| of the first three
 #: quarters (a drift at constant speed from theta_w gives 4/3; a settling or bounded motion gives <= 1)
 RUNAWAY_GROWTH = 1.2
