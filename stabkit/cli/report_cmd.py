@@ -52,10 +52,10 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    n_bad = sum(not v.agree for v in study.verdicts)
     if not args.quiet:
+        from ..validation.formatting import verdict_summary
+
         size = f" ({path.stat().st_size / 1024:.0f} KiB)" if out.is_file else ""
-        print(f"wrote {path}{size}: {len(study.verdicts) - n_bad} of "
-              f"{len(study.verdicts)} predictions confirmed", file=sys.stderr)
+        print(f"wrote {path}{size}: {verdict_summary(study.verdicts)}", file=sys.stderr)
     return 0
 
