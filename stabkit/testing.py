@@ -86,12 +86,13 @@ class ValidationResult:
         relative difference when both are numbers), the tolerance and how it
         was measured. ``verbose`` lists the agreeing verdicts too.
         """
-        n, bad = len(self.verdicts), len(self.disagreements)
+        from .validation.formatting import verdict_summary
+
+        bad = len(self.disagreements)
+        n = sum(v.status != "not_applicable" for v in self.verdicts)
         where = f"{self.spec.name} ({self.spec.source})"
-        if bad:
-            head = f"{where}: {bad} of {n} verdicts disagree"
-        else:
-            head = f"{where}: all {n} verdicts agree"
+        # not-applicable rows are neither agreement nor disagreement (as in `stabkit validate`)
+        head = f"{where}: {bad} of {n} verdicts disagree" if bad else f"{where}: {verdict_summary(self.verdicts)}"
         shown = self.verdicts if verbose else self.disagreements
         return "\n".join([head] + [_verdict_text(v) for v in shown])
 
@@ -107,8 +108,9 @@ class ValidationResult:
 
     def __repr__(self) -> str:
         # Short: pytest prints it in the "where" line of a failed assert.
-        n = len(self.verdicts)
-        return f"<ValidationResult {self.spec.name}: {n - len(self.disagreements)} of {n} verdicts agree>"
+        from .validation.formatting import verdict_summary
+
+        return f"<ValidationResult {self.spec.name}: {verdict_summary(self.verdicts)}>"
 
 
 def _value_text(value: Any, unit: str) -> str:

@@ -90,7 +90,7 @@ def test_knob_is_stable(stabkit_validate):
     run = stabkit_validate("specs/knob.toml")
     # what the validation itself found, for the outer test to compare with the failure text
     pathlib.Path("disagreements.json").write_text(
-        json.dumps({"n": len(run.verdicts), "bad": [v.as_dict() for v in run.disagreements]}))
+        json.dumps({"n": sum(v.status != "not_applicable" for v in run.verdicts), "bad": [v.as_dict() for v in run.disagreements]}))
     assert run.all_agree, run.summary()
 """
 

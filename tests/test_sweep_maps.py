@@ -99,6 +99,8 @@ def test_report_sweep_is_read_from_the_spec():
      "duration: "),
     ('sweep = { scenario = "virtual-wall", params = ["K=1:2:2", "B=0:1:2"], colour = 1 }', "[report.sweep]",
      "unknown field 'colour'"),
+    ('sweep = { scenario = "virtual-wall", params = ["K=1:60:3", "K=0:0.005:2"] }', "[report.sweep]",
+     "params: "),  # the same axis twice is no 2-D map
 ])
 def test_report_sweep_errors_name_file_table_and_field(body, where, what):
     with pytest.raises(SpecError) as exc:

@@ -22,6 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..report.build import verdict_rows_of  # lazy: keep start-up of other commands fast
     from ..models.units import units_of
+    from ..validation.formatting import verdict_summary
     from ..validation.run import validate
 
     spec = load_spec(args.spec)
@@ -37,10 +38,6 @@ def run(args: argparse.Namespace) -> int:
                 continue
             mark = "ok " if v.agree else "NO "
             rows.append(f"{mark} {v.name}\n      predicted {v.predicted_text} | measured {v.measured_text} | {v.tolerance}")
-        n_bad = sum(not v.agree for v in result.verdicts)
-        n_na = sum(not v.applicable for v in result.verdicts)
-        na = f", {n_na} not applicable" if n_na else ""
-        rows.append(f"{len(result.verdicts) - n_bad - n_na} of {len(result.verdicts) - n_na} predictions "
-                    f"confirmed{na}")
+        rows.append(verdict_summary(result.verdicts))
         sys.stdout.write("\n".join(rows) + "\n")
     return 0 if result.all_agree else EXIT_DISAGREE

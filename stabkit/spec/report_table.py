@@ -93,14 +93,12 @@ def parse_report(source: str, table: Mapping[str, Any], scenarios: Mapping[str, 
     if len(params) != 2:
         raise SpecError(source, where, f"params: the report draws 2-D agreement maps: give exactly two "
                         f"NAME=START:STOP:NUM, got {len(params)}")
-    from .grid import parse_param  # the syntax of `stabkit sweep --param`
+    from .grid import make_grid  # the syntax of `stabkit sweep --param` (and distinct names)
 
-    n = 1
-    for text in params:
-        try:
-            n *= parse_param(text).num
-        except InputError as exc:
-            raise SpecError(source, where, f"params: {exc.message}") from None
+    try:
+        n = make_grid(params).n_points
+    except InputError as exc:
+        raise SpecError(source, where, f"params: {exc.message}") from None
     if n > MAX_REPORT_POINTS:
         raise SpecError(source, where, f"params: at most {MAX_REPORT_POINTS} points (the sweep runs on every report), "
                         f"got {n}")
