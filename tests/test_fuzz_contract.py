@@ -215,7 +215,11 @@ def test_bounds_and_simulate_keep_the_contract(tmp_path_factory: pytest.TempPath
     assert code in (0, 2), f"{label}: bounds exit {code}\n{err}"
     if code == 2:
         _check_error_line(err, names)
-        return  # the spec is refused: simulate must refuse it the same way
+        # a refused spec is refused by simulate too, with the same one line
+        code, out, err = _call(["simulate", str(path), "--scenario", "virtual-wall", "--json"])
+        assert code == 2, f"{label}: bounds refused the spec, simulate exit {code}"
+        _check_error_line(err, names)
+        return
     _finite_or_null(json.loads(out), "bounds")
     code, out, err = _call(["bounds", str(path)])
     assert code == 0 and "nan" not in out.lower(), f"{label}: text bounds\n{out}"

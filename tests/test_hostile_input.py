@@ -170,7 +170,8 @@ def test_device_needing_too_many_substeps_names_the_device(capsys, tmp_path):
     for argv in (["simulate", str(f), "--scenario", "virtual-wall"], ["validate", str(f), "--quiet"]):
         code, out, err = run(capsys, *argv)
         assert code == 2 and out == ""
-        assert one_line(err).startswith(f"error: {f}: [device]: J")  # and says it needs too many sub-steps
+        assert one_line(err).startswith(f"error: {f}: [device]: J")
+        assert "sub-steps" in err  # the reason, not a range refusal
     # set in the scenario, the same refusal names the scenario's field
     f.write_text(BENCH.replace("duration = 1.0", "duration = 1.0\nsubsteps = 10000", 1).replace("J = 1.0e-4", "J = 1e-12"))
     code, out, err = run(capsys, "simulate", str(f), "--scenario", "virtual-wall")
@@ -302,5 +303,5 @@ def test_combined_cycle_search_survives_a_tiny_motor():
     from stabkit.validation.limit_cycle_checks import coulomb_saturation_cycles
 
     cycles = coulomb_saturation_cycles(0.1, 0.5, 1e-3, 500.69340337583185, 0.0, 1, 0.02, 1e-9)
-    for c in cycles:
-        assert 0 < c.amplitude < math.inf and 0 < c.omega < math.pi / 1e-3
+    # a motor of 1e-9 N against 0.02 N of Coulomb friction cannot sustain any motion: no cycle
+    assert cycles == ()

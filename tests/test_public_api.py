@@ -21,7 +21,9 @@ def _result_classes() -> set[str]:
 
 
 def test_analysis_exports_every_result_class_and_lists_its_names():
-    assert _result_classes() <= set(analysis.__all__)
+    found = _result_classes()
+    assert {"StabilityResult", "PassivityResult"} <= found  # the scan sees the result classes at all
+    assert found <= set(analysis.__all__)
     assert set(analysis.__all__) <= set(dir(analysis))
     for name in analysis.__all__:
         assert getattr(analysis, name).__name__ == name

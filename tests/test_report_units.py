@@ -54,8 +54,8 @@ def test_linear_report_shows_no_rotary_unit():
     for unit in (r"N m/rad", r"N m s/rad", r"kg m²", r"N m\b", r"\brad\b(?!/s)"):  # rad/s: angular frequency
         hit = re.search(unit, visible)
         assert hit is None, (unit, visible[max(0, hit.start() - 120):hit.end() + 40])
-    for unit in ("N/m", "N s/m", " kg", " m"):
-        assert unit in visible
+    for unit in (r"N/m\b", r"N s/m\b", r"\d kg\b", r"\d m\b"):  # a number, then the unit
+        assert re.search(unit, visible), unit
     # the figure titles (accessible captions) too
     for title in re.findall(r"<title>(.*?)</title>", html, flags=re.S)[1:]:
         assert not re.search(r"N m\b|\brad\b(?!/s)", title), title

@@ -145,8 +145,12 @@ def test_unstable_lti_environment_is_reported_unstable(tmp_path, capsys, duratio
     assert code == 0, err
     d = json.loads(out)
     assert d["stable"] is False and d["diverged"] is True and d["reason"]
-    # independent: the motor's work since the start is what the saturated drift costs, tau_max |dtheta|
-    assert d["final_ledger"]["W_motor"] > 0.3 * MOTOR.tau_max * (MOTOR.tau_max / DEV.b) * min(duration, 0.2)
+    # independent: a motor saturated from rest drives J, b at omega(t) = v (1 - e^{-t/tc}), v = tau/b,
+    # tc = J/b, so its work up to the divergence is tau v (t - tc (1 - e^{-t/tc})) (the first samples,
+    # before the filter saturates the motor, and the last, where the state blows up, cost a few %)
+    tau, v, tc, t = MOTOR.tau_max, MOTOR.tau_max / DEV.b, DEV.J / DEV.b, d["diverged_at"]
+    expected = tau * v * (t - tc * (1 - math.exp(-t / tc)))
+    assert d["final_ledger"]["W_motor"] == pytest.approx(expected, rel=0.1)
 
 
 @pytest.mark.parametrize("engine", ["numpy", "numba"])

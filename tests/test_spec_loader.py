@@ -32,6 +32,8 @@ def test_second_device_is_active_only_and_linear():
     s = load_spec(ROOT / "analyses" / "desktop1khz.toml")
     assert s.brake is None and s.motor is not None
     assert s.device.delay == 1 and s.encoder.resolution == 1e-5
+    # the values other tests take from this spec, pinned to the file's text
+    assert (s.device.J, s.device.b, s.device.T, s.device.coulomb, s.motor.tau_max) == (0.1, 0.5, 1e-3, 0.02, 4.0)
 
 
 @pytest.mark.parametrize(
