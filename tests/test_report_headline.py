@@ -72,7 +72,12 @@ def test_bench_headline_names_the_binding_limits():
     sb = _cfg(h, "with stiffness bounding")
     assert sb.applies and sb.binding.key == "brake" and math.isinf(sb.small_K)
     assert sb.facts["k_lim"] == pytest.approx(2 * dev.b / dev.T)
-    assert sb.facts["theta_brake"] == pytest.approx(brake.tau_max / (K_wall - 2 * dev.b / dev.T))
+    # independent: bisect K θ - min(k_lim θ, tau_max) = τ_b (the brake's share of the wall reaches its torque)
+    k_lim, lo, hi = 2 * dev.b / dev.T, 0.0, 1.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if K_wall * mid - min(k_lim * mid, motor.tau_max) < brake.tau_max else (lo, mid)
+    assert sb.facts["theta_brake"] == pytest.approx(lo, rel=1e-9)
     assert set(h.dynamic_range_db) == {"motor", "brake", "hybrid"}
     assert (h.n_verdicts, h.n_agree, h.n_not_applicable) == (2, 1, 1)
 

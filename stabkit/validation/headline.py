@@ -117,6 +117,13 @@ def _stiffness_bounding_k_lim(spec: Any) -> tuple[float, str]:
     return passive_K_max(dev.b, 0.0, dev.T, dev.delay), _passivity_formula(dev.delay)
 
 
+def _stiffness_bounding_tau_sat(spec: Any) -> float | None:
+    for c in spec.controllers.values():
+        if isinstance(c, StiffnessBounding) and getattr(c, "tau_sat", None) is not None:
+            return float(c.tau_sat)
+    return None
+
+
 def headline(spec: Any, quantization_K_max: float | None, brake_damping: float | None, wall_K: float | None,
              zwidth: Any, verdicts: Any) -> Headline:
     """The headline numbers of ``spec`` (see the module docstring)."""
@@ -145,13 +152,17 @@ def headline(spec: Any, quantization_K_max: float | None, brake_damping: float |
                                      "needs both a motor and a brake" + (" (no [brake])" if brake is None else " (no [motor])")))
     else:
         k_lim, source = _stiffness_bounding_k_lim(spec)
-        k_motor = _saturated(k_lim, theta0, motor.tau_max)
-        K_brake = brake.tau_max / theta0  # the brake's torque spread over the displacement
-        lim = Limit("brake", "brake torque τ_b over ±θ0", "k_lim + τ_b/θ0", k_motor + K_brake)
+        tau_m = _stiffness_bounding_tau_sat(spec) or motor.tau_max  # where the motor's share stops growing
+        # peak torques over ±θ0: the motor's share k_lim θ clipped at tau_m, the brake's at most τ_b
+        k_motor = min(k_lim, tau_m / theta0)
+        K_brake = brake.tau_max / theta0
+        lim = Limit("brake", "brake torque τ_b over ±θ0", "min(k_lim, τ_max/θ0) + τ_b/θ0", k_motor + K_brake)
         facts = {"k_lim": k_lim, "k_motor": k_motor, "K_brake": K_brake, "tau_b": brake.tau_max,
                  "wall_K": wall_K or math.nan}
         if wall_K and wall_K > k_lim:
-            facts["theta_brake"] = brake.tau_max / (wall_K - k_lim)  # where the brake's share saturates
+            # where the brake's share K θ - min(k_lim θ, tau_m) reaches τ_b: it grows with θ and is at
+            # least (K - k_lim) θ and K θ - tau_m, so its root is the smaller of the two roots
+            facts["theta_brake"] = min(brake.tau_max / (wall_K - k_lim), (brake.tau_max + tau_m) / wall_K)
         configs.append(Configuration("with stiffness bounding", True, source, (lim,), math.inf, None, lim, facts))
     ranges = {}
     for edge in ("motor", "brake", "hybrid"):
