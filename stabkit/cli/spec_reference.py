@@ -44,6 +44,8 @@ MEANINGS: dict[str, dict[str, tuple[str, str]]] = {
         "T": ("s", "Sampling period of the control loop."),
         "delay": ("samples", "Computational delay d: the torque of sample k acts on the position of sample k - d."),
         "coulomb": ("N m", "Coulomb friction of the mechanism."),
+        "fractional_delay": ("s", "Computational delay below one sample (0 <= value < T), added to `delay`: "
+                                  "the command of sample k reaches the motor delay * T + fractional_delay after it."),
     },
     "motor": {
         "tau_max": ("N m", "Saturation torque of the motor (1e12: an ideal motor that never saturates)."),

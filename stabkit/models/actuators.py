@@ -29,6 +29,8 @@ RANGES: dict[str, dict[str, tuple[float, float, str]]] = {
         "T": (1e-7, 1.0, "s"),
         "delay": (0, MAX_DELAY_SAMPLES, "samples"),
         "coulomb": (0.0, 1e6, "N m"),
+        # below one sample; whole samples go in ``delay`` (checked against T in Device)
+        "fractional_delay": (0.0, 1.0, "s"),
     },
     # up to 1e12 N m: the validation's ideal, never-saturating motor
     "motor": {"tau_max": (1e-9, 1e12, "N m"), "current_lag": (0.0, 1.0, "s")},
@@ -58,6 +60,10 @@ class Device:
         Computational delay in whole samples (d).
     coulomb : float
         Coulomb friction of the mechanism [N m].
+    fractional_delay : float
+        Computational delay below one sample [s], 0 <= value < T: the command
+        computed at sample n reaches the motor ``delay * T + fractional_delay``
+        after that sample (cf. Diolaiti et al. 2006, K < 2b/(T + 2 t_d)).
     """
 
     J: float
@@ -65,6 +71,7 @@ class Device:
     T: float
     delay: int = 0
     coulomb: float = 0.0
+    fractional_delay: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "J", _ranged("device", "J", positive("J", self.J)))
@@ -72,6 +79,16 @@ class Device:
         object.__setattr__(self, "T", _ranged("device", "T", positive("T", self.T)))
         object.__setattr__(self, "delay", _ranged("device", "delay", nonnegative_int("delay", self.delay)))
         object.__setattr__(self, "coulomb", _ranged("device", "coulomb", nonnegative("coulomb", self.coulomb)))
+        fd = _ranged("device", "fractional_delay", nonnegative("fractional_delay", self.fractional_delay))
+        if fd >= self.T:
+            raise InputError("fractional_delay", f"must be below one sample T = {self.T:g} s, got {fd:g} s; "
+                             "whole samples of delay go in 'delay'")
+        object.__setattr__(self, "fractional_delay", fd)
+
+    @property
+    def total_delay(self) -> float:
+        """Computational delay from sampling to the motor, ``delay * T + fractional_delay`` [s]."""
+        return self.delay * self.T + self.fractional_delay
 
     @property
     def k_lim(self) -> float:

@@ -11,7 +11,8 @@ from typing import Any
 
 #: Fields of the hardware sections: name -> (spec key -> model argument, required keys).
 HARDWARE_FIELDS: dict[str, dict[str, str]] = {
-    "device": {"J": "J", "b": "b", "T": "T", "delay": "delay", "coulomb": "coulomb"},
+    "device": {"J": "J", "b": "b", "T": "T", "delay": "delay", "coulomb": "coulomb",
+               "fractional_delay": "fractional_delay"},
     "motor": {"tau_max": "tau_max", "current_lag": "current_lag"},
     "brake": {"tau_max": "tau_max", "residual": "residual", "viscous": "viscous"},
     "encoder": {"counts_per_rev": "counts_per_rev", "resolution": "quantum"},
