@@ -41,6 +41,7 @@ _WHERE = {
     'nyquist_regions': 'regions',
     'is_stable': 'stability',
     'stability_boundary': 'stability',
+    'plant_stability_boundary': 'stability',
     'stability_region': 'stability',
     # the results they return
     'Result': '_result',

@@ -70,6 +70,7 @@ from ._delay import delay_samples
 from ..errors import InputError
 from ._result import Result
 from ._roots import bracketed_roots
+from ..models.plant import LinearPlant
 from .zoh import derive_zoh, zoh_plant
 
 __all__ = [
@@ -80,6 +81,7 @@ __all__ = [
     "spectral_radius",
     "is_stable",
     "stability_boundary",
+    "plant_stability_boundary",
     "stability_region",
     "jury_conditions",
     "stability_expression",
@@ -127,6 +129,26 @@ def _inputs(J, b, T, B, delay, operator):
     return J, b, T, B, d, op
 
 
+#: the loop terms beyond the paper's (keyword arguments of every public function here)
+_EXTRAS = ("current_lag", "fractional_delay", "velocity_filter_hz")
+
+
+def _plant(J, b, T, d, op, extras: Mapping[str, Any]) -> LinearPlant:
+    m_h, b_h, k_h = op
+    return LinearPlant(J=J + m_h, b=b + b_h, T=T, k=k_h, delay=d, **extras)
+
+
+def _polys(J, b, T, B, d, op, extras: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """(A, C) of chi = A + K C: the closed form of :func:`_loop_polys` for the paper's
+    loop, :meth:`~stabkit.models.plant.LinearPlant.wall_polys` with a current loop,
+    a fractional delay or a velocity filter."""
+    plant = _plant(J, b, T, d, op, extras)
+    if plant.is_ideal:
+        A, C, _, _ = _loop_polys(J, b, T, B, d, op)
+        return A, C
+    return plant.wall_polys(B)
+
+
 def _loop_polys(J, b, T, B, d, op) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """A(z), C(z) (same length, descending) with chi = A + K C; and num_G, den_G."""
     m_h, b_h, k_h = op
@@ -144,7 +166,8 @@ def _loop_polys(J, b, T, B, d, op) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 # ------------------------------------------------------------------ public basics
 
 def characteristic_polynomial(J: float, b: float, T: float, K: float, B: float = 0.0,
-                              delay: int = 0, operator: Any = None) -> np.ndarray:
+                              delay: int = 0, operator: Any = None, *, current_lag: float = 0.0,
+                              fractional_delay: float = 0.0, velocity_filter_hz: float | None = None) -> np.ndarray:
     """Closed-loop characteristic polynomial of the sampled virtual wall.
 
     chi(z) = den_G(z) z^d den_H(z) + num_G(z) num_H(z) with G the exact ZOH
@@ -167,39 +190,51 @@ def characteristic_polynomial(J: float, b: float, T: float, K: float, B: float =
         Computational delay d [samples], >= 0.
     operator : object, mapping, (m_h, b_h, k_h) or None
         Linear passive operator added to the plant (see module docstring).
+    current_lag : float
+        Time constant of the motor's current loop [s] (0: ideal torque source).
+    fractional_delay : float
+        Computational delay below one sample [s], 0 <= value < T.
+    velocity_filter_hz : float or None
+        First-order low-pass on the velocity estimate that B multiplies.
 
     Returns
     -------
     ndarray
-        Coefficients, descending powers of z, degree d + 3, leading 1.
+        Coefficients, descending powers of z, leading 1; degree d + 3 for the
+        paper's loop, one more for each of a current loop, a fractional delay
+        and a velocity filter (:class:`~stabkit.models.plant.LinearPlant`).
     """
     J, b, T, B, d, op = _inputs(J, b, T, B, delay, operator)
     K = as_float("K", K)
-    A, C, _, _ = _loop_polys(J, b, T, B, d, op)
+    A, C = _polys(J, b, T, B, d, op, _extras(current_lag, fractional_delay, velocity_filter_hz))
     return A + K * C
 
 
+def _extras(current_lag: float, fractional_delay: float, velocity_filter_hz: float | None) -> dict[str, Any]:
+    return {"current_lag": current_lag, "fractional_delay": fractional_delay, "velocity_filter_hz": velocity_filter_hz}
+
+
 def closed_loop_poles(J: float, b: float, T: float, K: float, B: float = 0.0,
-                      delay: int = 0, operator: Any = None) -> np.ndarray:
+                      delay: int = 0, operator: Any = None, **extras: Any) -> np.ndarray:
     """Roots of :func:`characteristic_polynomial` (same parameters)."""
-    return np.roots(characteristic_polynomial(J, b, T, K, B, delay, operator))
+    return np.roots(characteristic_polynomial(J, b, T, K, B, delay, operator, **extras))
 
 
 def spectral_radius(J: float, b: float, T: float, K: float, B: float = 0.0,
-                    delay: int = 0, operator: Any = None) -> float:
+                    delay: int = 0, operator: Any = None, **extras: Any) -> float:
     """Largest closed-loop pole modulus (same parameters)."""
-    return float(np.max(np.abs(closed_loop_poles(J, b, T, K, B, delay, operator))))
+    return float(np.max(np.abs(closed_loop_poles(J, b, T, K, B, delay, operator, **extras))))
 
 
 def is_stable(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0,
-              operator: Any = None, tol: float = STABLE_TOL) -> bool:
+              operator: Any = None, tol: float = STABLE_TOL, **extras: Any) -> bool:
     """True when every closed-loop pole satisfies |z| < 1 - tol.
 
     With k_h = 0 the loop's slowest pole is ~ 1 - K T/(b + B) for small K,
     so K below ~ tol (b + B)/T is reported unstable (marginal).
     """
     tol = nonnegative("tol", tol)
-    return spectral_radius(J, b, T, K, B, delay, operator) < 1.0 - tol
+    return spectral_radius(J, b, T, K, B, delay, operator, **extras) < 1.0 - tol
 
 
 def _rho(A: np.ndarray, C: np.ndarray, K: float) -> float:
@@ -629,6 +664,10 @@ class StabilityResult(Result):
         Every stable K interval.
     J, b, T, B, delay, m_h, b_h, k_h
         The inputs.
+    current_lag, fractional_delay, velocity_filter_hz
+        The loop terms beyond the paper's (0, 0, None: the paper's loop).
+    model : str
+        What the loop includes, e.g. ``"d = 2, current loop 0.0001 s"``.
     """
 
     K_max: float
@@ -649,11 +688,16 @@ class StabilityResult(Result):
     m_h: float
     b_h: float
     k_h: float
+    current_lag: float = 0.0
+    fractional_delay: float = 0.0
+    velocity_filter_hz: float | None = None
+    model: str = ""
 
     _units = {"K_max": "N m/rad", "K_min": "N m/rad", "theta_cross": "rad/sample",
               "omega_cross": "rad/s", "K_max_closed_form": "N m/rad", "J": "kg m^2",
               "b": "N m s/rad", "T": "s", "B": "N m s/rad", "delay": "samples",
-              "m_h": "kg m^2", "b_h": "N m s/rad", "k_h": "N m/rad"}
+              "m_h": "kg m^2", "b_h": "N m s/rad", "k_h": "N m/rad", "current_lag": "s",
+              "fractional_delay": "s", "velocity_filter_hz": "Hz"}
 
     @property
     def operator(self) -> tuple[float, float, float]:
@@ -663,7 +707,8 @@ class StabilityResult(Result):
     def poles(self, K: float | None = None) -> np.ndarray:
         """Closed-loop poles at K (default K_max)."""
         K = self.K_max if K is None else K
-        return closed_loop_poles(self.J, self.b, self.T, K, self.B, self.delay, self.operator)
+        return closed_loop_poles(self.J, self.b, self.T, K, self.B, self.delay, self.operator,
+                                 **_extras(self.current_lag, self.fractional_delay, self.velocity_filter_hz))
 
     def plot(self, ax=None):
         """Root locus for 0 < K < 1.2 K_max, the poles at K_max and the unit circle."""
@@ -689,7 +734,8 @@ class StabilityResult(Result):
 
 
 def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int = 0,
-                       operator: Any = None, *, closed_form: bool = True) -> StabilityResult:
+                       operator: Any = None, *, closed_form: bool = True, current_lag: float = 0.0,
+                       fractional_delay: float = 0.0, velocity_filter_hz: float | None = None) -> StabilityResult:
     """Largest virtual stiffness K the sampled loop renders stably.
 
     Parameters
@@ -711,6 +757,12 @@ def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int 
         ``K_max_closed_form`` (a cross-check; its first use costs about a
         second of sympy). False: ``K_max_closed_form = nan`` (e.g. for the
         hundreds of calls of a sweep's predictions).
+    current_lag : float
+        Time constant of the motor's current loop [s] (0: ideal torque source).
+    fractional_delay : float
+        Computational delay below one sample [s], 0 <= value < T.
+    velocity_filter_hz : float or None
+        First-order low-pass on the velocity estimate that B multiplies.
 
     Returns
     -------
@@ -736,7 +788,9 @@ def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int 
     25.02
     """
     J, b, T, B, d, op = _inputs(J, b, T, B, delay, operator)
-    A, C, _, _ = _loop_polys(J, b, T, B, d, op)
+    extras = _extras(current_lag, fractional_delay, velocity_filter_hz)
+    plant = _plant(J, b, T, d, op, extras)
+    A, C = _polys(J, b, T, B, d, op, extras)
     cands = _crossings(A, C)
     ivals = _intervals(A, C, cands)
     if ivals:
@@ -764,7 +818,7 @@ def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int 
             ks = [0.5 * (x + y) for x, y in zip([0.0] + ks, ks)] + ([2.0 * ks[-1]] if ks else [])
         verified = not any(_stable_at(A, C, K) for K in ks + [1.0])
         stabilizable, near0 = False, False
-    if d <= 1 and closed_form:
+    if d <= 1 and closed_form and plant.is_ideal:  # the Jury closed form is of the paper's loop
         cf = closed_form_interval(J, b, T, B, d, op)
         K_cf = cf[0][1] if cf else 0.0
     else:
@@ -774,8 +828,30 @@ def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int 
         omega_cross=float(th) / T, stabilizable=stabilizable, stable_near_zero=near0,
         verified=bool(verified), K_max_closed_form=float(K_cf),
         stable_intervals=tuple((float(a), float(c)) for a, c, _ in ivals),
-        J=J, b=b, T=T, B=B, delay=d, m_h=op[0], b_h=op[1], k_h=op[2],
+        J=J, b=b, T=T, B=B, delay=d, m_h=op[0], b_h=op[1], k_h=op[2], current_lag=plant.current_lag,
+        fractional_delay=plant.fractional_delay, velocity_filter_hz=plant.velocity_filter_hz, model=plant.describe(),
     )
+
+
+def plant_stability_boundary(plant: LinearPlant, B: float = 0.0, *, closed_form: bool = True) -> StabilityResult:
+    """:func:`stability_boundary` of a :class:`~stabkit.models.plant.LinearPlant`.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The device's linear loop (e.g. ``LinearPlant.of(device, motor, brake)``);
+        its operator stiffness ``k`` is passed as ``k_h``.
+    B : float
+        Virtual damping of the wall [N m s/rad].
+    closed_form : bool
+        As in :func:`stability_boundary`.
+
+    Returns
+    -------
+    StabilityResult
+    """
+    return stability_boundary(plant.J, plant.b, plant.T, B, plant.delay, (0.0, 0.0, plant.k), closed_form=closed_form,
+                              **_extras(plant.current_lag, plant.fractional_delay, plant.velocity_filter_hz))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -835,8 +911,18 @@ class StabilityRegion(Result):
 
 
 def stability_region(J: float, b: float, T: float, B_values: Sequence[float], delay: int = 0,
-                     operator: Any = None) -> StabilityRegion:
+                     operator: Any = None, **extras: Any) -> StabilityRegion:
     """K_max(B) and K_min(B) over ``B_values`` (see :func:`stability_boundary`).
+
+    Parameters
+    ----------
+    J, b, T, delay, operator
+        As in :func:`stability_boundary`.
+    B_values : sequence of float
+        Virtual dampings [N m s/rad].
+    **extras
+        ``current_lag``, ``fractional_delay``, ``velocity_filter_hz`` as in
+        :func:`stability_boundary`.
 
     Returns
     -------
@@ -847,7 +933,7 @@ def stability_region(J: float, b: float, T: float, B_values: Sequence[float], de
         raise InputError("B_values", "expected at least one value")
     if not np.all(np.isfinite(Bs)):
         raise InputError("B_values", "values must be finite")
-    res = [stability_boundary(J, b, T, float(B_), delay, operator) for B_ in Bs]
+    res = [stability_boundary(J, b, T, float(B_), delay, operator, **extras) for B_ in Bs]
     r0 = res[0]
     return StabilityRegion(
         B=Bs, K_max=np.array([r.K_max for r in res]), K_min=np.array([r.K_min for r in res]),

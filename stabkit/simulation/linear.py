@@ -12,7 +12,9 @@ that the whole sub-step is one homogeneous linear ODE ``dz/dt = M z``::
     d f      = f1,  d f1 = 0                (operator feed-forward, first-order hold)
     d F      = 0                            (friction torque while sliding)
 
-with ``J_t = J + m_h``, ``b_t = b + b_h + b_brake_viscous``. This is the
+with ``J_t = J + m_h``, ``b_t = b + b_h + b_brake_viscous``: the first three
+rows are :func:`stabkit.models.plant.mechanical_matrices`, the model every
+analysis takes its plant from (:class:`stabkit.models.plant.LinearPlant`). This is the
 "augmented-matrix" trick for held inputs (e.g. Franklin, Powell & Workman,
 *Digital Control of Dynamic Systems*, sec. 6.3): ``z(h) = expm(M h) z(0)`` is
 exact, and with the operator off and no friction it is the ZOH equivalent
@@ -33,6 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+
+from ..models.plant import mechanical_matrices
 
 NZ = 7
 I_TH, I_OM, I_TM, I_TC, I_F, I_F1, I_FR = range(NZ)
@@ -57,14 +61,12 @@ def system_matrices(Jt, bt, kh, a):
     """
     n = Jt.shape[0]
     M = np.zeros((n, NZ, NZ))
-    M[:, I_TH, I_OM] = 1.0
-    M[:, I_OM, I_TH] = -kh / Jt
-    M[:, I_OM, I_OM] = -bt / Jt
-    M[:, I_OM, I_TM] = 1.0 / Jt
+    # the device's rows are the analyses' model (stabkit.models.plant), embedded
+    A, Bu = mechanical_matrices(Jt, bt, kh, a)
+    M[:, I_TH:I_TM + 1, I_TH:I_TM + 1] = A
+    M[:, I_TH:I_TM + 1, I_TC] = Bu
     M[:, I_OM, I_F] = 1.0 / Jt
     M[:, I_OM, I_FR] = 1.0 / Jt
-    M[:, I_TM, I_TM] = -a
-    M[:, I_TM, I_TC] = a
     M[:, I_F, I_F1] = 1.0
     Ms = M.copy()
     Ms[:, I_TH, :] = 0.0

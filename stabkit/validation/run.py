@@ -22,7 +22,8 @@ import dataclasses
 import math
 from typing import Any, Callable, Iterable
 
-from ..analysis.stability import stability_boundary
+from ..analysis.stability import plant_stability_boundary, stability_boundary
+from ..models.plant import LinearPlant
 from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing, StiffnessBounding
 from ..models.environment import ActiveSpring, UnilateralWall
 from ..errors import SimulationError, SpecError
@@ -123,11 +124,14 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     # A reference damping for the B values: the device's own, or (b = 0) that of
     # a bench-like delta = bT/J = 0.005, so the cases stay distinct.
     b_ref = dev.b if dev.b > 0 else 0.005 * dev.J / dev.T
-    K_stab = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=d).K_max
+    # the linear loop of the spec's hardware: current loop, brake drag, fractional delay
+    hw = {"motor": spec.motor, "brake": spec.brake}
+    K_stab = plant_stability_boundary(LinearPlant.of(dev, spec.motor, spec.brake)).K_max
     K_lin = 0.8 * K_stab if K_stab > 0 else b_ref / dev.T
-    tasks.append(("linear response", lambda runs: [forced_response_verdict(dev, K_lin, 0.2 * b_ref, d)]))
+    tasks.append(("linear response", lambda runs: [forced_response_verdict(dev, K_lin, 0.2 * b_ref, d, **hw)]))
     for B, dd in ((0.0, d), (0.5 * b_ref, d), (-0.3 * b_ref, d), (0.5 * b_ref, d + 1)):
-        tasks.append((f"stability limit B={B:g} d={dd}", lambda runs, B=B, dd=dd: [stability_limit_verdict(dev, B, dd)]))
+        tasks.append((f"stability limit B={B:g} d={dd}",
+                      lambda runs, B=B, dd=dd: [stability_limit_verdict(dev, B, dd, **hw)]))
     for B in (0.0, 0.3 * dev.b):
         tasks.append((f"passivity B={B:g}", lambda runs, B=B: passivity_verdicts(dev, B)))
     K_max = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=d).K_max
