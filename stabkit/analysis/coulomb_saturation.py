@@ -18,7 +18,7 @@ from scipy import optimize
 from .._checks import as_float, nonnegative, positive
 from ._result import Result
 from .describing import coulomb_df, saturation_df
-from .limit_cycles import predict_limit_cycles, wall_coulomb_loop, wall_saturation_loop
+from .limit_cycles import actuator_response, predict_limit_cycles, wall_coulomb_loop, wall_saturation_loop
 from .transfer import unit_circle_response, wall_tf
 
 __all__ = ["CombinedCycle", "coulomb_saturation_cycles"]
@@ -57,13 +57,13 @@ def _clamp_log(x: float) -> float:
     return min(max(float(x), -700.0), 700.0) if math.isfinite(x) else 0.0
 
 
-def _combined_G(J, b, T, K, B, d, fc, tau_max):
+def _combined_G(J, b, T, K, B, d, fc, tau_max, lag=0.0, tf_=0.0):
     hn, hd = wall_tf(K, B, T, d)
 
     def G(A, w):
         s = 1j * w
         P = 1.0 / (J * s * s + b * s)
-        Zh = (1.0 - np.exp(-s * T)) / (s * T)
+        Zh = (1.0 - np.exp(-s * T)) / (s * T) * complex(actuator_response(w, lag, tf_))
         H = complex(unit_circle_response(hn, hd, np.array([w * T]))[0])
         Ns = complex(np.ravel(saturation_df(abs(H) * A, tau_max))[0]) if tau_max is not None else 1.0
         Nc = complex(np.ravel(coulomb_df(A, fc))[0]) if fc > 0 else 0.0
@@ -73,7 +73,8 @@ def _combined_G(J, b, T, K, B, d, fc, tau_max):
 
 
 def coulomb_saturation_cycles(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0,
-                              coulomb: float = 0.0, tau_max: float | None = None) -> tuple[CombinedCycle, ...]:
+                              coulomb: float = 0.0, tau_max: float | None = None, *, current_lag: float = 0.0,
+                              fractional_delay: float = 0.0) -> tuple[CombinedCycle, ...]:
     """Cycles of a wall with Coulomb friction on the shaft and a saturating motor.
 
     Two nonlinearities at different places of the loop; with the position
@@ -102,6 +103,10 @@ def coulomb_saturation_cycles(J: float, b: float, T: float, K: float, B: float =
         Coulomb torque f_c >= 0 [N m].
     tau_max : float, optional
         Motor saturation [N m]; None: no saturation.
+    current_lag, fractional_delay : float
+        The motor's current loop and the delay below one sample [s]: they
+        multiply ``Z_h`` by
+        :func:`~stabkit.analysis.limit_cycles.actuator_response`.
 
     Returns
     -------
@@ -113,13 +118,15 @@ def coulomb_saturation_cycles(J: float, b: float, T: float, K: float, B: float =
     fc = nonnegative("coulomb", coulomb)
     tm = None if tau_max is None else positive("tau_max", tau_max)
     d = int(delay)
-    G = _combined_G(J, b, T, K, B, d, fc, tm)
+    act = {"current_lag": current_lag, "fractional_delay": fractional_delay}
+    G = _combined_G(J, b, T, K, B, d, fc, tm, current_lag, fractional_delay)
     guesses = []
     if fc > 0:
-        guesses += [(c.amplitude, c.omega) for c in predict_limit_cycles(wall_coulomb_loop(J, b, T, K, B, d, fc)).cycles]
+        guesses += [(c.amplitude, c.omega)
+                    for c in predict_limit_cycles(wall_coulomb_loop(J, b, T, K, B, d, fc, **act)).cycles]
     if tm is not None:
         guesses += [(c.position_amplitude, c.omega)
-                    for c in predict_limit_cycles(wall_saturation_loop(J, b, T, K, B, d, tm)).cycles]
+                    for c in predict_limit_cycles(wall_saturation_loop(J, b, T, K, B, d, tm, **act)).cycles]
     out: list[CombinedCycle] = []
     for a0, w0 in guesses:
         def F(x):

@@ -50,6 +50,7 @@ from scipy import optimize
 from .._checks import as_float, nonnegative, positive, positive_int
 from ._delay import delay_samples
 from ..errors import InputError
+from ..models.plant import LinearPlant
 from ._result import Result
 from .describing import describing_function
 from .transfer import as_tf, unit_circle_response, wall_tf
@@ -63,6 +64,7 @@ __all__ = [
     "wall_quantization_loop",
     "wall_saturation_loop",
     "wall_coulomb_loop",
+    "actuator_response",
 ]
 
 
@@ -114,12 +116,46 @@ class LoopModel:
         return control.frd(self(w), w)
 
 
-def _plant(J: float, b: float, T: float):
+def _plant(J: float, b: float, T: float, current_lag: float = 0.0, fractional_delay: float = 0.0):
+    """``(P(s), num_d, den_d)``: the device and its sampled form, command to theta.
+
+    With a current loop or a fractional delay the sampled form is that of
+    :class:`~stabkit.models.plant.LinearPlant` (the model the simulator
+    integrates); without, python-control's ZOH equivalent of ``1/(J s^2 + b s)``.
+    """
     import control
 
     P = control.tf([1.0], [J, b, 0.0])
+    if current_lag or fractional_delay:
+        num, den = LinearPlant(J=J, b=b, T=T, current_lag=current_lag, fractional_delay=fractional_delay).transfer()
+        return P, num, den
     Pd = control.sample_system(P, T, method="zoh")
     return P, np.asarray(Pd.num[0][0], float), np.asarray(Pd.den[0][0], float)
+
+
+def actuator_response(omega: Any, current_lag: float = 0.0, fractional_delay: float = 0.0) -> np.ndarray:
+    """Held command to shaft torque at the fundamental, beyond the hold: ``e^{-jw t_f}/(1 + jw lag)``.
+
+    Parameters
+    ----------
+    omega : array_like
+        Frequencies [rad/s].
+    current_lag : float
+        Time constant of the current loop [s].
+    fractional_delay : float
+        Computational delay below one sample [s].
+
+    Returns
+    -------
+    ndarray of complex
+    """
+    s = 1j * np.asarray(omega, dtype=float)
+    return np.exp(-s * fractional_delay) / (1.0 + s * current_lag)
+
+
+def _actuator_text(current_lag: float, fractional_delay: float) -> str:
+    return ((f", current loop {current_lag:g} s" if current_lag else "")
+            + (f", fractional delay {fractional_delay:g} s" if fractional_delay else ""))
 
 
 def _check_device(J: Any, b: Any, T: Any, K: Any, B: Any, delay: Any):
@@ -133,13 +169,17 @@ def _check_device(J: Any, b: Any, T: Any, K: Any, B: Any, delay: Any):
     )
 
 
-def wall_loop(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0) -> LoopModel:
+def wall_loop(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0, *,
+              current_lag: float = 0.0, fractional_delay: float = 0.0) -> LoopModel:
     """Open loop ``L(z) = H(z) G_d(z)`` of a virtual wall on the device.
 
     ``H = z^{-d}(K + B(1 - z^{-1})/T)`` (:func:`~stabkit.analysis.transfer.wall_tf`,
     paper eq. 1) and ``G_d`` the ZOH discretisation of ``1/(J s^2 + b s)``
-    (Gil et al. 2004; Diolaiti et al. 2006). ``1 + L(e^{jwT}) = 0`` is the
-    linear loop of the paper's sec. 2 with no operator (Z0 = 0).
+    (Gil et al. 2004; Diolaiti et al. 2006), with the motor's current loop
+    and a fractional-sample delay where given (``current_lag``,
+    ``fractional_delay`` [s]; :class:`~stabkit.models.plant.LinearPlant`).
+    ``1 + L(e^{jwT}) = 0`` is the linear loop of the paper's sec. 2 with no
+    operator (Z0 = 0).
 
     Returns
     -------
@@ -150,7 +190,7 @@ def wall_loop(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int
     import control
 
     J, b, T, K, B, d = _check_device(J, b, T, K, B, delay)
-    _, pn, pd = _plant(J, b, T)
+    _, pn, pd = _plant(J, b, T, current_lag, fractional_delay)
     hn, hd = wall_tf(K, B, T, d)
     num, den = np.polymul(hn, pn), np.polymul(hd, pd)
     num, den = as_tf((num, den), T, field="L")
@@ -162,7 +202,8 @@ def wall_loop(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int
         response=resp,
         T=T,
         input_name="theta [rad]",
-        description=f"wall K={K:g} N m/rad, B={B:g} N m s/rad, d={d} on J={J:g}, b={b:g}, T={T:g}",
+        description=f"wall K={K:g} N m/rad, B={B:g} N m s/rad, d={d} on J={J:g}, b={b:g}, T={T:g}"
+                    + _actuator_text(current_lag, fractional_delay),
         system=control.tf(num, den, T),
         theta_per_output=resp,
     )
@@ -178,6 +219,9 @@ def wall_quantization_loop(
     counts_per_rev: int = 2000,
     kind: str = "floor",
     offset: float | None = None,
+    *,
+    current_lag: float = 0.0,
+    fractional_delay: float = 0.0,
 ) -> LoopModel:
     """Virtual wall with the encoder quantizer inside the loop.
 
@@ -201,6 +245,9 @@ def wall_quantization_loop(
         symmetric case) and 0 for "quantizer". ``offset = 0`` with "floor"
         is an oscillation centred on an edge (e.g. the operator pushing the
         wall to a count boundary): its DF is unbounded as A -> 0.
+    current_lag, fractional_delay : float
+        The motor's current loop and the delay below one sample [s], as in
+        :func:`wall_loop`.
 
     Returns
     -------
@@ -211,7 +258,7 @@ def wall_quantization_loop(
     if kind not in ("floor", "quantizer"):
         raise InputError("kind", f"expected 'floor' or 'quantizer', got {kind!r}")
     x0 = (0.5 * q if kind == "floor" else 0.0) if offset is None else as_float("offset", offset)
-    base = wall_loop(J, b, T, K, B, delay)
+    base = wall_loop(J, b, T, K, B, delay, current_lag=current_lag, fractional_delay=fractional_delay)
     return dataclasses.replace(
         base,
         nonlinearity=kind,
@@ -221,7 +268,8 @@ def wall_quantization_loop(
 
 
 def wall_saturation_loop(
-    J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0, tau_max: float = 0.302
+    J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0, tau_max: float = 0.302, *,
+    current_lag: float = 0.0, fractional_delay: float = 0.0,
 ) -> LoopModel:
     """Virtual wall with motor saturation ``+-tau_max`` (docs/conventions.md, "The motor").
 
@@ -235,9 +283,9 @@ def wall_saturation_loop(
     LoopModel
     """
     tm = positive("tau_max", tau_max)
-    base = wall_loop(J, b, T, K, B, delay)
+    base = wall_loop(J, b, T, K, B, delay, current_lag=current_lag, fractional_delay=fractional_delay)
     J, b, T = float(J), float(b), float(T)
-    _, pn, pd = _plant(J, b, T)
+    _, pn, pd = _plant(J, b, T, current_lag, fractional_delay)
 
     def theta_per_tau(w: np.ndarray) -> np.ndarray:
         return unit_circle_response(pn, pd, np.asarray(w) * T)
@@ -253,7 +301,8 @@ def wall_saturation_loop(
 
 
 def wall_coulomb_loop(
-    J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0, coulomb: float = 0.01
+    J: float, b: float, T: float, K: float, B: float = 0.0, delay: int = 0, coulomb: float = 0.01, *,
+    current_lag: float = 0.0, fractional_delay: float = 0.0,
 ) -> LoopModel:
     """Virtual wall with Coulomb friction ``tau_f = -f_c sgn(theta_dot)`` on the shaft.
 
@@ -266,7 +315,8 @@ def wall_coulomb_loop(
 
         L(w) = P(jw) / (1 + P(jw) Z_h(w) H(e^{jwT})),  P = 1/(J s^2 + b s)
 
-    (Diolaiti et al. 2006). A solution needs net negative damping,
+    (Diolaiti et al. 2006); a current loop and a fractional delay multiply
+    ``Z_h`` by :func:`actuator_response`. A solution needs net negative damping,
     ``b + B < KT/2`` roughly (Colgate & Schenkel), and is then unstable: it
     is the amplitude above which the oscillation grows.
 
@@ -282,7 +332,7 @@ def wall_coulomb_loop(
         w = np.asarray(w, dtype=float)
         s = 1j * w
         P = 1.0 / (J * s**2 + b * s)
-        Zh = (1.0 - np.exp(-s * T)) / (s * T)
+        Zh = (1.0 - np.exp(-s * T)) / (s * T) * actuator_response(w, current_lag, fractional_delay)
         Hw = unit_circle_response(hn, hd, w * T)
         return P / (1.0 + P * Zh * Hw)
 
@@ -292,7 +342,8 @@ def wall_coulomb_loop(
         nonlinearity="coulomb",
         params={"f_c": fc},
         input_name="theta [rad]",
-        description=f"wall K={K:g}, B={B:g}, d={d} on J={J:g}, b={b:g}, T={T:g}, Coulomb {fc:g} N m",
+        description=f"wall K={K:g}, B={B:g}, d={d} on J={J:g}, b={b:g}, T={T:g}, Coulomb {fc:g} N m"
+                    + _actuator_text(current_lag, fractional_delay),
         system=None,
         theta_per_output=resp,
     )

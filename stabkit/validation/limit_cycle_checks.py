@@ -246,6 +246,12 @@ def _pc_both(system: Any, F: Any, amplitudes: Any, T: float) -> tuple[list, list
 
 
 # --------------------------------------------------------------------------- helpers
+def _actuator(device: Any, motor: Any) -> dict[str, float]:
+    """The loop terms the simulator integrates beyond the paper's: current loop, fractional delay."""
+    return {"current_lag": motor.current_lag if motor is not None else 0.0,
+            "fractional_delay": device.fractional_delay}
+
+
 def _check_models(device: Any, motor: Any = None, encoder: Any = None) -> None:
     if not isinstance(device, Device):
         raise InputError("device", f"expected a Device, got {type(device).__name__}")
@@ -314,7 +320,8 @@ def saturation_limit_cycle_verdicts(device: Device, K: float, motor: Motor | Non
     K, B = as_float("K", K), as_float("B", B)
     periods = positive_int("periods", periods)
     J, b, T, d = device.J, device.b, device.T, device.delay
-    loop = wall_saturation_loop(J, b, T, K, B, d, motor.tau_max)
+    act = _actuator(device, motor)
+    loop = wall_saturation_loop(J, b, T, K, B, d, motor.tau_max, **act)
     pred = [c for c in predict_limit_cycles(loop).cycles if c.stable]
     name = f"saturation limit cycle, K={K:g}, B={B:g}, d={d}, tau_max={motor.tau_max:g}"
     if not pred:
@@ -404,14 +411,15 @@ def quantization_limit_cycle_verdicts(device: Device, encoder: Encoder, K: float
                          "cycle of a few counts)")
     J, b, T, d = device.J, device.b, device.T, device.delay
     B = as_float("B", B)
+    act = _actuator(device, motor)
     if K is None:
-        K = 0.94 * stability_boundary(J, b, T, B=B, delay=d).K_max
+        K = 0.94 * stability_boundary(J, b, T, B=B, delay=d, **act).K_max
     K = as_float("K", K)
     max_cycles = positive_int("max_cycles", max_cycles)
     periods = positive_int("periods", periods)
     motor = Motor(_UNSATURATED) if motor is None else motor
     q = encoder.resolution
-    loop = wall_quantization_loop(J, b, T, K, B, d, kind="quantizer")
+    loop = wall_quantization_loop(J, b, T, K, B, d, kind="quantizer", **act)
     res = predict_limit_cycles(loop, params={"q": q, "offset": 0.0},
                                amplitudes=np.geomspace(0.5 * q * (1 + 1e-9), 30 * q, 3000))
     stable = [c for c in res.cycles if c.stable][:max_cycles]
@@ -507,8 +515,9 @@ def coulomb_limit_cycle_verdicts(device: Device, K: float | None = None, coulomb
     fc = device.coulomb if coulomb is None else positive("coulomb", coulomb)
     if not fc > 0:
         raise InputError("coulomb", "needs Coulomb friction > 0 (device.coulomb or coulomb=)")
+    act = _actuator(device, motor)
     if K is None:
-        K = 1.5 * stability_boundary(J, b, T, B=B, delay=d).K_max
+        K = 1.5 * stability_boundary(J, b, T, B=B, delay=d, **act).K_max
     K = as_float("K", K)
     n_releases = positive_int("n_releases", n_releases)
     periods = positive_int("periods", periods)
@@ -518,7 +527,7 @@ def coulomb_limit_cycle_verdicts(device: Device, K: float | None = None, coulomb
     dev = dataclasses.replace(device, coulomb=fc)
     tm = None if motor is None else motor.tau_max
     sim_motor = Motor(_UNSATURATED) if motor is None else motor
-    cycles = coulomb_saturation_cycles(J, b, T, K, B, d, fc, tm)
+    cycles = coulomb_saturation_cycles(J, b, T, K, B, d, fc, tm, **act)
     name = f"Coulomb threshold cycle, K={K:g}, B={B:g}, d={d}, f_c={fc:g}" + (f", tau_max={tm:g}" if tm else "")
     unstable = [c for c in cycles if not c.stable]
     if not unstable:
