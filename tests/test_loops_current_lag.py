@@ -42,3 +42,14 @@ def test_coulomb_verdicts_agree_with_the_lag_and_fail_without(monkeypatch):
     monkeypatch.setattr(lcc, "_actuator", lambda device, motor: {"current_lag": 0.0, "fractional_delay": 0.0})
     bare = lcc.coulomb_limit_cycle_verdicts(DEV, motor=MOT)
     assert any(not v.agree for v in bare)
+
+
+def test_quantization_bound_takes_the_delay():
+    from stabkit.analysis.quantization import quantization_bound
+
+    b, T = 0.02, 5e-4
+    for d in (0, 1, 2, 5):
+        r = quantization_bound(b, T, 0.01, 4096, delay=d)
+        # Colgate & Schenkel with d samples of delay, pure spring: 2b/((2d + 1) T)
+        assert abs(r.k_lim / (2 * b / ((2 * d + 1) * T)) - 1) < 1e-9
+        assert r.delay == d and r.K_max == min(r.k_lim, r.quantization_K_max)

@@ -34,6 +34,7 @@ from typing import Optional
 
 from .._checks import as_float, nonnegative, positive, positive_int
 from ..errors import InputError
+from ._delay import delay_samples
 from ._result import Result
 
 __all__ = ["QuantizationResult", "quantization_bound", "quantization_K_max"]
@@ -78,7 +79,9 @@ class QuantizationResult(Result):
     Delta : float or None
         Encoder resolution ``2 pi / counts_per_rev`` [rad].
     k_lim : float
-        Sampling bound ``2 (b - |B|) / T`` [N m/rad] (``2 b / T`` for B = 0).
+        Sampling bound ``2 (b - |B|) / T`` [N m/rad] (``2 b / T`` for B = 0);
+        with delay the Colgate-Schenkel bound with delay (``2b/((2d+1)T)``
+        for B = 0).
     quantization_K_max : float
         ``2 f_c / Delta`` [N m/rad] (``inf`` without encoder).
     K_max : float
@@ -91,6 +94,8 @@ class QuantizationResult(Result):
     passive_possible : bool
         False when no ``K > 0`` is passive (``f_c = 0`` with an encoder, or
         ``|B| >= b``).
+    delay : int
+        Computational delay d [samples] of the sampling term.
     """
 
     b: float
@@ -105,6 +110,7 @@ class QuantizationResult(Result):
     limiting: str
     coulomb_needed: Optional[float]
     passive_possible: bool
+    delay: int = 0
 
     _units = {
         "b": "N m s/rad",
@@ -154,6 +160,7 @@ def quantization_bound(
     counts_per_rev: Optional[int] = None,
     B: float = 0.0,
     resolution: Optional[float] = None,
+    delay: int = 0,
 ) -> QuantizationResult:
     """Largest passive virtual-wall stiffness with sampling and quantization.
 
@@ -176,6 +183,11 @@ def quantization_bound(
     resolution : float, optional
         The quantum ``Delta`` itself [rad] (or [m] for a linear scale),
         instead of ``counts_per_rev``; give at most one of the two.
+    delay : int, optional
+        Computational delay d [samples]: the sampling term is then the exact
+        Colgate-Schenkel bound with delay,
+        :func:`~stabkit.analysis.passivity.passive_K_max` (``2b/((2d+1)T)``
+        for B = 0), instead of ``2 (b - |B|)/T``.
 
     Returns
     -------
@@ -185,7 +197,13 @@ def quantization_bound(
     T = positive("T", T)
     f_c = nonnegative("coulomb", coulomb)
     B = as_float("B", B)
-    k_s = 2.0 * (b - abs(B)) / T
+    d = delay_samples(delay)
+    if d == 0:
+        k_s = 2.0 * (b - abs(B)) / T
+    else:
+        from .passivity import passive_K_max
+
+        k_s = passive_K_max(b, B, T, d) if b > 0 else 0.0
     passive_possible = k_s > 0
     k_s = max(k_s, 0.0)
     if counts_per_rev is not None and resolution is not None:
@@ -221,4 +239,5 @@ def quantization_bound(
         limiting="sampling" if k_s <= k_q else "quantization",
         coulomb_needed=needed,
         passive_possible=bool(passive_possible),
+        delay=d,
     )
