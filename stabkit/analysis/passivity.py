@@ -93,6 +93,13 @@ class PassivityResult(Result):
     note : str
         Why ``b_min`` is infinite (unstable or marginally stable ``H``,
         negative static stiffness), else empty.
+    current_lag : float
+        Current-loop time constant of the torque path [s] (0: ideal).
+    fractional_delay : float
+        Delay below one sample [s].
+    model : str
+        ``"ideal torque source"`` (Colgate & Schenkel 1997) or the current
+        loop and fractional delay of :mod:`stabkit.analysis.passivity_lag`.
     theta : ndarray
         Grid of ``omega T`` in (0, pi] used for the search (for plotting).
     values : ndarray
@@ -108,6 +115,9 @@ class PassivityResult(Result):
     T: float
     delay: int
     note: str = ""
+    current_lag: float = 0.0
+    fractional_delay: float = 0.0
+    model: str = "ideal torque source"
     theta: np.ndarray = dataclasses.field(default=None, compare=False, repr=False)
     values: np.ndarray = dataclasses.field(default=None, compare=False, repr=False)
 
@@ -119,6 +129,8 @@ class PassivityResult(Result):
         "margin": "N m s/rad",
         "T": "s",
         "delay": "samples",
+        "current_lag": "s",
+        "fractional_delay": "s",
     }
 
     def plot(self, ax=None):
@@ -147,7 +159,8 @@ class PassivityResult(Result):
             ax.axhline(self.b, color="C2", label=f"b = {self.b:.4g}")
         ax.set_xlabel(r"$\omega$ [rad/s]")
         ax.set_ylabel("damping [N m s/rad]")
-        ax.set_title("Colgate-Schenkel passivity bound" + (f" ({self.note})" if self.note else ""))
+        title = "Colgate-Schenkel passivity bound" if self.model == "ideal torque source" else f"passivity bound, {self.model}"
+        ax.set_title(title + (f" ({self.note})" if self.note else ""))
         ax.legend(loc="best", fontsize="small")
         return ax
 
@@ -238,6 +251,9 @@ def colgate_schenkel(
     delay: int = 0,
     b: Optional[float] = None,
     n_grid: Optional[int] = None,
+    *,
+    current_lag: float = 0.0,
+    fractional_delay: float = 0.0,
 ) -> PassivityResult:
     """Smallest physical damping for which the sampled-data port is passive.
 
@@ -277,6 +293,14 @@ def colgate_schenkel(
         Physical damping of the device [N m s/rad] to check.
     n_grid : int, optional
         Number of uniform grid points (default ``max(8192, 256 (d + n))``).
+    current_lag : float, optional
+        Current-loop time constant ``1/a`` of the motor [s] (``Motor.current_lag``).
+    fractional_delay : float, optional
+        Computational delay below one sample [s] (``Device.fractional_delay``).
+        With either non-zero the held command is not the shaft torque and the
+        bound is the exact one of :mod:`stabkit.analysis.passivity_lag`
+        (``b`` is then all viscous damping on the shaft); at 0, 0 this
+        function is exactly Colgate & Schenkel's.
 
     Returns
     -------
@@ -285,14 +309,20 @@ def colgate_schenkel(
     Raises
     ------
     InputError
-        Bad ``T``, ``delay``, ``b`` or ``H``.
+        Bad ``T``, ``delay``, ``b``, ``H``, ``current_lag`` or ``fractional_delay``.
     """
     T = positive("T", T)
     d = delay_samples(delay)
     if b is not None:
         b = nonnegative("b", b)
+    ideal = current_lag == 0 and fractional_delay == 0
+    if not ideal:
+        from .passivity_lag import check_path
+
+        T, current_lag, fractional_delay = check_path(T, current_lag, fractional_delay)
     num, den = as_tf(H, T)
-    # b_min is linear in H: search with unit-scale coefficients, scale the bound back by g
+    # b_min is linear in H (with a lag positively homogeneous, and g >= 0): search with
+    # unit-scale coefficients, scale the bound back by g
     num, den, g = split_gain(num, den)
     num, den = _cancel_on_circle(num, den)
     poles = np.roots(den) if den.size > 1 else np.zeros(0, dtype=complex)
@@ -314,10 +344,16 @@ def colgate_schenkel(
         if H1 < -1e-12 * scale:
             note = f"negative static stiffness H(1) = {g * H1:.6g} N m/rad"
 
+    if not ideal:
+        from .passivity_lag import lag_b_min
+
+        theta, values = theta[:0], values[:0]
     if note:
         b_min, theta_w = math.inf, 0.0
-    else:
+    elif ideal:
         b_min, theta_w = _sup(num, den, T, d, theta, values)
+    else:
+        b_min, theta_w, theta, values = lag_b_min(num, den, T, d, current_lag, fractional_delay, n_grid)
         with np.errstate(over="ignore"):
             b_min = g * b_min  # beyond 1.8e308 it is inf: no finite damping suffices, which is true
     with np.errstate(over="ignore"):
@@ -337,21 +373,52 @@ def colgate_schenkel(
         T=T,
         delay=d,
         note=note,
+        current_lag=float(current_lag),
+        fractional_delay=float(fractional_delay),
+        model=_model(current_lag, fractional_delay),
         theta=theta,
         values=values,
     )
 
 
-def _sup(num, den, T, d, theta, values) -> tuple[float, float]:
-    """Supremum of the Colgate-Schenkel function (grid + refinement + theta->0)."""
-    # analytic limit theta -> 0: T (G(1)/2 - G'(1)),  G = z^-d H
+def _model(current_lag: float, fractional_delay: float) -> str:
+    if current_lag == 0 and fractional_delay == 0:
+        return "ideal torque source"
+    from .passivity_lag import torque_model
+
+    return torque_model(current_lag, fractional_delay)
+
+
+def cs_limit0(num: np.ndarray, den: np.ndarray, T: float, d: int) -> float:
+    """Limit ``theta -> 0`` of :func:`passivity_function`: ``T (G(1)/2 - G'(1))``, ``G = z^{-d} H``.
+
+    Parameters
+    ----------
+    num, den : ndarray
+        ``H(z)``, descending powers of ``z`` (``den(1) != 0``).
+    T : float
+        Sampling period [s].
+    d : int
+        Samples of delay.
+
+    Returns
+    -------
+    float
+        [N m s/rad].
+    """
+    num, den = np.asarray(num, float), np.asarray(den, float)
     n1, d1 = np.polyval(num, 1.0), np.polyval(den, 1.0)
     dn1 = np.polyval(np.polyder(num), 1.0) if num.size > 1 else 0.0
     dd1 = np.polyval(np.polyder(den), 1.0) if den.size > 1 else 0.0
     H1 = n1 / d1
     dH1 = (dn1 * d1 - n1 * dd1) / d1**2
     g1 = dH1 - d * H1
-    limit0 = T * (0.5 * H1 - g1)
+    return T * (0.5 * H1 - g1)
+
+
+def _sup(num, den, T, d, theta, values) -> tuple[float, float]:
+    """Supremum of the Colgate-Schenkel function (grid + refinement + theta->0)."""
+    limit0 = cs_limit0(num, den, T, d)
 
     v = np.where(np.isfinite(values), values, -np.inf)
     best_i = int(np.argmax(v))
@@ -518,7 +585,44 @@ def _pad(a: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([np.zeros(n - a.size), a])
 
 
-def wall_b_min(K: float, B: float, T: float, delay: int = 0) -> float:
+def _velocity(T: float, velocity_filter_hz: Optional[float]):
+    from .passivity_lag import velocity_tf
+
+    return velocity_tf(T, velocity_filter_hz)
+
+
+def _wall_H(K: float, B: float, T: float, velocity_filter_hz: Optional[float]):
+    """``H = K + B V(z)`` as (num, den)."""
+    nv, dv = _velocity(T, velocity_filter_hz)
+    return _poly_add(K * dv, B * nv), dv
+
+
+def _wall_interval(b, H0, H1, H0_zero: bool, T, d, current_lag, fractional_delay):
+    """Passive ``p`` of ``H0 + p H1`` on the exact density (None if empty).
+
+    ``b = 0`` with a lag or a fractional delay: only ``H = 0`` is passive
+    (the intersample term ``S/(4b)`` is infinite otherwise).
+    """
+    from .passivity_lag import check_path, lag_param_interval
+
+    T, lag, tf = check_path(T, current_lag, fractional_delay)
+    if b == 0 and (lag > 0 or tf > 0):
+        return (0.0, 0.0) if H0_zero else None
+    lo, hi = lag_param_interval(H0, H1, b, T, d, lag, tf)
+    return None if math.isnan(lo) else (lo, hi)
+
+
+def _poly_add(a: np.ndarray, c: np.ndarray) -> np.ndarray:
+    n = max(a.size, c.size)
+    return _pad(np.asarray(a, float), n) + _pad(np.asarray(c, float), n)
+
+
+def _is_ideal(current_lag, fractional_delay, velocity_filter_hz) -> bool:
+    return current_lag == 0 and fractional_delay == 0 and velocity_filter_hz is None
+
+
+def wall_b_min(K: float, B: float, T: float, delay: int = 0, *, current_lag: float = 0.0,
+               fractional_delay: float = 0.0, velocity_filter_hz: Optional[float] = None) -> float:
     """Colgate-Schenkel damping bound of the spring-damper wall, closed form.
 
     ``b_min = max_{c in [-1, 1]} (T/2) [K p_d(c) + (B/T) q_d(c)]`` with the
@@ -538,6 +642,17 @@ def wall_b_min(K: float, B: float, T: float, delay: int = 0) -> float:
         Sampling period [s].
     delay : int, optional
         Samples of delay ``d``.
+    current_lag : float, optional
+        Current-loop time constant of the motor [s] (0: ideal torque source).
+    fractional_delay : float, optional
+        Computational delay below one sample [s], ``0 <= t_f < T``.
+    velocity_filter_hz : float, optional
+        First-order low-pass on the wall's velocity estimate [Hz] (as
+        :func:`stabkit.simulation.simulate`): ``B V(z)`` with
+        :func:`stabkit.analysis.passivity_lag.velocity_tf` instead of the
+        backward difference.  With any of these three set the exact density
+        of :mod:`stabkit.analysis.passivity_lag` is used (``b`` is then all
+        viscous damping on the shaft); at their defaults the closed form.
 
     Returns
     -------
@@ -550,6 +665,11 @@ def wall_b_min(K: float, B: float, T: float, delay: int = 0) -> float:
     d = delay_samples(delay)
     if K < 0:
         return math.inf
+    if not _is_ideal(current_lag, fractional_delay, velocity_filter_hz):
+        from .passivity_lag import check_path, lag_b_min
+
+        T, lag, tf = check_path(T, current_lag, fractional_delay)
+        return float(lag_b_min(*_wall_H(K, B, T, velocity_filter_hz), T, d, lag, tf)[0])
     p, q = _wall_cheb(d)
     return _poly_max(_cheb.Chebyshev(0.5 * T * K * p + 0.5 * B * q))[0]  # (T/2) [K p + (B/T) q]
 
@@ -596,7 +716,9 @@ def _linear_interval(A: _cheb.Chebyshev, R: _cheb.Chebyshev) -> Optional[tuple[f
     return float(lo), float(hi)
 
 
-def passive_K_range(b: float, B: float, T: float, delay: int = 0) -> tuple[float, float]:
+def passive_K_range(b: float, B: float, T: float, delay: int = 0, *, current_lag: float = 0.0,
+                    fractional_delay: float = 0.0,
+                    velocity_filter_hz: Optional[float] = None) -> tuple[float, float]:
     """Interval of stiffnesses ``K >= 0`` for which the wall (K, B, d) is passive.
 
     The condition ``(T/2)(K p_d(c) + (B/T) q_d(c)) <= b`` for all ``c`` in
@@ -614,6 +736,19 @@ def passive_K_range(b: float, B: float, T: float, delay: int = 0) -> tuple[float
         Sampling period [s].
     delay : int, optional
         Samples of delay ``d``.
+    current_lag : float, optional
+        Current-loop time constant of the motor [s] (0: ideal torque source).
+    fractional_delay : float, optional
+        Computational delay below one sample [s], ``0 <= t_f < T``.
+    velocity_filter_hz : float, optional
+        First-order low-pass on the wall's velocity estimate [Hz] (as
+        :func:`stabkit.simulation.simulate`): ``B V(z)`` with
+        :func:`stabkit.analysis.passivity_lag.velocity_tf` instead of the
+        backward difference.  With any of these three set the exact density
+        of :mod:`stabkit.analysis.passivity_lag` is used (``b`` is then all
+        viscous damping on the shaft); at their defaults the closed form.
+        With them the set is still an interval (the exact density is
+        concave in ``K`` at each frequency).
 
     Returns
     -------
@@ -626,10 +761,14 @@ def passive_K_range(b: float, B: float, T: float, delay: int = 0) -> tuple[float
     B = as_float("B", B)
     T = positive("T", T)
     d = delay_samples(delay)
-    p, q = _wall_cheb(d)
-    one = np.zeros_like(p)
-    one[0] = 1.0
-    iv = _linear_interval(_cheb.Chebyshev(0.5 * T * p), _cheb.Chebyshev(b * one - 0.5 * B * q))
+    if not _is_ideal(current_lag, fractional_delay, velocity_filter_hz):
+        iv = _wall_interval(b, (B * _velocity(T, velocity_filter_hz)[0], _velocity(T, velocity_filter_hz)[1]),
+                            (np.array([1.0]), np.array([1.0])), B == 0, T, d, current_lag, fractional_delay)
+    else:
+        p, q = _wall_cheb(d)
+        one = np.zeros_like(p)
+        one[0] = 1.0
+        iv = _linear_interval(_cheb.Chebyshev(0.5 * T * p), _cheb.Chebyshev(b * one - 0.5 * B * q))
     if iv is None:
         return math.nan, math.nan
     lo, hi = max(iv[0], 0.0), iv[1]
@@ -638,7 +777,8 @@ def passive_K_range(b: float, B: float, T: float, delay: int = 0) -> tuple[float
     return lo, hi
 
 
-def passive_K_max(b: float, B: float, T: float, delay: int = 0) -> float:
+def passive_K_max(b: float, B: float, T: float, delay: int = 0, *, current_lag: float = 0.0,
+                  fractional_delay: float = 0.0, velocity_filter_hz: Optional[float] = None) -> float:
     """Largest passive stiffness of the wall (K, B, d) for physical damping ``b``.
 
     Upper end of :func:`passive_K_range`. ``d = 0``: ``2 (b - |B|) / T``
@@ -656,6 +796,17 @@ def passive_K_max(b: float, B: float, T: float, delay: int = 0) -> float:
         Sampling period [s], > 0.
     delay : int
         Computational delay d [samples].
+    current_lag : float, optional
+        Current-loop time constant of the motor [s] (0: ideal torque source).
+    fractional_delay : float, optional
+        Computational delay below one sample [s], ``0 <= t_f < T``.
+    velocity_filter_hz : float, optional
+        First-order low-pass on the wall's velocity estimate [Hz] (as
+        :func:`stabkit.simulation.simulate`): ``B V(z)`` with
+        :func:`stabkit.analysis.passivity_lag.velocity_tf` instead of the
+        backward difference.  With any of these three set the exact density
+        of :mod:`stabkit.analysis.passivity_lag` is used (``b`` is then all
+        viscous damping on the shaft); at their defaults the closed form.
 
     Returns
     -------
@@ -672,10 +823,13 @@ def passive_K_max(b: float, B: float, T: float, delay: int = 0) -> float:
     >>> round(passive_K_max(2.5e-3, 0.0, 2e-4, delay=1), 6)
     8.333333
     """
-    return passive_K_range(b, B, T, delay)[1]
+    return passive_K_range(b, B, T, delay, current_lag=current_lag, fractional_delay=fractional_delay,
+                           velocity_filter_hz=velocity_filter_hz)[1]
 
 
-def passive_B_range(b: float, K: float, T: float, delay: int = 0) -> tuple[float, float]:
+def passive_B_range(b: float, K: float, T: float, delay: int = 0, *, current_lag: float = 0.0,
+                    fractional_delay: float = 0.0,
+                    velocity_filter_hz: Optional[float] = None) -> tuple[float, float]:
     """Interval of virtual dampings ``B`` for which the wall (K, B, d) is passive.
 
     Same linear structure as :func:`passive_K_range`, in ``B``; ``d = 0``
@@ -691,6 +845,17 @@ def passive_B_range(b: float, K: float, T: float, delay: int = 0) -> tuple[float
         Sampling period [s], > 0.
     delay : int
         Computational delay d [samples].
+    current_lag : float, optional
+        Current-loop time constant of the motor [s] (0: ideal torque source).
+    fractional_delay : float, optional
+        Computational delay below one sample [s], ``0 <= t_f < T``.
+    velocity_filter_hz : float, optional
+        First-order low-pass on the wall's velocity estimate [Hz] (as
+        :func:`stabkit.simulation.simulate`): ``B V(z)`` with
+        :func:`stabkit.analysis.passivity_lag.velocity_tf` instead of the
+        backward difference.  With any of these three set the exact density
+        of :mod:`stabkit.analysis.passivity_lag` is used (``b`` is then all
+        viscous damping on the shaft); at their defaults the closed form.
 
     Returns
     -------
@@ -704,6 +869,10 @@ def passive_B_range(b: float, K: float, T: float, delay: int = 0) -> tuple[float
     d = delay_samples(delay)
     if K < 0:
         return math.nan, math.nan
+    if not _is_ideal(current_lag, fractional_delay, velocity_filter_hz):
+        iv = _wall_interval(b, (np.array([K]), np.array([1.0])), _velocity(T, velocity_filter_hz), K == 0, T, d,
+                            current_lag, fractional_delay)
+        return (math.nan, math.nan) if iv is None else (iv[0] + 0.0, iv[1] + 0.0)
     p, q = _wall_cheb(d)
     one = np.zeros_like(p)
     one[0] = 1.0
