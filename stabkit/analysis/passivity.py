@@ -344,16 +344,15 @@ def colgate_schenkel(
         if H1 < -1e-12 * scale:
             note = f"negative static stiffness H(1) = {g * H1:.6g} N m/rad"
 
-    if not ideal:
-        from .passivity_lag import lag_b_min
-
-        theta, values = theta[:0], values[:0]
     if note:
         b_min, theta_w = math.inf, 0.0
-    elif ideal:
-        b_min, theta_w = _sup(num, den, T, d, theta, values)
     else:
-        b_min, theta_w, theta, values = lag_b_min(num, den, T, d, current_lag, fractional_delay, n_grid)
+        if ideal:
+            b_min, theta_w = _sup(num, den, T, d, theta, values)
+        else:  # the exact density with a current loop / fractional delay (its own grid)
+            from .passivity_lag import lag_b_min
+
+            b_min, theta_w, theta, values = lag_b_min(num, den, T, d, current_lag, fractional_delay, n_grid)
         with np.errstate(over="ignore"):
             b_min = g * b_min  # beyond 1.8e308 it is inf: no finite damping suffices, which is true
     with np.errstate(over="ignore"):

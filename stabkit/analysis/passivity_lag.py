@@ -121,7 +121,22 @@ def torque_model(current_lag: float, fractional_delay: float) -> str:
 
 
 def check_path(T: float, current_lag: float, fractional_delay: float) -> tuple[float, float, float]:
-    """Validate ``T``, the lag and the fractional delay (``0 <= t_f < T``); return them as floats."""
+    """Validate ``T``, the lag and the fractional delay (``0 <= t_f < T``).
+
+    Parameters
+    ----------
+    T, current_lag, fractional_delay : float
+        Sampling period, current-loop time constant, delay below one sample [s].
+
+    Returns
+    -------
+    (T, current_lag, fractional_delay) : tuple of float
+
+    Raises
+    ------
+    InputError
+        Naming the field.
+    """
     T = positive("T", T)
     lag = nonnegative("current_lag", current_lag)
     tf = nonnegative("fractional_delay", fractional_delay)
@@ -222,7 +237,18 @@ def torque_path_terms(theta: np.ndarray, T: float, current_lag: float = 0.0,
 
 
 def lag_pole(T: float, current_lag: float) -> Optional[float]:
-    """The sampled current loop's pole ``e^{-T/lag}`` (None for an ideal motor)."""
+    """The sampled current loop's pole ``e^{-T/lag}``.
+
+    Parameters
+    ----------
+    T, current_lag : float
+        Sampling period and current-loop time constant [s].
+
+    Returns
+    -------
+    float or None
+        None for an ideal motor.
+    """
     return math.exp(-T / current_lag) if current_lag > 0 else None
 
 

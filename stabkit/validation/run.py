@@ -129,7 +129,8 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     for B, dd in ((0.0, d), (0.5 * b_ref, d), (-0.3 * b_ref, d), (0.5 * b_ref, d + 1)):
         tasks.append((f"stability limit B={B:g} d={dd}", lambda runs, B=B, dd=dd: [stability_limit_verdict(dev, B, dd)]))
     for B in (0.0, 0.3 * dev.b):
-        tasks.append((f"passivity B={B:g}", lambda runs, B=B: passivity_verdicts(dev, B)))
+        tasks.append((f"passivity B={B:g}", lambda runs, B=B: passivity_verdicts(dev, B, motor=spec.motor,
+                                                                                    brake=spec.brake)))
     K_max = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=d).K_max
     if spec.motor is not None and dev.coulomb == 0:  # with friction: the Coulomb + saturation cycle below
         tasks.append(("saturation limit cycle",
