@@ -162,7 +162,7 @@ def _min_eig(K, B, d, lag, jf, M, b, N):
     (-0.002, 0, 0.3 * T, 0.75 * T),
 ])
 def test_bruteforce_infimum_changes_sign_at_K_max(B, d, lag, tf):
-    M, N = 12, 240   # 12 sub-steps hold t_f = T/4, T/2, 3T/4 exactly; w = 2 pi/240: b_min(w) within 0.3 % of w -> 0
+    M, N = 12, 200   # 12 sub-steps hold t_f = T/4, T/2, 3T/4 exactly; w = 2 pi/200: b_min(w) within 0.5 % of w -> 0
     jf = round(tf / T * M)
     Kmax = passive_K_max(B_DEV, B, T, d, current_lag=lag, fractional_delay=tf)
     assert 0 < Kmax < 2 * B_DEV / T

@@ -4,6 +4,8 @@ The main entry points, by question:
 
 * is this environment passive on my device? :func:`colgate_schenkel`,
   :func:`passive_K_max`, :func:`wall_b_min` (Colgate & Schenkel 1997; paper eq. 1);
+  with a current-loop lag or a fractional delay (keywords ``current_lag``,
+  ``fractional_delay``) the exact density :func:`passivity_density`;
 * how much brake damping does a stiffness need? :func:`brake_damping` (paper sec. 2);
 * where does the sampled loop go unstable? :func:`stability_boundary`;
 * what do quantization and friction allow? :func:`quantization_bound` (Abbott & Okamura 2005);
@@ -36,6 +38,10 @@ _WHERE = {
     'passive_K_range': 'passivity',
     'wall_b_min': 'passivity',
     'wall_polynomials': 'passivity',
+    'lag_b_function': 'passivity_lag',
+    'passivity_density': 'passivity_lag',
+    'torque_path_terms': 'passivity_lag',
+    'velocity_tf': 'passivity_lag',
     'quantization_bound': 'quantization',
     'min_contact_stiffness': 'regions',
     'nyquist_regions': 'regions',

@@ -17,6 +17,14 @@ eq. (1), ``b > K T / 2 + |B|``; :func:`wall_b_min` gives the closed form for
 any delay (a polynomial in cos theta; its sympy derivation is
 :func:`wall_passivity_expression`), and :func:`passive_K_max` inverts it.
 
+With a current loop (``Motor.current_lag``) or a computational delay below
+one sample (``Device.fractional_delay``) the shaft torque is no longer the
+held command and this condition is not exact: the keywords
+``current_lag`` and ``fractional_delay`` of every function here switch to
+the exact density of :mod:`stabkit.analysis.passivity_lag` (and
+``velocity_filter_hz`` to a low-passed velocity in the wall); at their
+defaults the functions are the closed forms above, unchanged.
+
 Equality ``b == b_min`` is counted as passive (the port is then lossless at
 the worst frequency; paper sec. 4.2 calls ``k_lim = 2 b / T`` the *maximal*
 passive stiffness), with a relative tolerance ``PASSIVE_RTOL = 1e-9`` for

@@ -61,8 +61,9 @@ The port is passive iff ``Phi(w; b) >= 0`` for all ``w`` in ``[0, pi]``:
 * ``b = 0``: nothing with ``S > 0`` is passive (any lag or fractional delay
   with ``H != 0``); with the ideal path the rule of Colgate & Schenkel holds;
 * ``a -> inf`` tends continuously to the ideal result: the exponentials
-  become steps, ``mu -> 0``, and ``sigma -> t_f (T - t_f)/T^2 ...`` (the
-  jump of the command at ``t_f``), 0 for ``t_f = 0``.
+  become steps, ``mu -> -e^{-jw} t_f/T`` (the mean of the two held
+  commands) and ``sigma -> t_f (T - t_f)/T`` (the jump of the command at
+  ``t_f``), both 0 for ``t_f = 0``: Colgate & Schenkel's function.
 
 Compare Diolaiti et al. (2006, "Stability of haptic rendering:
 discretization, quantization, time delay, and Coulomb effects"),
@@ -263,7 +264,8 @@ def _rho_s(num, den, T, d, theta, mu, sigma):
     pos = theta > 0
     f = np.empty(theta.shape)
     f[pos] = passivity_function(num, den, T, d, theta[pos])
-    f[~pos] = cs_limit0(num, den, T, d)
+    if not pos.all():
+        f[~pos] = cs_limit0(num, den, T, d)
     rho = f - T * (G * mu).real
     s = T * np.abs(Hz) ** 2 * sigma
     return rho, s
@@ -333,7 +335,8 @@ def passivity_density(num: np.ndarray, den: np.ndarray, T: float, delay: int, th
     P = np.abs(np.expm1(1j * np.asarray(theta, float))) ** 2 / T
     with np.errstate(divide="ignore", invalid="ignore"):
         quad = np.where(s > 0, s / (4.0 * b) if b > 0 else np.inf, 0.0)
-    return P * (b - rho - quad)
+    with np.errstate(invalid="ignore"):
+        return np.where(P > 0, P * (b - rho - quad), 0.0)
 
 
 def _grid(poles, T: float, lag: float, n: int) -> np.ndarray:
