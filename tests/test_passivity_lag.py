@@ -220,3 +220,21 @@ def test_passivity_verdicts_use_the_lag_and_the_brake_viscous_drag():
     assert "current loop 1/a = 0.001 s" in v[0].name and "1.1 x" not in v[1].detail
     Kp = passive_K_max(B_DEV, 0.0, T, 0, current_lag=T)  # b + viscous = 0.01
     assert f"{0.9 * Kp:.4g}" in v[0].name
+
+
+@pytest.mark.parametrize("d, lag, tf", [(0, T, 0.0), (1, 2 * T, 0.0), (0, 0.5 * T, 0.25 * T)])
+def test_bruteforce_matches_the_density_at_the_periodic_frequencies(d, lag, tf):
+    """Sharper: the periodic form's eigenvalues are Phi(2 pi k / N); its sign change at 0.2 %.
+
+    For a pure spring ``b_min(w)`` is proportional to K, so the largest passive K of the
+    N-periodic motions is b / max_k b_min(2 pi k / N; K = 1). (Dropping the intersample
+    term S / (4 b) moves it by about 1 % with these lags: this test sees that.)
+    """
+    from stabkit.analysis.passivity_lag import lag_b_function
+
+    M, N = 12, 200
+    w = 2 * np.pi * np.arange(1, N // 2 + 1) / N
+    K_N = B_DEV / float(np.max(lag_b_function(np.array([1.0]), np.array([1.0]), T, d, w, lag, tf)))
+    jf = round(tf / T * M)
+    assert _min_eig(0.998 * K_N, 0.0, d, lag, jf, M, B_DEV, N) > -1e-12
+    assert _min_eig(1.002 * K_N, 0.0, d, lag, jf, M, B_DEV, N) < 0

@@ -769,8 +769,9 @@ def passive_K_range(b: float, B: float, T: float, delay: int = 0, *, current_lag
     T = positive("T", T)
     d = delay_samples(delay)
     if not _is_ideal(current_lag, fractional_delay, velocity_filter_hz):
-        iv = _wall_interval(b, (B * _velocity(T, velocity_filter_hz)[0], _velocity(T, velocity_filter_hz)[1]),
-                            (np.array([1.0]), np.array([1.0])), B == 0, T, d, current_lag, fractional_delay)
+        nv, dv = _velocity(T, velocity_filter_hz)
+        iv = _wall_interval(b, (B * nv, dv), (np.array([1.0]), np.array([1.0])), B == 0, T, d, current_lag,
+                            fractional_delay)
     else:
         p, q = _wall_cheb(d)
         one = np.zeros_like(p)

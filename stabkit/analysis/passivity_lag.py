@@ -73,7 +73,10 @@ Numerics: a dense grid (uniform, log-spaced near 0, clustered around poles
 of ``H`` and the lag's sampled pole ``e^{-T/lag}``; ``max(8192, 256 (d + n))``
 points, so the cost grows linearly with the delay: about 0.1 s for
 ``d = 1000``), the best eight grid extrema refined by a bounded scalar search,
-and the exact value at ``w = 0``.
+and the exact value at ``w = 0``. Measured on a loaded two-core machine:
+about 0.3 s for ``d = 0`` (most of it the refinement's scalar searches) and
+2 s for ``d = 1000`` (256 000 grid points); the closed form of the ideal
+path takes 8 s there.
 """
 from __future__ import annotations
 
