@@ -238,3 +238,16 @@ def test_bruteforce_matches_the_density_at_the_periodic_frequencies(d, lag, tf):
     jf = round(tf / T * M)
     assert _min_eig(0.998 * K_N, 0.0, d, lag, jf, M, B_DEV, N) > -1e-12
     assert _min_eig(1.002 * K_N, 0.0, d, lag, jf, M, B_DEV, N) < 0
+
+
+@pytest.mark.parametrize("K, d, lag, tf", [(3.0, 0, T, 0.0), (2.0, 1, 0.5 * T, 0.25 * T)])
+def test_bruteforce_B_range_ends(K, d, lag, tf):
+    """Both ends of passive_B_range (the upper one above b: the lag filters the damping's Nyquist gain)."""
+    M, N = 12, 200
+    jf = round(tf / T * M)
+    lo, hi = passive_B_range(B_DEV, K, T, d, current_lag=lag, fractional_delay=tf)
+    assert lo < 0 < hi
+    assert _min_eig(K, 0.99 * hi, d, lag, jf, M, B_DEV, N) > -1e-12
+    assert _min_eig(K, 1.01 * hi, d, lag, jf, M, B_DEV, N) < 0
+    assert _min_eig(K, 0.99 * lo, d, lag, jf, M, B_DEV, N) > -1e-12
+    assert _min_eig(K, 1.01 * lo, d, lag, jf, M, B_DEV, N) < 0
