@@ -67,7 +67,12 @@ The port is passive iff ``Phi(w; b) >= 0`` for all ``w`` in ``[0, pi]``:
 
 Compare Diolaiti et al. (2006, "Stability of haptic rendering:
 discretization, quantization, time delay, and Coulomb effects"),
-``K < 2 b / (T + 2 t_d)``, an approximation this makes exact.
+``K < 2 b / (T + 2 t_d)``: at ``w -> 0`` the ``R`` term alone is the group
+delay ``T/2 + d T + t_f + 1/a`` times ``K``, which is their bound (the bound
+of motions linear between samples); the intersample term ``S`` lowers it,
+little for a lag (``b = 0.01``, ``T = 1 ms``, ``1/a = T``: 6.607 against
+6.667 N m/rad) and more for a fractional delay (``t_f = T/4``: 12.38 against
+13.33).
 
 Numerics: a dense grid (uniform, log-spaced near 0, clustered around poles
 of ``H`` and the lag's sampled pole ``e^{-T/lag}``; ``max(8192, 256 (d + n))``
