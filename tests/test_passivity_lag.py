@@ -83,7 +83,7 @@ def test_long_delay_stays_bounded_in_time():
     passive_K_max(B_DEV, 0.0, T, 3, current_lag=T)  # imports
     t0 = time.perf_counter()
     k = passive_K_max(B_DEV, 0.0, T, 1000, current_lag=T)
-    assert time.perf_counter() - t0 < 5.0  # ~0.2 s alone; a loaded CI machine is slower
+    assert time.perf_counter() - t0 < 10.0  # 2 s measured on 2 cores shared by 8 jobs
     # d T dominates: about 2 b / (2 d T) (Diolaiti et al. 2006), well below the undelayed bound
     assert 0.5 * B_DEV / (1000 * T) < k < 2 * B_DEV / (1000 * T)
 
