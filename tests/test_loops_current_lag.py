@@ -53,3 +53,13 @@ def test_quantization_bound_takes_the_delay():
         # Colgate & Schenkel with d samples of delay, pure spring: 2b/((2d + 1) T)
         assert abs(r.k_lim / (2 * b / ((2 * d + 1) * T)) - 1) < 1e-9
         assert r.delay == d and r.K_max == min(r.k_lim, r.quantization_K_max)
+
+
+def test_fine_linear_scale_does_not_break_the_prediction():
+    # a 1 um scale spans 1e6 steps at A = 1: the early parameter check must use the step's own scale
+    from stabkit.analysis.limit_cycles import predict_limit_cycles, wall_quantization_loop
+
+    loop = wall_quantization_loop(0.05, 2.0, 1e-4, 6000.0, 0.0, 2, kind="quantizer")
+    res = predict_limit_cycles(loop, params={"q": 1e-6, "offset": 0.0},
+                               amplitudes=np.geomspace(0.5e-6 * (1 + 1e-9), 30e-6, 300))
+    assert res is not None

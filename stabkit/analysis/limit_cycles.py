@@ -659,7 +659,11 @@ def predict_limit_cycles(
     params = dict(params or {})
     if isinstance(nonlinearity, str):
         kind = nonlinearity
-        describing_function(kind, 1.0, **params)  # validate early
+        # validate the parameters early, at an amplitude the nonlinearity's own scale makes valid
+        # (an encoder step of 1 um spans 1e6 steps at A = 1)
+        scale = next((float(params[k]) for k in ("q", "limit", "f_c", "M") if k in params
+                      and isinstance(params[k], (int, float)) and params[k] > 0), 1.0)
+        describing_function(kind, 4.0 * scale, **params)
 
         def N(A):
             return describing_function(kind, A, **params)
