@@ -168,7 +168,11 @@ def test_bench_saturation_cycle(bench_saturation):
 
 
 def test_bench_quantization_cycles(bench_quantization):
-    check_rows(bench_quantization, 4)  # two stable cycles (about 1 and 2 counts), amplitude + frequency
+    rest = [v for v in bench_quantization if v.unit == ""]
+    cycles = [v for v in bench_quantization if v.unit]
+    check_rows(cycles, 4)  # two stable cycles (about 1 and 2 counts), amplitude + frequency
+    # released at 0.3 x the first cycle, below the smallest unstable cycle: predicted and measured at rest
+    assert len(rest) == 1 and rest[0].predicted == "at rest" and rest[0].agree
     amps = [v for v in bench_quantization if v.unit == "rad"]
     freqs = [v for v in bench_quantization if v.unit == "Hz"]
     assert 0.9 * Q < amps[0].predicted < 1.2 * Q and 1.6 * Q < amps[1].predicted < 2.2 * Q
@@ -199,31 +203,32 @@ def test_desktop_spec_coulomb_saturation_encoder(desktop_spec):
 def test_desktop_spec_quantization(desktop_spec):
     dev = dataclasses.replace(desktop_spec.device, coulomb=0.0)
     rows = quantization_limit_cycle_verdicts(dev, desktop_spec.encoder, motor=desktop_spec.motor, max_cycles=1)
-    check_rows(rows, 2)
-    assert np.isclose(rows[0].predicted / 1e-5, 1.05, rtol=0.05)
+    cycles = [v for v in rows if v.unit]
+    check_rows(cycles, len(cycles))
+    assert np.isclose(cycles[0].predicted / 1e-5, 1.05, rtol=0.05)
 
 
-# ------------------------------------------------------------------ verdicts that must fail / bad input
-def test_no_cycle_gives_failing_verdict():
+# ------------------------------------------------------------------ preconditions / bad input
+def test_no_cycle_is_not_applicable_with_the_numbers():
     # a linearly stable wall: neither the saturation nor the Coulomb check has a cycle to verify
     (v,) = saturation_limit_cycle_verdicts(BENCH, 10.0, MOTOR)
-    assert not v.agree
+    assert v.status == "not_applicable" and "no limit cycle is predicted" in v.reason and "K_max = 25.02" in v.reason
     (v,) = coulomb_limit_cycle_verdicts(BENCH, 10.0, 0.003)
-    assert not v.agree
+    assert v.status == "not_applicable" and "K = 10 <= K_max = 25.02" in v.reason
     # gain margin 2 > 4/pi: the quantizer DF never reaches it
     (v,) = quantization_limit_cycle_verdicts(BENCH, ENCODER, K=12.5)
-    assert not v.agree
+    assert v.status == "not_applicable" and "K_max/K = 25.02/12.5 = 2" in v.reason
+    # with Coulomb friction the frictionless checks do not apply; without it the Coulomb check does not
+    for v in (saturation_limit_cycle_verdicts(Device(J, b, T, coulomb=0.01), 40.0)[0],
+              quantization_limit_cycle_verdicts(Device(J, b, T, coulomb=0.01), ENCODER)[0]):
+        assert v.status == "not_applicable" and "f_c = 0.01 N m" in v.reason
+    (v,) = coulomb_limit_cycle_verdicts(BENCH, 40.0)
+    assert v.status == "not_applicable" and "f_c = 0" in v.reason
 
 
 def test_input_errors():
-    with pytest.raises(InputError, match="device"):
-        saturation_limit_cycle_verdicts(Device(J, b, T, coulomb=0.01), 40.0)
-    with pytest.raises(InputError, match="device"):
-        quantization_limit_cycle_verdicts(Device(J, b, T, coulomb=0.01), ENCODER)
     with pytest.raises(InputError, match="encoder"):
         quantization_limit_cycle_verdicts(BENCH, None)
-    with pytest.raises(InputError, match="coulomb"):
-        coulomb_limit_cycle_verdicts(BENCH, 40.0)
     with pytest.raises(InputError, match="span"):
         coulomb_limit_cycle_verdicts(BENCH, 40.0, 0.003, span=(2.0, 1.0))
     with pytest.raises(InputError, match="device"):

@@ -171,3 +171,107 @@ def contact_oscillation(t: np.ndarray, theta: np.ndarray, events: Sequence[tuple
     t_c, t_e = phase
     span = t_e - t_c
     return highpass_ptp(t, theta, t_c + 0.25 * span, t_c + 0.75 * span, window_s)
+
+
+@dataclasses.dataclass(frozen=True)
+class SustainedOscillation:
+    """Whether the tail of a run keeps oscillating (:func:`sustained_oscillation`).
+
+    ``amplitude`` is half the peak-to-peak of the detrended tail [rad],
+    ``frequency_hz`` the rate of full swings across the threshold band (nan
+    with fewer than two), ``n_swings`` those swings (low -> high), ``threshold``
+    the band's half-width [rad], ``decay`` the half peak-to-peak of the
+    tail's second half over its first half's, and ``sustained`` the verdict.
+    """
+
+    amplitude: float
+    frequency_hz: float
+    n_swings: int
+    threshold: float
+    decay: float
+    sustained: bool
+
+    def as_dict(self) -> dict[str, float]:
+        """The fields as a dict.
+
+        Returns
+        -------
+        dict
+        """
+        return dataclasses.asdict(self)
+
+
+def _swings(x: np.ndarray, thr: float) -> np.ndarray:
+    """Indices where x enters ``x > thr`` having last been below ``-thr`` (hysteresis crossings)."""
+    state = np.where(x > thr, 1, np.where(x < -thr, -1, 0))
+    idx = np.nonzero(state)[0]
+    if idx.size < 2:
+        return np.zeros(0, dtype=int)
+    s = state[idx]
+    up = np.nonzero((s[1:] == 1) & (s[:-1] == -1))[0] + 1
+    return idx[up]
+
+
+def sustained_oscillation(theta: np.ndarray, T: float, quantum: float | None = None, *, tail: float = 0.25,
+                          counts: float = 2.0, rel_threshold: float = 0.05,
+                          min_swings: int = 4, min_decay: float = 0.5) -> SustainedOscillation:
+    """Does the tail of a run keep oscillating above the encoder's chatter?
+
+    The last ``tail`` of ``theta`` is detrended (a least-squares line: an
+    operator's slow motion and a settled offset are not oscillations) and
+    a swing counted each time it goes from below ``-thr`` to above ``+thr``
+    (hysteresis, so noise and one-count chatter inside the band count
+    nothing). ``thr`` is ``counts`` encoder counts with an encoder (a
+    quantization cycle of one count, amplitude about one count, is chatter;
+    Abbott & Okamura 2005), else ``rel_threshold`` times the run's largest
+    excursion from the tail's mean. Sustained: at least ``min_swings``
+    swings, at least ``min_swings // 2`` in each half of the tail, and the
+    second half's amplitude at least ``min_decay`` times the first's (a
+    decaying oscillation shrinks, then stops swinging). Non-finite values
+    count as sustained (amplitude inf): such a run is not at rest.
+
+    Parameters
+    ----------
+    theta : numpy.ndarray
+        Position series of one member [rad], one value per sample.
+    T : float
+        Sample period [s].
+    quantum : float, optional
+        Encoder resolution [rad]; None for an ideal sensor.
+    tail : float
+        Fraction of the run examined (0 < tail <= 1).
+    counts : float
+        Chatter threshold in counts (amplitude, half peak-to-peak).
+    rel_threshold : float
+        Threshold relative to the largest excursion, without an encoder.
+    min_swings : int
+        Swings needed to call it sustained.
+    min_decay : float
+        Least ratio of the second half's amplitude to the first half's.
+
+    Returns
+    -------
+    SustainedOscillation
+    """
+    x = np.asarray(theta, dtype=float).ravel()
+    n = max(int(round(tail * x.size)), 4)
+    if x.size < 8 or not 0 < tail <= 1:
+        raise ValueError("sustained_oscillation needs at least 8 samples and 0 < tail <= 1")
+    if not np.all(np.isfinite(x)):
+        return SustainedOscillation(math.inf, math.nan, 0, math.nan, math.nan, True)
+    w = x[-n:]
+    k = np.arange(n, dtype=float)
+    w = w - np.polyval(np.polyfit(k, w, 1), k)
+    if quantum is not None and quantum > 0:
+        thr = counts * quantum
+    else:
+        thr = rel_threshold * float(np.max(np.abs(x - np.mean(x[-n:]))))
+    amp = float(np.ptp(w) / 2)
+    up = _swings(w, thr) if thr > 0 else np.zeros(0, dtype=int)
+    freq = (up.size - 1) / ((up[-1] - up[0]) * T) if up.size >= 2 else math.nan
+    half = np.count_nonzero(up < n // 2)
+    need = max(min_swings // 2, 1)
+    a1, a2 = np.ptp(w[: n // 2]), np.ptp(w[n // 2:])
+    decay = float(a2 / a1) if a1 > 0 else (1.0 if a2 == 0 else math.inf)
+    ok = bool(thr > 0 and up.size >= min_swings and half >= need and up.size - half >= need and decay >= min_decay)
+    return SustainedOscillation(amp, float(freq), int(up.size), float(thr), decay, ok)

@@ -6,7 +6,7 @@ reader sees what was not checked and why instead of a silent gap.
 """
 from __future__ import annotations
 
-from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, StiffnessBounding
+from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, MotorOnly, StiffnessBounding
 from ..models.environment import ActiveSpring, UnilateralWall
 from ..spec import Spec
 from .verdict import Verdict, not_applicable
@@ -33,6 +33,14 @@ def not_applicable_verdicts(spec: Spec) -> list[Verdict]:
                                   "the device has Coulomb friction, which the frictionless prediction leaves out"))
     if dev.coulomb == 0:
         out.append(not_applicable("Coulomb-friction growth threshold", "no Coulomb friction in [device]"))
+    fig9_twin = _has(spec, (StiffnessBounding, EnergyStiffnessBounding), UnilateralWall) and _has(
+        spec, (MotorOnly,), UnilateralWall)
+    rubs = spec.brake is not None and spec.brake.residual > 0
+    if spec.motor is None or spec.brake is None or not (fig9_twin or rubs):
+        out.append(not_applicable("the motor alone is unstable (friction threshold)",
+                                  "no [motor]" if spec.motor is None else "no [brake]" if spec.brake is None else
+                                  "no stiffness-bounding wall with a motor-only twin and no brake residual: "
+                                  "the frictionless saturation cycle above covers the motor alone"))
     hybrid = spec.motor is not None and spec.brake is not None
     missing = "no [brake]" if spec.brake is None else "no [motor]" if spec.motor is None else ""
     if not hybrid or not _has(spec, (EnergyBounding,), ActiveSpring):

@@ -7,7 +7,9 @@ What runs depends on what the spec has:
   for several B and delays, and passivity below / above ``passive_K_max``;
 * with a motor: the saturation limit cycle; with an encoder and no Coulomb
   friction: quantization limit cycles; with Coulomb friction: the friction
-  growth threshold (describing functions, section 2 of the paper);
+  growth threshold (describing functions, section 2 of the paper); with a
+  Fig. 9 wall or a brake that rubs (``residual``): the motor alone on that
+  wall, released below and above its friction threshold;
 * with scenarios: every energy-bounding scenario on an active spring (paired
   with a power-sharing scenario of the same motion, if any) gets the Fig. 8
   verdicts, every stiffness-bounding scenario on a unilateral wall (paired
@@ -31,7 +33,7 @@ from ..simulation.simulate import WORK_BUDGET
 from ..spec import Spec
 from ..spec.study import Scenario
 from .applicability import not_applicable_verdicts
-from .limit_cycle_checks import (coulomb_limit_cycle_verdicts, quantization_limit_cycle_verdicts,
+from .limit_cycle_checks import (coulomb_limit_cycle_verdicts, motor_alone_verdicts, quantization_limit_cycle_verdicts,
                                  saturation_limit_cycle_verdicts)
 from .linear_checks import forced_response_verdict, stability_limit_verdict
 from .paper_checks import energy_bounding_verdicts, stiffness_bounding_verdicts
@@ -155,12 +157,21 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     for sb, mo in fig9:
         env = sb.environment
         resolution = spec.encoder.resolution if spec.encoder else None
-        tasks.append((f"Fig. 9: {sb.name}", lambda runs, sb=sb, mo=mo, env=env, res=resolution: stiffness_bounding_verdicts(
-            _get(runs, sb), _get(runs, mo), env.K, _controller_k_lim(sb.controller, dev), env.theta_w, res,
+        # the motor-only twin's "unstable" claim is made by motor_alone_verdicts below, with its friction threshold
+        tasks.append((f"Fig. 9: {sb.name}", lambda runs, sb=sb, env=env, res=resolution: stiffness_bounding_verdicts(
+            _get(runs, sb), None, env.K, _controller_k_lim(sb.controller, dev), env.theta_w, res,
             spec.brake.tau_max, dev.delay)))
+    walls = sorted({sb.environment.K for sb, mo in fig9 if mo is not None})
+    if spec.motor is not None and not walls and spec.brake is not None and spec.brake.residual > 0:
+        b_all = dev.b + spec.brake.viscous
+        walls = [1.6 * stability_boundary(dev.J, b_all, dev.T, B=0.0, delay=d).K_max]
+    for K_w in walls:
+        tasks.append((f"motor alone K={K_w:g}", lambda runs, K_w=K_w: motor_alone_verdicts(
+            dev, spec.motor, K_w, spec.brake, spec.encoder)))
     tasks.append(("not applicable", lambda runs: not_applicable_verdicts(spec)))
+    q = spec.encoder.resolution if spec.encoder is not None else None
     for sc in spec.scenarios.values():
-        tasks.append((f"scenario {sc.name}", lambda runs, sc=sc: [_bounded_verdict(sc, _get(runs, sc))]))
+        tasks.append((f"scenario {sc.name}", lambda runs, sc=sc: [_bounded_verdict(sc, _get(runs, sc), q)]))
     return tasks
 
 
@@ -173,15 +184,34 @@ def _controller_k_lim(controller: Any, dev: Any) -> float:
     return float(own) if own is not None else passive_K_max(dev.b, 0.0, dev.T, dev.delay)
 
 
-def _bounded_verdict(sc: Scenario, res: Any) -> Verdict:
-    """Every scenario must at least simulate to the end without diverging."""
+def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None) -> Verdict:
+    """Every scenario must simulate to the end without diverging and without a sustained oscillation.
+
+    ``SimResult.stable`` only says no state crossed the divergence limits: a
+    cycle bounded by the motor's saturation passes it. The tail of each
+    member is also read by :func:`~stabkit.simulation.measure.sustained_oscillation`
+    (above 2 encoder counts, or 5 % of the largest excursion without an encoder).
+    """
     import numpy as np
+
+    from ..simulation.measure import sustained_oscillation
 
     ok = bool(np.all(res.stable))
     measured = "bounded to the end" if ok else f"diverged at t = {float(np.min(res.diverged_at)):.4g} s"
-    return Verdict(f"scenario '{sc.name}' runs to the end without diverging", "bounded", measured,
-                   "no state beyond the divergence limits", ok, "",
-                   f"{sc.controller_name} on {sc.environment_name}, {sc.duration:g} s")
+    if ok and res.t.size >= 8:
+        T = float(res.t[1] - res.t[0])
+        osc = [sustained_oscillation(res.member(i)["theta"], T, quantum) for i in range(np.size(res.stable))]
+        bad = [o for o in osc if o.sustained]
+        if bad:
+            ok, o = False, bad[0]
+            measured = (f"bounded, but a sustained oscillation in the last quarter: {o.amplitude:.3g} rad "
+                        f"(half peak-to-peak) at {o.frequency_hz:.4g} Hz")
+        else:
+            measured = f"bounded to the end, tail amplitude {max(o.amplitude for o in osc):.3g} rad"
+    band = "2 encoder counts" if quantum else "5 % of the largest excursion"
+    return Verdict(f"scenario '{sc.name}' runs to the end without diverging or a sustained oscillation", "bounded",
+                   measured, f"no state beyond the divergence limits; no oscillation above {band} in the last quarter",
+                   ok, "", f"{sc.controller_name} on {sc.environment_name}, {sc.duration:g} s")
 
 
 #: Sub-steps per sample above which a validation is refused: its simulations would take hours
