@@ -125,8 +125,9 @@ def motor_alone_verdicts(device: Any, motor: Any, K: float, brake: Any = None, e
     period = 2 * math.pi / stable.omega
     r = _sim(device, motor, encoder, K, B, max(periods * period, 3 * grow * T + periods * period / 2),
              [a_lo, a_hi], brake=brake)
-    how = (f"{pre}; predicted threshold {a_thr:.4g} rad and stable cycle {stable.amplitude:.4g} rad at "
-           f"{stable.frequency_hz:.4g} Hz; run {r.t[-1]:.3g} s")
+    how = (f"{pre}; the release above the threshold is at least 2 counts"
+           f"{'' if q is None else f' ({a_hi / q:.3g} counts)'}; predicted threshold {a_thr:.4g} rad and stable "
+           f"cycle {stable.amplitude:.4g} rad at {stable.frequency_hz:.4g} Hz; run {r.t[-1]:.3g} s")
     out = []
     if a_thr > 0 and a_lo >= (q or 0.0):
         out.append(_stuck_row(name, a_lo, a_thr, r.member(0)["theta"], T, q, how))
