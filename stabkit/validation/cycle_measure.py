@@ -27,6 +27,9 @@ __all__ = ["Oscillation", "measure_oscillation", "saturates_above_one_count", "R
 
 REL_TOL = 0.15
 _UNSATURATED = 1e9  # N m: a motor that never saturates in these checks
+#: Longest run of a check that sizes its run from a decay or growth rate [samples]: a loop
+#: barely (un)stable would otherwise ask for hours; a release that has not arrived by then disagrees.
+MAX_SAMPLES = 100_000
 
 
 # --------------------------------------------------------------------------- measurement

@@ -24,7 +24,8 @@ from .._checks import as_float, positive, positive_int
 from ..analysis.coulomb_saturation import coulomb_saturation_cycles
 from ..analysis.stability import spectral_radius, stability_boundary
 from ..simulation.measure import sustained_oscillation
-from .cycle_measure import REL_TOL, _check_models, _sim, measure_oscillation, saturates_above_one_count
+from .cycle_measure import (MAX_SAMPLES, REL_TOL, _check_models, _sim, measure_oscillation,
+                            saturates_above_one_count)
 from .verdict import Verdict, not_applicable, relative_verdict
 
 __all__ = ["motor_alone_verdicts"]
@@ -123,8 +124,9 @@ def motor_alone_verdicts(device: Any, motor: Any, K: float, brake: Any = None, e
     a_lo = below * a_thr
     grow = math.log(max(stable.amplitude / a_hi, 1.0)) / math.log(rho) if rho > 1 else 0.0
     period = 2 * math.pi / stable.omega
-    r = _sim(device, motor, encoder, K, B, max(periods * period, 3 * grow * T + periods * period / 2),
-             [a_lo, a_hi], brake=brake)
+    r = _sim(device, motor, encoder, K, B,
+             min(max(periods * period, 3 * grow * T + periods * period / 2), MAX_SAMPLES * T), [a_lo, a_hi],
+             brake=brake)
     how = (f"{pre}; the release above the threshold is at least 2 counts"
            f"{'' if q is None else f' ({a_hi / q:.3g} counts)'}; predicted threshold {a_thr:.4g} rad and stable "
            f"cycle {stable.amplitude:.4g} rad at {stable.frequency_hz:.4g} Hz; run {r.t[-1]:.3g} s")

@@ -24,7 +24,8 @@ from ..analysis.stability import spectral_radius, stability_boundary
 from ..errors import InputError
 from ..models.actuators import Device, Encoder, Motor
 from ..simulation.measure import sustained_oscillation
-from .cycle_measure import REL_TOL, _UNSATURATED, _check_models, _fmt_list, _sim, _worst, measure_oscillation
+from .cycle_measure import (MAX_SAMPLES, REL_TOL, _UNSATURATED, _check_models, _fmt_list, _sim, _worst,
+                            measure_oscillation)
 from .python_control_df import _pc_both, _pc_quantizer, _pc_summary
 from .verdict import Verdict, not_applicable, relative_verdict
 
@@ -180,7 +181,7 @@ def quantization_limit_cycle_verdicts(device: Device, encoder: Encoder, K: float
     rho = spectral_radius(J, b, T, K, B, d)
     n10 = math.log(10) / -math.log(rho) if 0 < rho < 1 else 0.0
     r = _sim(device, Motor(_UNSATURATED) if motor is None else motor, encoder, K, B,
-             max(periods * period, 2 * n10 * T), rel, quantizer="round")
+             min(max(periods * period, 2 * n10 * T), MAX_SAMPLES * T), rel, quantizer="round")
     how = (f"rounding encoder; measured on the last quarter of {r.t[-1]:.3g} s; predicted cycles "
            f"(s stable, u unstable): " + ", ".join(f"{c.amplitude / q:.3g}{'s' if c.stable else 'u'}" for c in res.cycles)
            + " q")

@@ -207,7 +207,9 @@ def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None) -> Ve
             measured = (f"bounded, but a sustained oscillation in the last quarter: {o.amplitude:.3g} rad "
                         f"(half peak-to-peak) at {o.frequency_hz:.4g} Hz")
         else:
-            measured = f"bounded to the end, tail amplitude {max(o.amplitude for o in osc):.3g} rad"
+            o = max(osc, key=lambda o: o.n_swings)
+            measured = (f"bounded to the end, no sustained oscillation ({o.n_swings} swings across "
+                        f"+-{o.threshold:.3g} rad in the last quarter)")
     band = "2 encoder counts" if quantum else "5 % of the largest excursion"
     return Verdict(f"scenario '{sc.name}' runs to the end without diverging or a sustained oscillation", "bounded",
                    measured, f"no state beyond the divergence limits; no oscillation above {band} in the last quarter",
