@@ -238,3 +238,21 @@ def test_coulomb_check_of_a_motor_saturating_below_the_threshold():
     # a motor strong enough: the threshold cycle exists and the same check measures it
     rows = coulomb_limit_cycle_verdicts(KNOB, K, motor=Motor(10.0))
     assert "threshold" in rows[0].name and math.isfinite(rows[0].predicted)
+
+
+# ------------------------------------------------------------------ where validate runs them
+def test_validate_runs_the_motor_alone_check_where_it_applies(bench_spec):
+    from stabkit.validation.applicability import not_applicable_verdicts
+    from stabkit.validation.run import validation_tasks
+
+    labels = [label for label, _ in validation_tasks(bench_spec)]
+    assert "motor alone K=85" in labels  # the Fig. 9 wall, with its motor-only twin
+    rubs = parse_spec("[device]\nJ = 5e-3\nb = 0.05\nT = 1e-3\ndelay = 1\n[motor]\ntau_max = 2.0\n"
+                      "[brake]\ntau_max = 5.0\nresidual = 0.01\n")
+    K_max = stability_boundary(5e-3, 0.05, 1e-3, delay=1).K_max
+    assert f"motor alone K={1.6 * K_max:g}" in [label for label, _ in validation_tasks(rubs)]
+    assert "the motor alone is unstable (friction threshold)" not in [v.name for v in not_applicable_verdicts(rubs)]
+    plain = parse_spec("[device]\nJ = 5e-3\nb = 0.05\nT = 1e-3\n[motor]\ntau_max = 2.0\n[brake]\ntau_max = 5.0\n")
+    assert not any(label.startswith("motor alone") for label, _ in validation_tasks(plain))
+    na = {v.name: v.reason for v in not_applicable_verdicts(plain)}
+    assert "no brake residual" in na["the motor alone is unstable (friction threshold)"]
