@@ -39,7 +39,7 @@ def test_coulomb_loop_with_lag_differs_from_bare():
 def test_coulomb_verdicts_agree_with_the_lag_and_fail_without(monkeypatch):
     with_lag = lcc.coulomb_limit_cycle_verdicts(DEV, motor=MOT)
     assert with_lag and all(v.agree for v in with_lag), [str(v) for v in with_lag if not v.agree]
-    monkeypatch.setattr(lcc, "_actuator", lambda device, motor: {"current_lag": 0.0, "fractional_delay": 0.0})
+    monkeypatch.setattr(lcc, "actuator_terms", lambda device, motor: {"current_lag": 0.0, "fractional_delay": 0.0})
     bare = lcc.coulomb_limit_cycle_verdicts(DEV, motor=MOT)
     assert any(not v.agree for v in bare)
 
