@@ -275,6 +275,8 @@ def _valid(kind: str, field: str) -> str:
     from ..simulation.simulate import BATCH_PARAMS
 
     sec = kind.split(":")[0]
+    if (sec, field) == ("device", "fractional_delay"):  # its range depends on T
+        return "0 to below T"
     if sec in A.RANGES and field in A.RANGES[sec]:
         lo, hi, _ = A.RANGES[sec][field]
     elif sec in ("operators", "trajectory", "environments", "controllers") and field in ST.STUDY_RANGES:

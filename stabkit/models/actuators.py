@@ -29,8 +29,6 @@ RANGES: dict[str, dict[str, tuple[float, float, str]]] = {
         "T": (1e-7, 1.0, "s"),
         "delay": (0, MAX_DELAY_SAMPLES, "samples"),
         "coulomb": (0.0, 1e6, "N m"),
-        # below one sample; whole samples go in ``delay`` (checked against T in Device)
-        "fractional_delay": (0.0, 1.0, "s"),
     },
     # up to 1e12 N m: the validation's ideal, never-saturating motor
     "motor": {"tau_max": (1e-9, 1e12, "N m"), "current_lag": (0.0, 1.0, "s")},
@@ -79,7 +77,8 @@ class Device:
         object.__setattr__(self, "T", _ranged("device", "T", positive("T", self.T)))
         object.__setattr__(self, "delay", _ranged("device", "delay", nonnegative_int("delay", self.delay)))
         object.__setattr__(self, "coulomb", _ranged("device", "coulomb", nonnegative("coulomb", self.coulomb)))
-        fd = _ranged("device", "fractional_delay", nonnegative("fractional_delay", self.fractional_delay))
+        # its range is [0, T): whole samples go in ``delay``
+        fd = nonnegative("fractional_delay", self.fractional_delay)
         if fd >= self.T:
             raise InputError("fractional_delay", f"must be below one sample T = {self.T:g} s, got {fd:g} s; "
                              "whole samples of delay go in 'delay'")
