@@ -4,7 +4,8 @@ The main entry points, by question:
 
 * is this environment passive on my device? :func:`colgate_schenkel`,
   :func:`passive_K_max`, :func:`wall_b_min` (Colgate & Schenkel 1997; paper eq. 1);
-* how much brake damping does a stiffness need? :func:`brake_damping` (paper sec. 2);
+* how much brake damping does a stiffness need? :func:`brake_damping` (paper sec. 2; the
+  brake as the controller commands it: :func:`commanded_brake_bound`);
 * where does the sampled loop go unstable? :func:`stability_boundary`;
 * what do quantization and friction allow? :func:`quantization_bound` (Abbott & Okamura 2005);
 * Nyquist regions (paper Fig. 3): :func:`nyquist_regions`;
@@ -26,6 +27,7 @@ _WHERE = {
     'brake_damping': 'brake_damping',
     'brake_damping_min': 'brake_damping',
     'motor_K_max_with_brake': 'brake_damping',
+    'commanded_brake_bound': 'brake_commanded',
     'coulomb_saturation_cycles': 'coulomb_saturation',
     'describing_function': 'describing',
     'predict_limit_cycles': 'limit_cycles',
@@ -47,6 +49,7 @@ _WHERE = {
     'DeviceBounds': 'bounds',
     'TFBounds': 'bounds',
     'BrakeDampingResult': 'brake_damping',
+    'CommandedBrakeBound': 'brake_commanded',
     'CombinedCycle': 'coulomb_saturation',
     'LimitCycle': 'limit_cycles',
     'LimitCycleResult': 'limit_cycles',

@@ -12,6 +12,12 @@ delay.  With delay the bound uses :func:`~stabkit.analysis.passivity.wall_b_min`
 
 A brake can only supply the damping torque ``B_brake |omega|`` up to its
 torque capacity, i.e. for ``|omega| <= tau_max / B_brake``.
+
+That is the brake as an *ideal* damper. The brake-damping controller commands
+a held, delayed friction limit from the backward-difference velocity, which
+dissipates less near Nyquist: :mod:`.brake_commanded` computes the bound for
+the brake *as commanded*, reported here beside the ideal one
+(``K_max_commanded``, ``model``).
 """
 from __future__ import annotations
 
@@ -22,6 +28,7 @@ from typing import Optional
 from .._checks import nonnegative, positive
 from ._delay import delay_samples
 from ._result import Result
+from .brake_commanded import commanded_brake_bound
 from .passivity import PASSIVE_RTOL, passive_K_max, wall_b_min
 
 __all__ = ["BrakeDampingResult", "brake_damping", "brake_damping_min", "motor_K_max_with_brake"]
@@ -97,6 +104,10 @@ def motor_K_max_with_brake(b: float, B_brake: float, T: float, delay: int = 0) -
     return passive_K_max(b + B_brake, 0.0, T, d)
 
 
+#: What ``K_max_with_brake`` assumes (paper sec. 2).
+IDEAL_MODEL = "ideal damper: K_max_with_brake treats B_brake as continuous physical damping added to b (paper sec. 2)"
+
+
 @dataclasses.dataclass(frozen=True)
 class BrakeDampingResult(Result):
     """Brake-as-damper passivity bound (paper sec. 2).
@@ -128,6 +139,21 @@ class BrakeDampingResult(Result):
         Velocity up to which the brake can supply the damping,
         ``brake_tau_max / B`` with ``B = B_brake`` if given else
         ``B_brake_min`` [rad/s] (``inf`` when that damping is 0).
+    K_max_commanded : float or None
+        Brake as commanded, sinusoidal motions: the largest K no sinusoid
+        (any frequency, any phase against the sampler) extracts energy from
+        (:func:`.brake_commanded.commanded_brake_bound`) [N m/rad]; None
+        without ``B_brake``.
+    omega_worst_commanded : float or None
+        Frequency of the sinusoid that attains it [rad/s].
+    K_max_commanded_sampled_linear : float or None
+        Brake as commanded, sinusoids sampled and joined linearly (the
+        worst case of Colgate & Schenkel's proof) [N m/rad].
+    K_max_commanded_lower : float or None
+        Rigorous lower bound for any motion: the motor alone's (the brake
+        never does positive work) [N m/rad].
+    model : str
+        What ``K_max_with_brake`` and the ``*_commanded`` numbers assume.
     """
 
     K: float
@@ -141,6 +167,11 @@ class BrakeDampingResult(Result):
     K_max_with_brake: Optional[float]
     brake_tau_max: Optional[float]
     omega_max: Optional[float]
+    K_max_commanded: Optional[float] = None
+    omega_worst_commanded: Optional[float] = None
+    K_max_commanded_sampled_linear: Optional[float] = None
+    K_max_commanded_lower: Optional[float] = None
+    model: str = IDEAL_MODEL
 
     _units = {
         "K": "N m/rad",
@@ -153,6 +184,10 @@ class BrakeDampingResult(Result):
         "K_max_with_brake": "N m/rad",
         "brake_tau_max": "N m",
         "omega_max": "rad/s",
+        "K_max_commanded": "N m/rad",
+        "omega_worst_commanded": "rad/s",
+        "K_max_commanded_sampled_linear": "N m/rad",
+        "K_max_commanded_lower": "N m/rad",
     }
 
     def plot(self, ax=None):
@@ -208,12 +243,20 @@ def brake_damping(
     brake_tau_max : float, optional
         Brake torque capacity [N m]; gives ``omega_max``.
     delay : int, optional
-        Samples of computational delay of the motor loop (the brake's
-        damping is physical and not delayed).
+        Samples of computational delay of the motor loop (the ideal damper
+        is physical and not delayed; the commanded brake has the same delay).
 
     Returns
     -------
     BrakeDampingResult
+        With ``B_brake`` given, both bounds, each labelled: the ideal damper's
+        ``K_max_with_brake`` and the commanded brake's ``K_max_commanded``.
+
+    Examples
+    --------
+    >>> r = brake_damping(85.0, 2.5e-3, 2e-4, B_brake=6e-3)
+    >>> round(r.K_max_with_brake, 6), round(r.K_max_commanded, 1)
+    (85.0, 55.7)
     """
     K = nonnegative("K", K)
     b = nonnegative("b", b)
@@ -230,6 +273,12 @@ def brake_damping(
         need = T * K / 2.0 if d == 0 else wall_b_min(K, 0.0, T, d)
         passive = bool(b + B_brake >= need - PASSIVE_RTOL * abs(need))
         K_with = motor_K_max_with_brake(b, B_brake, T, d)
+    commanded = {}
+    if B_brake is not None:
+        c = commanded_brake_bound(b, B_brake, T, d)
+        commanded = dict(K_max_commanded=c.K_max, omega_worst_commanded=c.omega_worst,
+                         K_max_commanded_sampled_linear=c.K_max_sampled_linear, K_max_commanded_lower=c.K_max_lower,
+                         model=IDEAL_MODEL + "; " + c.model)
     omega_max = None
     if brake_tau_max is not None:
         B_used = B_brake if B_brake is not None else B_min
@@ -246,4 +295,5 @@ def brake_damping(
         K_max_with_brake=K_with,
         brake_tau_max=brake_tau_max,
         omega_max=omega_max,
+        **commanded,
     )
