@@ -8,6 +8,9 @@ What runs depends on what the spec has:
 * with a motor: the saturation limit cycle; with an encoder and no Coulomb
   friction: quantization limit cycles; with Coulomb friction: the friction
   growth threshold (describing functions, section 2 of the paper);
+* with a motor and a brake: the brake as the brake-damping controller
+  commands it, against imposed sinusoids (:mod:`.brake_checks`), for a
+  brake-damping controller's gain or the damping sized for the stiffest wall;
 * with scenarios: every energy-bounding scenario on an active spring (paired
   with a power-sharing scenario of the same motion, if any) gets the Fig. 8
   verdicts, every stiffness-bounding scenario on a unilateral wall (paired
@@ -23,14 +26,16 @@ import math
 from typing import Any, Callable, Iterable
 
 from ..analysis.stability import stability_boundary
-from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing, StiffnessBounding
-from ..models.environment import ActiveSpring, UnilateralWall
+from ..models.controllers import (BrakeDamping, EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing,
+                                  StiffnessBounding)
+from ..models.environment import ActiveSpring, SpringDamperWall, UnilateralWall
 from ..errors import SimulationError, SpecError
 from ..simulation import simulate
 from ..simulation.simulate import WORK_BUDGET
 from ..spec import Spec
 from ..spec.study import Scenario
 from .applicability import not_applicable_verdicts
+from .brake_checks import commanded_brake_verdicts
 from .limit_cycle_checks import (coulomb_limit_cycle_verdicts, quantization_limit_cycle_verdicts,
                                  saturation_limit_cycle_verdicts)
 from .linear_checks import forced_response_verdict, stability_limit_verdict
@@ -158,10 +163,30 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
         tasks.append((f"Fig. 9: {sb.name}", lambda runs, sb=sb, mo=mo, env=env, res=resolution: stiffness_bounding_verdicts(
             _get(runs, sb), _get(runs, mo), env.K, _controller_k_lim(sb.controller, dev), env.theta_w, res,
             spec.brake.tau_max, dev.delay)))
+    B_cmd = _commanded_brake_gain(spec)
+    if B_cmd:
+        tasks.append(("brake as commanded", lambda runs: commanded_brake_verdicts(dev, spec.brake, B_cmd)))
     tasks.append(("not applicable", lambda runs: not_applicable_verdicts(spec)))
     for sc in spec.scenarios.values():
         tasks.append((f"scenario {sc.name}", lambda runs, sc=sc: [_bounded_verdict(sc, _get(runs, sc))]))
     return tasks
+
+
+def _commanded_brake_gain(spec: Spec) -> float | None:
+    """The brake-damping gain to judge: a brake-damping controller's own, else the damping the
+    paper's sec. 2 sizes for the spec's stiffest wall (the headline's "brake as damper"); None
+    without a motor and a brake, or when no damping is needed."""
+    if spec.motor is None or spec.brake is None:
+        return None
+    own = [c.B_brake for c in spec.controllers.values() if isinstance(c, BrakeDamping) and c.B_brake > 0]
+    if own:
+        return float(max(own))
+    from ..analysis.brake_damping import brake_damping_min
+
+    walls = [env.K for env in spec.environments.values() if isinstance(env, (UnilateralWall, SpringDamperWall))]
+    dev = spec.device
+    B = brake_damping_min(max(walls), dev.b + spec.brake.viscous, dev.T, dev.delay) if walls else 0.0
+    return B if B > 0 else None
 
 
 def _controller_k_lim(controller: Any, dev: Any) -> float:
