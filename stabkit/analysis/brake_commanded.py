@@ -58,7 +58,7 @@ from .._checks import nonnegative, positive
 from ._delay import delay_samples
 from ._result import Result
 
-__all__ = ["CommandedBrakeBound", "commanded_brake_bound", "motion_energy", "Q_MAX"]
+__all__ = ["CommandedBrakeBound", "commanded_brake_bound", "motion_energy", "sinusoid_K_max", "Q_MAX"]
 
 #: Largest period (in samples) of the locked sinusoids whose worst phase is searched.
 Q_MAX = 40
@@ -117,6 +117,39 @@ def _ratio(b: float, B: float, sums: tuple[np.ndarray, ...]) -> np.ndarray:
     D_b, D_r, m = sums
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(m > 0, (b * D_b + B * D_r) / np.where(m > 0, m, 1.0), np.inf)
+
+
+def sinusoid_K_max(b: float, B_brake: float, T: float, omega: float, phase: float | None = None,
+                   delay: int = 0, smooth: bool = True) -> float:
+    """Largest motor stiffness one sinusoid of frequency ``omega`` extracts no energy from.
+
+    Parameters
+    ----------
+    b, B_brake, T, delay :
+        As :func:`commanded_brake_bound`.
+    omega : float
+        Frequency [rad/s], ``0 < omega T <= pi``.
+    phase : float, optional
+        Phase against the sampler [rad], for a frequency locked to it
+        (``omega T / 2 pi = p/q``: the sums run over one period of ``q``
+        samples). None: the phase drifts, the sums are phase averages.
+    smooth : bool
+        The sinusoid itself (True) or its samples joined linearly.
+
+    Returns
+    -------
+    float
+        ``sum (b D_b + B_brake D_r) / sum m`` [N m/rad] (``inf`` if the motor
+        does no net work on the motion).
+    """
+    theta = positive("omega", omega) * positive("T", T)
+    if phase is None:
+        x = 2 * math.pi * np.arange(_N_X) / _N_X
+    else:
+        q = Fraction(theta / (2 * math.pi)).limit_denominator(10 * Q_MAX).denominator
+        x = phase + 2 * math.pi * np.arange(q) / q
+    sums = tuple(np.atleast_1d(t.mean()) for t in motion_energy(theta, x, T, delay, smooth))
+    return float(_ratio(nonnegative("b", b), nonnegative("B_brake", B_brake), sums)[0])
 
 
 def _unlocked(b: float, B: float, T: float, d: int, smooth: bool) -> tuple[float, float]:
