@@ -146,7 +146,7 @@ def test_bad_spec_file_through_the_real_command(tmp_path):
     bad.write_text(SMALL_DEVICE_TOML + "foo = 1\n")
     p = subprocess.run([sys.executable, "-m", "stabkit", "bounds", str(bad)], capture_output=True, text=True)
     assert p.returncode == 2 and p.stdout == ""
-    assert p.stderr.strip() == f"error: {bad}: [device]: unknown field 'foo' (expected one of: J, b, T, delay, coulomb)"
+    assert p.stderr.strip() == f"error: {bad}: [device]: unknown field 'foo' (expected one of: J, b, T, delay, coulomb, fractional_delay)"
 
 
 @pytest.mark.parametrize("K, B, d", [(85.0, 0.0, 0), (10.0, 1e-3, 1), (30.0, -5e-4, 2), (5.0, 0.0, 0)])

@@ -12,7 +12,8 @@ The main entry points, by question:
 * limit cycles: :func:`describing_function`, :func:`predict_limit_cycles`;
 * Z-width (paper Fig. 1): :func:`stabkit.analysis.zwidth.zwidth` (the function shares its
   module's name, so import it from there; its result :class:`ZWidthResult` is exported here);
-  everything at once: :func:`device_bounds`.
+  everything at once: :func:`device_bounds` (:func:`spec_bounds` adds, per configuration,
+  which limit binds: :func:`configuration_limits`, :func:`binding_limit`).
 
 Every name of ``__all__`` is loaded on first use (PEP 562), so that
 ``import stabkit.analysis`` stays cheap; ``dir()`` lists them.
@@ -24,6 +25,9 @@ _WHERE = {
     # entry points
     'device_bounds': 'bounds',
     'tf_bounds': 'bounds',
+    'spec_bounds': 'bounds',
+    'binding_limit': 'limits',
+    'configuration_limits': 'limits',
     'brake_damping': 'brake_damping',
     'brake_damping_min': 'brake_damping',
     'motor_K_max_with_brake': 'brake_damping',
@@ -48,6 +52,9 @@ _WHERE = {
     'Result': '_result',
     'DeviceBounds': 'bounds',
     'TFBounds': 'bounds',
+    'Binding': 'limits',
+    'Candidate': 'limits',
+    'ConfigurationLimits': 'limits',
     'BrakeDampingResult': 'brake_damping',
     'CommandedBrakeBound': 'brake_commanded',
     'CombinedCycle': 'coulomb_saturation',

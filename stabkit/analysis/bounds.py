@@ -2,7 +2,11 @@
 
 Gathers, for the device's own b, T and delay d:
 
-* ``k_lim = 2b/T`` (paper sec. 4.2);
+* ``k_lim = 2b/T`` (paper sec. 4.2), and the passive limit of a spring with
+  the device's delay, ``k_lim_delay`` = ``2b/((2d+1)T)`` printed with ``d``
+  filled in (``2b/(5T)`` for ``d = 2``), or ``2b/(T + 2 t_d)`` with a fractional
+  delay (Diolaiti et al. 2006; :func:`.limits.spring_limit`): the text never
+  labels a delayed device's limit ``2b/T``;
 * ``passive_K_max``: Colgate-Schenkel passivity of the wall K + B(1 - z^-1)/T
   with delay (paper eq. 1 for d = 0), :func:`.passivity.passive_K_max`;
 * ``stable_K_max``: the exact discrete-time stability boundary of the isolated
@@ -12,8 +16,9 @@ Gathers, for the device's own b, T and delay d:
 * ``quantization_K_max = 2 f_c / Delta`` (Abbott & Okamura 2005), when the
   mechanism has Coulomb friction and an encoder.
 
-Every value also carries its "with the brake's damping" twin when a brake
-damping is given, so passivity and stability can be read side by side.
+With a spec (:func:`spec_bounds`) it also gives the headline of each
+configuration of the hardware (:func:`.limits.configuration_limits`): the
+largest stiffness rendered passively and stably, and which limit binds.
 """
 from __future__ import annotations
 
@@ -23,7 +28,9 @@ from typing import Any
 
 from .._checks import as_float, nonnegative, within
 from ..models import Device, Encoder
+from ..models.units import Units
 from ._result import Result
+from .limits import ConfigurationLimits, configuration_limits, spring_limit
 from .passivity import colgate_schenkel, passive_K_max, wall_b_min
 from .quantization import quantization_bound
 from .stability import stability_boundary
@@ -43,7 +50,16 @@ class DeviceBounds(Result):
     Attributes
     ----------
     k_lim : float
-        2b/T [N m/rad].
+        2b/T [N m/rad], the limit without delay (paper sec. 4.2).
+    k_lim_delay : float
+        Passive limit of a pure spring with the device's delay [N m/rad]:
+        ``k_lim`` for d = 0, ``2b/((2d+1)T)`` with d samples, ``2b/(T + 2 t_d)``
+        (approximate) with a fractional delay.
+    k_lim_formula : str
+        Its formula, d filled in ("2b/T", "2b/(5T)", ...).
+    configurations : tuple of ConfigurationLimits
+        With a spec (:func:`spec_bounds`): what each configuration renders
+        and which limit binds (left out of ``as_dict``; the CLI's JSON adds it).
     passive_K_max : float or None
         Largest passive K for the given B and delay [N m/rad]; None if no
         K >= 0 is passive (e.g. |B| > b at d = 0).
@@ -79,16 +95,20 @@ class DeviceBounds(Result):
     b_min: float | None
     brake_damping_min: float | None
     quantization_K_max: float | None
+    fractional_delay: float = 0.0
+    k_lim_delay: float = math.nan
+    k_lim_formula: str = "2b/T"
+    configurations: tuple[ConfigurationLimits, ...] = ()
 
     _units = {
         "J": "kg m^2", "b": "N m s/rad", "T": "s", "delay": "samples", "K": "N m/rad",
         "B": "N m s/rad", "coulomb": "N m", "resolution": "rad", "k_lim": "N m/rad",
         "passive_K_max": "N m/rad", "stable_K_max": "N m/rad", "stable_K_min": "N m/rad",
         "stable_omega": "rad/s", "b_min": "N m s/rad", "brake_damping_min": "N m s/rad",
-        "quantization_K_max": "N m/rad",
+        "quantization_K_max": "N m/rad", "fractional_delay": "s", "k_lim_delay": "N m/rad",
     }
     _labels = {
-        "k_lim": "k_lim = 2b/T",
+        "k_lim_delay": "k_lim",
         "passive_K_max": "passive K_max (Colgate-Schenkel)",
         "stable_K_max": "stable K_max (exact, no operator)",
         "stable_crossing": "  lost through",
@@ -98,17 +118,30 @@ class DeviceBounds(Result):
         "quantization_K_max": "quantization K_max = 2 f_c/Delta",
     }
 
-    def as_text(self) -> str:
-        """A readable table with units (the CLI's default output)."""
+    def as_text(self, units: Units | None = None) -> str:
+        """A readable table with units (the CLI's default output).
+
+        Parameters
+        ----------
+        units : Units, optional
+            The axis' units (``stabkit.models.units.units_of(spec)``); rotary by default.
+
+        Returns
+        -------
+        str
+        """
+        u = units or Units()
+        frac = f" + {self.fractional_delay:g} s" if self.fractional_delay else ""
         lines = [
             f"device: J = {self.J:g} kg m^2, b = {self.b:g} N m s/rad, T = {self.T:g} s, "
-            f"delay = {self.delay} samples, coulomb = {self.coulomb:g} N m",
+            f"delay = {self.delay} samples{frac}, coulomb = {self.coulomb:g} N m",
             (f"wall:   K = {_num(self.K)} N m/rad, B = {self.B:g} N m s/rad" if self.K is not None else
              "wall:   none given (--K sets one, for b_min and the brake damping)"
              + (f"; B = {self.B:g} N m s/rad" if self.B else "")),
             "",
         ]
-        for key, label in self._labels.items():
+        for key, label0 in self._labels.items():
+            label = label0
             value = getattr(self, key)
             unit = self._units.get(key, "")
             if key == "b_min" and self.K is None or key == "brake_damping_min" and self.K is None:
@@ -119,6 +152,9 @@ class DeviceBounds(Result):
                     if self.resolution is not None
                     else "n/a (no encoder)"
                 )
+            elif key == "k_lim_delay":
+                label = f"k_lim = {self.k_lim_formula}"
+                text = f"{_num(value)} {unit}" + (" (pure spring, the device's delay)" if self.delay or frac else "")
             elif key == "passive_K_max" and value is None:
                 text = "none (no K >= 0 is passive with this B)"
             elif key == "passive_K_max" and value == 0:
@@ -132,10 +168,38 @@ class DeviceBounds(Result):
                 text = value
             else:
                 text = f"{_num(value)} {unit}"
+            if frac and key in ("passive_K_max", "stable_K_max", "b_min", "brake_damping_min"):
+                text += " (whole samples of delay only)"
             lines.append(f"{label:<44} {text}")
             if key == "stable_K_max" and self.stable_K_min > 0:
                 lines.append(f"{'  stable only above':<44} {_num(self.stable_K_min)} N m/rad")
-        return "\n".join(lines)
+        return u.text("\n".join(lines + _configuration_lines(self.configurations, u)))
+
+
+def _configuration_lines(configs: tuple[ConfigurationLimits, ...], u: Units) -> list[str]:
+    """The headline: per configuration, passive and stable K and the limit that binds (the report's words)."""
+    if not configs:
+        return []
+
+    def row(label: str, text: str) -> str:
+        return f"    {u.text(label):<40} {text}"
+
+    def k(x: float) -> str:
+        return "no limit" if math.isinf(x) else f"{_num(x)} N m/rad"
+
+    out = ["", "what the device renders (the smallest limit binds):"]
+    for c in configs:
+        if not c.applies:
+            out.append(f"  {c.name}: does not apply ({c.reason})")
+            continue
+        out.append(f"  {c.name}" + (f" ({c.reason})" if c.reason else "") + ":")
+        out.append(row("passive K_max (small displacements)", k(c.passive_K_max)))
+        out.append(row("stable K_max", k(c.stable_K_max)))
+        if c.small_binding is not None and c.small_binding.tied:
+            out.append(row("binds at small displacements", c.small_summary))
+        if c.binds != c.small_binds:
+            out.append(row(f"binds over ±{c.theta0:g} rad", c.summary))
+    return out
 
 
 def _num(x: Any) -> str:
@@ -194,6 +258,7 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
         # B = 0 and d = 0 this is the paper's b + B_brake = TK/2.
         brake_min = max(0.0, b_min - device.b) if math.isfinite(b_min) else math.inf
     q_max = None
+    k_spring, _, k_formula = spring_limit(device.b, device.T, d, device.fractional_delay)
     resolution = encoder.resolution if encoder is not None else None
     if encoder is not None and device.coulomb > 0:
         q_max = quantization_bound(device.b, device.T, device.coulomb, resolution=resolution, B=B).quantization_K_max
@@ -202,8 +267,31 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
         resolution=resolution, k_lim=device.k_lim, passive_K_max=_or_none(k_passive),
         stable_K_max=stab.K_max, stable_K_min=stab.K_min, stable_crossing=stab.crossing,
         stable_omega=stab.omega_cross, b_min=b_min, brake_damping_min=brake_min,
-        quantization_K_max=q_max,
+        quantization_K_max=q_max, fractional_delay=device.fractional_delay, k_lim_delay=k_spring,
+        k_lim_formula=k_formula,
     )
+
+
+def spec_bounds(spec: Any, K: float | None = None, B: float = 0.0) -> DeviceBounds:
+    """:func:`device_bounds` of the spec's device, with the headline of each configuration.
+
+    Parameters
+    ----------
+    spec : Spec
+        Device, motor, brake, encoder and controllers.
+    K : float, optional
+        Stiffness [N m/rad] for ``b_min`` and the brake damping (and the wall
+        the brake's damping is sized for; default the spec's stiffest wall).
+    B : float
+        Virtual damping [N m s/rad].
+
+    Returns
+    -------
+    DeviceBounds
+        With ``configurations`` (:func:`.limits.configuration_limits`).
+    """
+    r = device_bounds(spec.device, spec.encoder, K=K, B=B)
+    return dataclasses.replace(r, configurations=configuration_limits(spec, wall_K=K))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -220,16 +308,17 @@ class TFBounds(Result):
 
     _units = {"b": "N m s/rad", "T": "s", "delay": "samples", "k_lim": "N m/rad", "b_min": "N m s/rad", "omega_worst": "rad/s"}
 
-    def as_text(self) -> str:
+    def as_text(self, units: Units | None = None) -> str:
+        """The CLI's table, in the axis' units (rotary by default)."""
         verdict = "PASSIVE" if self.passive else "NOT passive"
-        return "\n".join(
+        return (units or Units()).text("\n".join(
             [
                 f"device: b = {self.b:g} N m s/rad, T = {self.T:g} s, delay = {self.delay} samples",
                 f"{'b_min (Colgate-Schenkel)':<44} {_num(self.b_min)} N m s/rad",
                 f"{'  worst frequency':<44} {_num(self.omega_worst)} rad/s",
                 f"{'verdict':<44} {verdict} (b {'>=' if self.passive else '<'} b_min)",
             ]
-        )
+        ))
 
 
 def tf_bounds(H: TFLike, device: Device) -> TFBounds:

@@ -61,8 +61,8 @@ from ._result import Result
 __all__ = ["CommandedBrakeBound", "commanded_brake_bound", "motion_energy", "sinusoid_K_max", "Q_MAX"]
 
 #: Largest period (in samples) of the locked sinusoids whose worst phase is searched.
-Q_MAX = 40
-_N_PHASE = 256      # phases per locked frequency
+Q_MAX = 24
+_N_PHASE = 64       # phases per locked frequency, then refined around the worst
 _N_X = 512          # points of the phase average of an unlocked frequency (periodic: spectrally accurate)
 _N_THETA = 400      # unlocked frequencies on (0, pi], then refined around the smallest
 
@@ -169,16 +169,21 @@ def _unlocked(b: float, B: float, T: float, d: int, smooth: bool) -> tuple[float
 
 def _locked(b: float, B: float, T: float, d: int, smooth: bool) -> tuple[float, float, float]:
     """Smallest worst-phase K_max over the frequencies ``2 pi p/q``, ``q <= Q_MAX`` (K, theta, phi)."""
-    best = (math.inf, math.nan, math.nan)
-    for f in sorted({Fraction(p, q) for q in range(2, Q_MAX + 1) for p in range(1, q // 2 + 1)}):
-        q = f.denominator
-        theta = 2 * math.pi * float(f)
-        phi = np.linspace(0.0, 2 * math.pi / q, _N_PHASE, endpoint=False)
+    def worst(q: int, theta: float, phi: np.ndarray) -> tuple[float, float, float]:
         x = phi[:, None] + 2 * math.pi * np.arange(q)[None, :] / q  # one period of samples per phase
         K = _ratio(b, B, tuple(t.mean(axis=1) for t in motion_energy(theta, x, T, d, smooth)))
         i = int(np.argmin(K))
-        if K[i] < best[0]:
-            best = (float(K[i]), theta, float(phi[i]))
+        return float(K[i]), theta, float(phi[i])
+
+    best, q_best = (math.inf, math.nan, math.nan), 0
+    for f in sorted({Fraction(p, q) for q in range(2, Q_MAX + 1) for p in range(1, q // 2 + 1)}):
+        q = f.denominator
+        r = worst(q, 2 * math.pi * float(f), np.linspace(0.0, 2 * math.pi / q, _N_PHASE, endpoint=False))
+        if r[0] < best[0]:
+            best, q_best = r, q
+    if q_best:  # the worst phase to 1/100 of the scan's step
+        step = 2 * math.pi / (q_best * _N_PHASE)
+        best = min(best, worst(q_best, best[1], best[2] + np.linspace(-step, step, 201)))
     return best
 
 

@@ -18,8 +18,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "bounds",
         help="analytic passivity / stability / quantization limits",
-        description="Analytic limits of the device: k_lim = 2b/T, Colgate-Schenkel passivity, exact "
-        "discrete-time stability, brake damping b + B > TK/2, Abbott-Okamura quantization.",
+        description="Analytic limits of the device: the sampled spring's k_lim (2b/((2d+1)T) with d "
+        "samples of delay), Colgate-Schenkel passivity, exact discrete-time stability, brake damping "
+        "b + B > TK/2 (and the brake as the controller commands it), Abbott-Okamura quantization; then, "
+        "per configuration (motor alone, with the brake's damping, with stiffness bounding), the largest "
+        "passive and stable stiffness and the limit that binds.",
     )
     add_spec_argument(p)
     add_hardware_flags(p)
@@ -52,7 +55,9 @@ def _coefficients(flag: str, text: str) -> list[float]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..analysis.bounds import device_bounds, tf_bounds  # lazy: keep `stabkit --help` fast
+    from ..analysis.bounds import spec_bounds, tf_bounds  # lazy: keep `stabkit --help` fast
+    from ..analysis.limits import as_json
+    from ..models.units import units_of
 
     spec = spec_with_overrides(args)
     if args.tf is not None:
@@ -71,9 +76,12 @@ def run(args: argparse.Namespace) -> int:
             raise (InputError(flag, exc.message) if flag.startswith("--") else locate(exc, spec, args=args)) from None
     else:
         with located(spec, args=args):
-            result = device_bounds(spec.device, spec.encoder, K=args.K, B=args.B if args.B is not None else 0.0)
+            result = spec_bounds(spec, K=args.K, B=args.B if args.B is not None else 0.0)
     if args.json:
-        sys.stdout.write(dump_json(result.as_dict()) + "\n")
+        out = result.as_dict()
+        if args.tf is None:  # keyed by the attribute names of DeviceBounds and ConfigurationLimits
+            out["configurations"] = [as_json(c) for c in result.configurations]
+        sys.stdout.write(dump_json(out) + "\n")
     else:
-        sys.stdout.write(result.as_text() + "\n")
+        sys.stdout.write(result.as_text(units_of(spec)) + "\n")
     return 0
