@@ -80,7 +80,7 @@ def test_other_device_report_in_a_browser(tmp_path, chromium):
     _one_font_scale(html)
     text = unescape(html)
     assert "the paper's Fig." not in text and "Paper Fig." not in text  # not the paper's experiment
-    assert "with the brake as damper" in text and "no [brake]" in text  # said, not silently left out
+    assert "with the brake's damping" in text and "no [brake]" in text  # said, not silently left out
 
 
 def test_default_report_is_self_contained_and_complete(default_report):

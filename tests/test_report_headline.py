@@ -61,16 +61,21 @@ def test_bench_headline_names_the_binding_limits():
     B_brake = dev.T * K_wall / 2 - dev.b  # paper sec. 2: b + B > TK/2 (d = 0)
     h = headline(spec, None, B_brake, K_wall, zw, [Verdict("x", 1, 1, "t", True), not_applicable("y", "z")])
     alone = _cfg(h, "motor alone")
-    assert alone.small_K == pytest.approx(2 * dev.b / dev.T)  # 2b/T
-    assert alone.small_binding.key == "passivity" and alone.small_binding.formula == "2b/T"
+    assert alone.passive_K_max == pytest.approx(2 * dev.b / dev.T)  # 2b/T
+    assert alone.small_binds == "sampling" and alone.small_binding.why.startswith("2b/T")
+    assert alone.small_binding.runner_up == "stability"
     # tau_max / K is where the motor saturates; over the Z-width's amplitude saturation binds
     assert alone.facts["theta_linear"] == pytest.approx(motor.tau_max / (2 * dev.b / dev.T))
-    assert alone.binding.key == "saturation" and alone.binding.K < alone.small_K
-    damper = _cfg(h, "with the brake as damper")
-    assert damper.applies and damper.small_K == pytest.approx(K_wall)
+    assert alone.binds == "motor saturation" and alone.K_max < alone.passive_K_max
+    damper = _cfg(h, "with the brake's damping")
+    assert damper.applies and damper.facts["B_brake"] == pytest.approx(B_brake)
+    ideal = next(c for c in damper.candidates if c.name == "brake as ideal damper")
+    assert ideal.value == pytest.approx(K_wall)  # the paper's promise
+    # the brake as commanded binds, below the ideal damper (tests/test_brake_commanded.py simulates it)
+    assert damper.small_binds == "brake as commanded (sinusoidal motions)" and damper.passive_K_max < 0.7 * K_wall
     assert damper.facts["omega_max"] == pytest.approx(brake.tau_max / B_brake)
     sb = _cfg(h, "with stiffness bounding")
-    assert sb.applies and sb.binding.key == "brake" and math.isinf(sb.small_K)
+    assert sb.applies and sb.binds == "brake torque" and math.isinf(sb.passive_K_max)
     assert sb.facts["k_lim"] == pytest.approx(2 * dev.b / dev.T)
     # independent: bisect K θ - min(k_lim θ, tau_max) = τ_b (the brake's share of the wall reaches its torque)
     k_lim, lo, hi = 2 * dev.b / dev.T, 0.0, 1.0
@@ -86,9 +91,9 @@ def test_delay_gives_the_delay_corrected_label_and_absent_actuators_say_so():
     spec = parse_spec(DESK)
     h = headline(spec, None, None, None, zwidth(spec.device, spec.motor, None), [])
     alone = _cfg(h, "motor alone")
-    assert alone.small_binding.formula == "2b/((2d+1)T)"
-    assert alone.small_K == pytest.approx(2 * 0.5 / (3 * 1e-3))  # 333 N/m
-    for name in ("with the brake as damper", "with stiffness bounding"):
+    assert alone.small_binds == "sampling and delay" and alone.small_binding.why.startswith("2b/(3T)")
+    assert alone.passive_K_max == pytest.approx(2 * 0.5 / (3 * 1e-3))  # 333 N/m
+    for name in ("with the brake's damping", "with stiffness bounding"):
         c = _cfg(h, name)
         assert not c.applies and "no [brake]" in c.reason
     assert set(h.dynamic_range_db) == {"motor"}

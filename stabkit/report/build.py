@@ -44,43 +44,40 @@ def verdict_rows(study: Study) -> list[VerdictRow]:
 
 # ----------------------------------------------------------------------------- headline
 def _headline_line(c: Any, h: Any, u: Units) -> HeadlineLine:
+    """One configuration (:class:`stabkit.analysis.limits.ConfigurationLimits`): the words of ``stabkit bounds``."""
     if not c.applies:
         return HeadlineLine(c.name, False, "does not apply", "", c.reason)
 
     def n(x: float, unit: str) -> str:
-        return fmt(x, unit, digits=3)
+        return "no limit" if math.isinf(x) else fmt(x, unit, digits=3)
 
     K = u.stiffness
     th0 = n(h.theta0, u.position)
     f = c.facts
+    over = c.binds != c.small_binds
+    binds = "; ".join(([u.text(c.small_summary)] if c.small_binding is not None and c.small_binding.tied else [])
+                      + ([f"over ±{th0}: " + u.text(c.summary)] if over else []))
     if c.name == "with stiffness bounding":
-        value = f"{n(c.binding.K, K)} over ±{th0}"
+        value = f"{n(c.K_max, K)} over ±{th0}"
         if math.isfinite(f.get("theta_brake", math.nan)):
             value = f"the spec's {n(f['wall_K'], K)} wall up to {n(f['theta_brake'], u.position)} past contact · " + value
-        binds = f"brake {u.effort} τ_b = {n(f['tau_b'], u.torque)}"
-        why = (f"The motor renders at most k_lim = {n(f['k_lim'], K)} ({c.reason}), the brake the rest while "
-               f"compressing; a brake only dissipates, so no sampling limit applies to its share.")
+        why = (f"The motor renders at most k_lim = {n(f['k_lim'], K)}, the brake the rest while compressing "
+               f"(brake {u.effort} τ_b = {n(f['tau_b'], u.torque)}); {c.reason}.")
         return HeadlineLine(c.name, True, value, binds, why)
-    small, lim = c.small_binding, c.binding
-    formula = f" {small.formula}" if small.formula else ""
-    stable = next((x for x in c.limits if x.key == "stability"), None)
-    others = [f"stable to {n(stable.K, K)} (exact)"] if stable is not None and stable is not small else []
-    others += [f"{x.label} {x.formula}: {n(x.K, K)}" for x in c.limits
-               if x is not small and x.key not in ("saturation", "stability")]
-    if lim.key == "saturation":
-        value = f"{n(small.K, K)} below {n(f['theta_linear'], u.position)} · {n(lim.K, K)} over ±{th0}"
-        binds = f"{small.label}{formula}, then motor saturation (τ_max = {n(f['tau_max'], u.torque)})"
-        others.append(f"the motor reaches τ_max at {n(f['theta_linear'], u.position)}")
-    else:
-        value = n(small.K, K)
-        binds = f"{small.label}{formula}"
-        others.append(f"the motor's {u.effort} suffices over ±{th0}")
-    why = "; ".join(others) + "."
+    value = f"passive to {n(c.passive_K_max, K)}, stable to {n(c.stable_K_max, K)}"
+    if over:
+        value += f" · {n(c.K_max, K)} over ±{th0}"
+    why = [f"the motor reaches τ_max = {n(f['tau_max'], u.torque)} at {n(f['theta_linear'], u.position)}"]
     if "B_brake" in f:
-        why = (f"B_brake = {n(f['B_brake'], u.damping)}, sized for the spec's {n(f['wall_K'], K)} wall "
-               f"(b + B_brake > TK/2, paper sec. 2), which the brake supplies up to {n(f['omega_max'], u.velocity)}; "
-               + why)
-    return HeadlineLine(c.name, True, value, binds, why[0].upper() + why[1:])
+        ideal = next(x.value for x in c.candidates if x.name == "brake as ideal damper")
+        why.insert(0, f"B_brake = {n(f['B_brake'], u.damping)} ({u.text(c.reason)}), which the brake supplies up to "
+                      f"{n(f['omega_max'], u.velocity)}; as an ideal damper (paper sec. 2) it would allow "
+                      f"{n(ideal, K)}, but the controller commands a held, delayed friction limit from the "
+                      f"backward-difference velocity: {n(c.passive_K_max, K)} against the worst sinusoid, "
+                      f"{n(f['K_max_commanded_sampled_linear'], K)} against sampled-linear motions, "
+                      f"{n(f['K_max_commanded_lower'], K)} (the motor alone's) for any motion")
+    text = "; ".join(why) + "."
+    return HeadlineLine(c.name, True, value, binds, text[0].upper() + text[1:])
 
 
 def headline_box(study: Study) -> HeadlineBox | None:
@@ -110,7 +107,8 @@ def device_section(study: Study) -> Section:
     u = units_of(s)
     rows = [
         ["inertia J", fmt(d.J, u.inertia), ""],
-        ["viscous damping b", fmt(d.b, u.damping), f"k_lim = 2b/T = {fmt(d.k_lim, u.stiffness)}"],
+        ["viscous damping b", fmt(d.b, u.damping), f"k_lim = {study.bounds.k_lim_formula} = "
+                                                   f"{fmt(study.bounds.k_lim_delay, u.stiffness)}"],
         ["sampling period T", fmt(d.T, "s"), f"{fmt(1 / d.T, 'Hz')} loop"],
         ["computational delay d", f"{d.delay} samples", ""],
         ["Coulomb friction f_c", fmt(d.coulomb, u.torque), ""],
@@ -146,11 +144,11 @@ def bounds_section(study: Study) -> Section:
     u = units_of(study.spec)
     K, B = u.stiffness, u.damping
     d = study.spec.device.delay
-    passive_formula = "2b/T" if d == 0 else "2b/((2d+1)T)"
     rows = [
-        ["k_lim = 2b/T", fmt(b.k_lim, K), "paper sec. 4.2"],
-        [f"passive K_max (B = 0) = {passive_formula}", fmt(b.passive_K_max, K),
-         "Colgate–Schenkel, with the device's delay"],
+        [f"k_lim = {b.k_lim_formula}", fmt(b.k_lim_delay, K),
+         "paper sec. 4.2" if d == 0 and not b.fractional_delay else "a pure spring with the device's delay"],
+        ["passive K_max (B = 0)", fmt(b.passive_K_max, K),
+         "Colgate–Schenkel, with the device's delay" + (" (whole samples only)" if b.fractional_delay else "")],
         ["stable K_max (B = 0, no operator)", fmt(b.stable_K_max, K),
          f"exact; lost through a {b.stable_crossing} crossing at {fmt(b.stable_omega / (2 * math.pi), 'Hz')}"],
     ]
@@ -180,7 +178,7 @@ def regions_section(study: Study) -> Section | None:
     ra = study.regions_active
     u = units_of(study.spec)
     d = study.spec.device.delay
-    bound = "K = 2b/T" if d == 0 else "K = 2b/((2d+1)T)"
+    bound = "K = 2b/T" if d == 0 else f"K = 2b/({2 * d + 1}T)"
     fig_ref = "After the paper's Fig. 3. " if study.paper_scenarios else ""
     right = " Right: brake rendering never meets V." if study.regions_passive is not None else ""
     cap = (f"{fig_ref}Left: the region R_H* of operator + device seen through the hold, and the locus −1/H of a "

@@ -29,13 +29,15 @@ def formulas(delay: int, has_brake: bool, has_encoder: bool) -> list[Formula]:
         rel = sp.Ge(b, maxc(sp.factor_terms(sp.expand(expr))))
         out.append(Formula(f"spring-damper wall K + B(1 − z⁻¹)/T, d = {dd}, c = cos ωT (sympy derivation)",
                            to_mathml(rel), "d = 0: b > KT/2 + |B| (paper eq. 1)"))
-    out.append(Formula("sampling limit of a pure spring", to_mathml(sp.Eq(sp.Symbol("k_lim"), 2 * b / T)),
-                       "paper sec. 4.2"))
+    # with d samples of delay the limit is 2b/((2d+1)T), d filled in (never 2b/T on a delayed device)
+    out.append(Formula("sampling limit of a pure spring" + (f", d = {delay}" if delay else ""),
+                       to_mathml(sp.Eq(sp.Symbol("k_lim"), 2 * b / ((2 * delay + 1) * T))),
+                       "paper sec. 4.2" if delay == 0 else "Colgate & Schenkel 1997, with the delay"))
     if has_brake:
         out.append(Formula("brake as physical damping", to_mathml(sp.Gt(b + Bb, T * K / 2)), "paper sec. 2 [14]"))
     if has_encoder:
         out.append(Formula("quantization and Coulomb friction",
-                           to_mathml(sp.Le(K, sp.Min(2 * b / T, 2 * fc / Delta))), "Abbott & Okamura 2005"))
+                           to_mathml(sp.Le(K, sp.Min(2 * b / ((2 * delay + 1) * T), 2 * fc / Delta))), "Abbott & Okamura 2005"))
     num, den, dsym = derive_zoh()["integrator"]
     M = derive_zoh()["symbols"][1]
     subs = {dsym: delta, M: J}

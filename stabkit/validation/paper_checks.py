@@ -121,8 +121,10 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
     fit = wall_stiffness(sb.t, m, sb.member_events(0), brake_tau_max, delay)
     if fit is None:
         return [Verdict("Fig. 9 wall contact", "contact", "no contact", "contact", False)]
+    # the label of the default k_lim: never 2b/T on a delayed device (Colgate & Schenkel 1997)
+    which = "2b/T for no delay" if delay == 0 else f"the controller's, or 2b/({2 * delay + 1}T) with d = {delay}"
     out.append(Verdict(
-        name=f"Fig. 9: motor's displayed stiffness <= k_lim (2b/T for no delay) = {k_lim:.4g} N m/rad",
+        name=f"Fig. 9: motor's displayed stiffness <= k_lim ({which}) = {k_lim:.4g} N m/rad",
         predicted=k_lim, measured=fit.motor, tolerance="<= k_lim (1 + 1e-6)",
         agree=bool(fit.motor <= k_lim * (1 + 1e-6)), unit="N m/rad",
         detail="least squares of -tau_m against the encoder angle, contact to motor saturation",

@@ -26,9 +26,8 @@ import math
 from typing import Any, Callable, Iterable
 
 from ..analysis.stability import stability_boundary
-from ..models.controllers import (BrakeDamping, EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing,
-                                  StiffnessBounding)
-from ..models.environment import ActiveSpring, SpringDamperWall, UnilateralWall
+from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing, StiffnessBounding
+from ..models.environment import ActiveSpring, UnilateralWall
 from ..errors import SimulationError, SpecError
 from ..simulation import simulate
 from ..simulation.simulate import WORK_BUDGET
@@ -173,19 +172,14 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
 
 
 def _commanded_brake_gain(spec: Spec) -> float | None:
-    """The brake-damping gain to judge: a brake-damping controller's own, else the damping the
-    paper's sec. 2 sizes for the spec's stiffest wall (the headline's "brake as damper"); None
-    without a motor and a brake, or when no damping is needed."""
+    """The brake-damping gain to judge (:func:`stabkit.analysis.limits.brake_damping_gain`: a brake-damping
+    controller's own, else the damping sized for the stiffest wall, as the headline sizes it); None without
+    a motor and a brake, or when no damping is needed."""
+    from ..analysis.limits import brake_damping_gain
+
     if spec.motor is None or spec.brake is None:
         return None
-    own = [c.B_brake for c in spec.controllers.values() if isinstance(c, BrakeDamping) and c.B_brake > 0]
-    if own:
-        return float(max(own))
-    from ..analysis.brake_damping import brake_damping_min
-
-    walls = [env.K for env in spec.environments.values() if isinstance(env, (UnilateralWall, SpringDamperWall))]
-    dev = spec.device
-    B = brake_damping_min(max(walls), dev.b + spec.brake.viscous, dev.T, dev.delay) if walls else 0.0
+    B = brake_damping_gain(spec)[0]
     return B if B > 0 else None
 
 
