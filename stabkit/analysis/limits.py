@@ -123,7 +123,7 @@ def binding_limit(candidates: Iterable[Candidate], rtol: float = _TIE_RTOL) -> B
         Candidates with a nan value are not computed and are skipped; ``inf``
         is a limit that never binds.
     rtol : float
-        Values within ``rtol`` of the minimum are tied.
+        Values within ``rtol`` of the minimum are tied; they are named in the given order.
 
     Returns
     -------
@@ -135,14 +135,14 @@ def binding_limit(candidates: Iterable[Candidate], rtol: float = _TIE_RTOL) -> B
     >>> b.binds, b.runner_up, round(b.margin, 4)
     ('sampling', 'stability', 0.0008)
     """
-    have = sorted((c for c in candidates if not math.isnan(c.value)), key=lambda c: c.value)
+    have = [c for c in candidates if not math.isnan(c.value)]
     if not have:
         return Binding(math.nan, "none", "no candidate has a value", None, math.nan, math.nan, ())
-    low = have[0].value
+    low = min(c.value for c in have)
     close = (lambda v: v == low) if math.isinf(low) else (lambda v: abs(v - low) <= rtol * abs(low))
-    tied = [c for c in have if close(c.value)]
-    rest = have[len(tied):]
-    up = rest[0] if rest else None
+    tied = [c for c in have if close(c.value)]  # in the given order
+    rest = [c for c in have if not close(c.value)]
+    up = min(rest, key=lambda c: c.value) if rest else None
     margin = math.nan if up is None else (math.inf if low == 0 else up.value / low - 1.0)
     return Binding(low, " = ".join(c.name for c in tied), tied[0].why, up.name if up else None,
                    up.value if up else math.nan, margin, tuple(c.name for c in tied))
