@@ -24,7 +24,6 @@ SKIP_MODULES = ("kernel_",)
 
 # Not documented yet. The simulation package is being rewritten by another change.
 PENDING = {
-    "stabkit.analysis.bounds.DeviceBounds.as_text",
     "stabkit.analysis.bounds.TFBounds.as_text",
     "stabkit.analysis.limit_cycles.LimitCycleResult.plot",
     "stabkit.analysis.limit_cycles.LoopModel.frd",
@@ -77,7 +76,6 @@ PENDING = {
     "stabkit.testing.spec_bounds",
     "stabkit.testing.validate_spec",
     "stabkit.validation.applicability.not_applicable_verdicts",
-    "stabkit.validation.headline.headline",
     "stabkit.validation.linear_checks.forced_response_verdict",
     "stabkit.validation.linear_checks.growth_rates",
     "stabkit.validation.linear_checks.simulated_stability_limit",

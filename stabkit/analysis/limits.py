@@ -97,7 +97,17 @@ class Binding(Result):
     _units = {"value": "N m/rad", "runner_up_value": "N m/rad"}
 
     def summary(self, unit: str = "N m/rad") -> str:
-        """``binds (why) = value``, then the runner-up and the margin: what every output prints."""
+        """``binds: why = value``, then the runner-up and the margin: what every output prints.
+
+        Parameters
+        ----------
+        unit : str
+            The stiffness unit written after the numbers (rotary; :class:`~stabkit.models.units.Units` converts).
+
+        Returns
+        -------
+        str
+        """
         if not self.tied:
             return "no limit computed"
         out = f"{self.binds}: {self.why} = {_num(self.value)} {unit}"
@@ -279,7 +289,17 @@ def _stability(spec: Any, b_total: float, what: str = "exact, isolated device") 
 
 
 def stiffest_wall(spec: Any) -> float | None:
-    """The largest K of the spec's spring-damper and unilateral walls [N m/rad], None without one."""
+    """The largest K of the spec's spring-damper and unilateral walls.
+
+    Parameters
+    ----------
+    spec : Spec
+
+    Returns
+    -------
+    float or None
+        [N m/rad]; None without such a wall.
+    """
     from ..models.environment import SpringDamperWall, UnilateralWall
 
     Ks = [env.K for env in spec.environments.values() if isinstance(env, (UnilateralWall, SpringDamperWall))]
@@ -404,7 +424,17 @@ def _limits(name: str, candidates: list[Candidate], facts: dict, reason: str, th
 
 
 def as_json(c: ConfigurationLimits) -> dict[str, Any]:
-    """``c.as_dict()`` with its candidates (each keyed by :class:`Candidate`'s attribute names)."""
+    """``c.as_dict()`` with its candidates (each keyed by :class:`Candidate`'s attribute names).
+
+    Parameters
+    ----------
+    c : ConfigurationLimits
+
+    Returns
+    -------
+    dict
+        What ``stabkit bounds --json`` writes for one configuration.
+    """
     return dict(c.as_dict(), candidates=[dataclasses.asdict(x) for x in c.candidates])
 
 
