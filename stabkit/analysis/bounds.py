@@ -194,7 +194,8 @@ def _configuration_lines(configs: tuple[ConfigurationLimits, ...], u: Units) -> 
             continue
         out.append(f"  {c.name}" + (f" ({c.reason})" if c.reason else "") + ":")
         out.append(row("passive K_max (small displacements)", k(c.passive_K_max)))
-        out.append(row("stable K_max", k(c.stable_K_max)))
+        stable = [x for x in c.candidates if x.kind == "stable" and x.value == c.stable_K_max]
+        out.append(row("stable K_max", k(c.stable_K_max) + (f" ({stable[0].why})" if stable else "")))
         if c.small_binding is not None and c.small_binding.tied:
             out.append(row("binds at small displacements", c.small_summary))
         if c.binds != c.small_binds:
