@@ -8,6 +8,7 @@ import math
 import re
 import types
 
+import numpy as np
 import pytest
 
 from stabkit.analysis.bounds import DeviceBounds
@@ -119,3 +120,12 @@ def test_a_linear_axis_prints_linear_units(capsys, tmp_path):
     out = _bounds(capsys, 'axis = "linear"\n' + HYBRID.format(d=0, tf=0.0), tmp_path)
     assert "N/m" in out and "N s/m" in out and " kg," in out
     assert not re.search(r"N m\b|kg m|\brad(?!/s)", out), out
+
+
+@pytest.mark.parametrize("K, theta0, tau", [(25.0, 0.05, 0.302), (25.0, 0.001, 0.302), (1e3, 0.05, 4.0), (7.0, 0.1, 0.7)])
+def test_the_saturation_candidate_is_the_describing_function(K, theta0, tau):
+    """The written-out first harmonic equals describing.saturation_df (sympy's closed form)."""
+    from stabkit.analysis.describing import saturation_df
+    from stabkit.analysis.limits import _saturated
+
+    assert _saturated(K, theta0, tau) == pytest.approx(K * float(np.real(saturation_df(K * theta0, tau))), rel=1e-12)

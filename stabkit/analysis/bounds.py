@@ -30,7 +30,7 @@ from .._checks import as_float, nonnegative, within
 from ..models import Device, Encoder
 from ..models.units import Units
 from ._result import Result
-from .limits import ConfigurationLimits, configuration_limits, spring_limit
+from .limits import ConfigurationLimits, configuration_limits, isolated_stability, spring_K_max, spring_limit
 from .passivity import colgate_schenkel, passive_K_max, wall_b_min
 from .quantization import quantization_bound
 from .stability import stability_boundary
@@ -250,8 +250,11 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
     if K is not None:
         K = within("K", nonnegative("K", K), *WALL_RANGES["K"])
     d = device.delay
-    k_passive = passive_K_max(device.b, B, device.T, d)
-    stab = stability_boundary(device.J, device.b, device.T, B=B, delay=d)
+    if B == 0:  # the numbers the headline's candidates ask for too (cached)
+        k_passive, stab = spring_K_max(device.b, device.T, d), isolated_stability(device.J, device.b, device.T, d)
+    else:
+        k_passive = passive_K_max(device.b, B, device.T, d)
+        stab = stability_boundary(device.J, device.b, device.T, B=B, delay=d)
     b_min = brake_min = None
     if K is not None:
         b_min = wall_b_min(K, B, device.T, d)

@@ -270,7 +270,7 @@ def commanded_brake_bound(b: float, B_brake: float, T: float, delay: int = 0) ->
     >>> round(r.K_max_ideal, 6), round(r.K_max, 1), round(r.omega_worst / (2 * math.pi)), r.K_max_lower
     (85.0, 55.7, 1250, 25.0)
     """
-    from .brake_damping import motor_K_max_with_brake  # brake_damping imports this module
+    from .limits import spring_K_max  # cached: the headline asks for the same numbers
 
     b = nonnegative("b", b)
     B_brake = nonnegative("B_brake", B_brake)
@@ -280,7 +280,7 @@ def commanded_brake_bound(b: float, B_brake: float, T: float, delay: int = 0) ->
     K_l, th_l, ph_l = _locked(b, B_brake, T, d, True)
     K_s = min(_unlocked(b, B_brake, T, d, False)[0], _locked(b, B_brake, T, d, False)[0])
     K, th, ph = (K_l, th_l, ph_l) if K_l < K_u else (K_u, th_u, math.nan)
-    lower = motor_K_max_with_brake(b, 0.0, T, d)
+    lower = spring_K_max(b, T, d)
     return CommandedBrakeBound(b=b, B_brake=B_brake, T=T, delay=d, K_max=K, omega_worst=th / T, phase_worst=ph,
                                K_max_unlocked=K_u, K_max_sampled_linear=max(K_s, lower), K_max_lower=lower,
-                               K_max_ideal=motor_K_max_with_brake(b, B_brake, T, d), model=MODEL)
+                               K_max_ideal=spring_K_max(b + B_brake, T, d), model=MODEL)

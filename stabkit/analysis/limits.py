@@ -33,10 +33,9 @@ The candidates, by name:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any, Iterable, Optional
-
-import numpy as np
 
 from ._result import Result
 from .passivity import passive_K_max
@@ -48,6 +47,49 @@ __all__ = ["Candidate", "Binding", "ConfigurationLimits", "binding_limit", "limi
 #: Displacement amplitude [rad] of the saturation candidates: the Z-width's default.
 THETA0 = 0.05
 _TIE_RTOL = 1e-9
+
+
+@functools.lru_cache(maxsize=256)
+def spring_K_max(b: float, T: float, delay: int = 0) -> float:
+    """:func:`.passivity.passive_K_max` of a pure spring (B = 0), cached.
+
+    The candidates of the three configurations, the brake's two bounds and
+    :func:`.bounds.device_bounds` ask for the same few numbers, which cost
+    seconds at a delay of 1000 samples.
+
+    Parameters
+    ----------
+    b : float
+        Physical damping [N m s/rad].
+    T : float
+        Sampling period [s].
+    delay : int
+        Samples of delay.
+
+    Returns
+    -------
+    float
+        [N m/rad]
+    """
+    return passive_K_max(b, 0.0, T, delay)
+
+
+@functools.lru_cache(maxsize=256)
+def isolated_stability(J: float, b: float, T: float, delay: int = 0) -> Any:
+    """:func:`.stability.stability_boundary` of the isolated device with B = 0, cached (as :func:`spring_K_max`).
+
+    Parameters
+    ----------
+    J, b, T : float
+        Inertia [kg m^2], damping [N m s/rad], period [s].
+    delay : int
+        Samples of delay.
+
+    Returns
+    -------
+    StabilityResult
+    """
+    return stability_boundary(J, b, T, B=0.0, delay=delay)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -185,7 +227,7 @@ def spring_limit(b: float, T: float, delay: int = 0, fractional_delay: float = 0
         t_d = delay * T + fractional_delay
         return (2.0 * b / (T + 2.0 * t_d), "sampling and delay",
                 f"≈ 2b/(T + 2 t_d) with t_d = dT + t_f = {t_d:.4g} s (Diolaiti et al. 2006)")
-    value = passive_K_max(b, 0.0, T, delay)
+    value = spring_K_max(b, T, delay)
     if delay == 0:
         return value, "sampling", "2b/T"
     return value, "sampling and delay", f"2b/({2 * delay + 1}T)"
@@ -248,13 +290,17 @@ class ConfigurationLimits(Result):
 
 
 def _saturated(K: float, theta0: float, tau_max: float) -> float:
-    """First-harmonic gain of a spring K saturating at tau_max, at amplitude theta0 (Gelb & Vander Velde 1968)."""
-    from .describing import saturation_df
+    """First-harmonic gain of a spring K saturating at tau_max, at amplitude theta0.
 
+    ``K (2/pi) [asin(x) + x sqrt(1 - x^2)]``, ``x = min(1, tau_max/(K theta0))``
+    (Gelb & Vander Velde 1968, sec. 2.3), as :func:`.describing.saturation_df`
+    gives it, written out here because that function derives its closed form
+    with sympy, seconds that ``stabkit bounds`` need not spend.
+    """
     if not (math.isfinite(K) and K > 0):
         return 0.0
-    with np.errstate(over="ignore"):
-        return K * float(np.real(saturation_df(max(K * theta0, np.finfo(float).tiny), tau_max)))
+    x = min(1.0, tau_max / (K * theta0))
+    return K * (2.0 / math.pi) * (math.asin(x) + x * math.sqrt(max(0.0, 1.0 - x * x)))
 
 
 def _current_loop(motor: Any) -> list[Candidate]:
@@ -283,7 +329,7 @@ def _quantization(spec: Any) -> list[Candidate]:
 def _stability(spec: Any, b_total: float, what: str = "exact, isolated device") -> Candidate:
     dev = spec.device
     # FRACTIONAL DELAY: pass fractional_delay=dev.fractional_delay once stability_boundary takes it
-    r = stability_boundary(dev.J, b_total, dev.T, B=0.0, delay=dev.delay)
+    r = isolated_stability(dev.J, b_total, dev.T, dev.delay)
     note = "" if dev.fractional_delay == 0 else "; whole samples of delay only"
     return Candidate("stability", r.K_max, f"{what}{note}", kind="stable")
 
