@@ -85,3 +85,12 @@ def test_sampled_linear_motions_defeat_the_brake_without_delay():
     assert r.K_max_sampled_linear == pytest.approx(2 * DEV.b / DEV.T, rel=1e-9)
     assert sinusoid_K_max(DEV.b, B_BRAKE, DEV.T, math.pi / (2 * DEV.T), math.pi / 4, smooth=False) == pytest.approx(
         2 * DEV.b / DEV.T, rel=1e-9)
+
+
+def test_validate_judges_the_commanded_brake_where_there_is_a_motor_a_brake_and_a_damping():
+    from devices import DESKTOP_SPEC
+    from stabkit.validation.run import _commanded_brake_gain, validation_tasks
+
+    assert "brake as commanded" in [label for label, _ in validation_tasks(BENCH)]
+    assert _commanded_brake_gain(BENCH) == pytest.approx(B_BRAKE)  # sized for the 85 N m/rad wall
+    assert "brake as commanded" not in [label for label, _ in validation_tasks(DESKTOP_SPEC)]  # motor only
