@@ -6,14 +6,16 @@ The main entry points, by question:
   :func:`passive_K_max`, :func:`wall_b_min` (Colgate & Schenkel 1997; paper eq. 1);
   with a current-loop lag or a fractional delay (keywords ``current_lag``,
   ``fractional_delay``) the exact density :func:`passivity_density`;
-* how much brake damping does a stiffness need? :func:`brake_damping` (paper sec. 2);
+* how much brake damping does a stiffness need? :func:`brake_damping` (paper sec. 2; the
+  brake as the controller commands it: :func:`commanded_brake_bound`);
 * where does the sampled loop go unstable? :func:`stability_boundary`;
 * what do quantization and friction allow? :func:`quantization_bound` (Abbott & Okamura 2005);
 * Nyquist regions (paper Fig. 3): :func:`nyquist_regions`;
 * limit cycles: :func:`describing_function`, :func:`predict_limit_cycles`;
 * Z-width (paper Fig. 1): :func:`stabkit.analysis.zwidth.zwidth` (the function shares its
   module's name, so import it from there; its result :class:`ZWidthResult` is exported here);
-  everything at once: :func:`device_bounds`.
+  everything at once: :func:`device_bounds` (:func:`spec_bounds` adds, per configuration,
+  which limit binds: :func:`configuration_limits`, :func:`binding_limit`).
 
 Every name of ``__all__`` is loaded on first use (PEP 562), so that
 ``import stabkit.analysis`` stays cheap; ``dir()`` lists them.
@@ -25,9 +27,13 @@ _WHERE = {
     # entry points
     'device_bounds': 'bounds',
     'tf_bounds': 'bounds',
+    'spec_bounds': 'bounds',
+    'binding_limit': 'limits',
+    'configuration_limits': 'limits',
     'brake_damping': 'brake_damping',
     'brake_damping_min': 'brake_damping',
     'motor_K_max_with_brake': 'brake_damping',
+    'commanded_brake_bound': 'brake_commanded',
     'coulomb_saturation_cycles': 'coulomb_saturation',
     'describing_function': 'describing',
     'predict_limit_cycles': 'limit_cycles',
@@ -53,7 +59,11 @@ _WHERE = {
     'Result': '_result',
     'DeviceBounds': 'bounds',
     'TFBounds': 'bounds',
+    'Binding': 'limits',
+    'Candidate': 'limits',
+    'ConfigurationLimits': 'limits',
     'BrakeDampingResult': 'brake_damping',
+    'CommandedBrakeBound': 'brake_commanded',
     'CombinedCycle': 'coulomb_saturation',
     'LimitCycle': 'limit_cycles',
     'LimitCycleResult': 'limit_cycles',

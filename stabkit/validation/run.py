@@ -10,6 +10,9 @@ What runs depends on what the spec has:
   growth threshold (describing functions, section 2 of the paper); with a
   Fig. 9 wall or a brake that rubs (``residual``): the motor alone on that
   wall, released below and above its friction threshold;
+* with a motor and a brake: the brake as the brake-damping controller
+  commands it, against imposed sinusoids (:mod:`.brake_checks`), for a
+  brake-damping controller's gain or the damping sized for the stiffest wall;
 * with scenarios: every energy-bounding scenario on an active spring (paired
   with a power-sharing scenario of the same motion, if any) gets the Fig. 8
   verdicts, every stiffness-bounding scenario on a unilateral wall (paired
@@ -34,6 +37,7 @@ from ..simulation.simulate import WORK_BUDGET
 from ..spec import Spec
 from ..spec.study import Scenario
 from .applicability import not_applicable_verdicts
+from .brake_checks import commanded_brake_verdicts
 from .limit_cycle_checks import (coulomb_limit_cycle_verdicts, motor_alone_verdicts, quantization_limit_cycle_verdicts,
                                  saturation_limit_cycle_verdicts)
 from .linear_checks import forced_response_verdict, stability_limit_verdict
@@ -173,11 +177,26 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     for K_w in walls:
         tasks.append((f"motor alone K={K_w:g}", lambda runs, K_w=K_w: motor_alone_verdicts(
             dev, spec.motor, K_w, spec.brake, spec.encoder)))
+    B_cmd = _commanded_brake_gain(spec)
+    if B_cmd:
+        tasks.append(("brake as commanded", lambda runs: commanded_brake_verdicts(dev, spec.brake, B_cmd)))
     tasks.append(("not applicable", lambda runs: not_applicable_verdicts(spec)))
     q = spec.encoder.resolution if spec.encoder is not None else None
     for sc in spec.scenarios.values():
         tasks.append((f"scenario {sc.name}", lambda runs, sc=sc: [_bounded_verdict(sc, _get(runs, sc), q)]))
     return tasks
+
+
+def _commanded_brake_gain(spec: Spec) -> float | None:
+    """The brake-damping gain to judge (:func:`stabkit.analysis.limits.brake_damping_gain`: a brake-damping
+    controller's own, else the damping sized for the stiffest wall, as the headline sizes it); None without
+    a motor and a brake, or when no damping is needed."""
+    from ..analysis.limits import brake_damping_gain
+
+    if spec.motor is None or spec.brake is None:
+        return None
+    B = brake_damping_gain(spec)[0]
+    return B if B > 0 else None
 
 
 def _controller_k_lim(controller: Any, dev: Any) -> float:
