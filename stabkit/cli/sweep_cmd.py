@@ -18,9 +18,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "sweep",
         help="simulate a parameter grid of a scenario beside the analytic predictions",
         description="Run the grid of a scenario (e.g. --param K=1:200:100 --param B=0:0.01:50 on virtual-wall), "
-        "measure for each point whether the simulation was stable and passive, and put the analytic "
-        "predictions (Colgate-Schenkel passivity, exact stability boundary) beside them. Local processes "
-        "by default, or an existing dask.distributed cluster with --scheduler.",
+        "measure for each point whether the released device stayed bounded (no growth), came to rest (no "
+        "sustained cycle above ~1.5 encoder counts) and was passive, and put the analytic predictions beside "
+        "them: bounded from the exact linear boundary (and the motor's saturation cycle), at rest from the "
+        "describing functions of the quantizer and saturation followed from the release (and Coulomb friction), "
+        "passive from Colgate-Schenkel. 'stable' is at_rest. Local processes by default, or an existing "
+        "dask.distributed cluster with --scheduler.",
+        epilog="Flags (JSON/CSV column 'flags', one warning line per kind on stderr): 'short-release' - the "
+        "release is under 2 encoder counts from the wall, rest and chatter look alike: release farther (theta0 "
+        "of the scenario's operator, or --param theta0=...) or use a finer encoder; 'motor-saturates' - "
+        "tau_max < K * release or < K * 2 counts, the linear loop is never rendered: release closer, lower K or "
+        "raise tau_max (--param tau_max=... or [motor] tau_max).",
     )
     add_spec_argument(p)
     add_hardware_flags(p)
@@ -42,8 +50,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="one JSON object on stdout")
     out.add_argument("--csv", metavar="FILE", help="write one row per point to FILE")
-    p.add_argument("--html", metavar="FILE", help="write the agreement maps (stable, passive) of a 2-D grid to "
-                   "FILE: a self-contained HTML page")
+    p.add_argument("--html", metavar="FILE", help="write the agreement maps (bounded, at rest, passive, with the "
+                   "predicted boundaries) of a 2-D grid to FILE: a self-contained HTML page")
     p.add_argument("--png", metavar="FILE", help="write the agreement maps of a 2-D grid to FILE as a PNG image")
     p.set_defaults(handler=run)
 
@@ -79,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
         result = run_sweep(spec, args.scenario, args.param, duration=args.duration, scheduler=args.scheduler,
                            n_workers=args.workers, chunk_size=args.chunk_size, progress=args.progress,
                            connect_timeout=args.connect_timeout, worker_timeout=args.worker_timeout)
+    for line in result.warnings:
+        sys.stderr.write(f"stabkit sweep: warning: {line}\n")
     if maps:
         write_maps(result, maps, spec)
     if args.json:

@@ -1,9 +1,11 @@
-"""Agreement maps of a 2-D sweep: where simulation and analysis agree on stable / passive.
+"""Agreement maps of a 2-D sweep: where simulation and analysis agree on bounded / at rest / passive.
 
 Drawn from a :class:`~stabkit.sweep.result.SweepResult` (nothing is computed
-here): one panel per property, each grid point coloured by which of the two
-calls it stable (passive), a legend naming the four colours, and both axes
-labelled with the swept parameter and its unit. Used by ``SweepResult.plot``,
+here): one panel per property the sweep measured, each grid point coloured
+by which of the two calls it bounded (at rest, passive), the predicted
+boundaries of bounded (dashed) and at rest (solid) over the first two, a
+legend naming the four colours and the two lines, and both axes labelled
+with the swept parameter and its unit. Used by ``SweepResult.plot``,
 ``stabkit sweep --html/--png`` and the report's named sweep.
 """
 from __future__ import annotations
@@ -17,21 +19,30 @@ import numpy as np
 from .document import Figure, fmt
 from .svg import STYLE, figure_to_svg, new_figure
 from ..models.units import Units
-from ..sweep.plot import CATEGORIES, KINDS, _check_2d, axis_label, draw_map, legend_handles  # noqa: F401 (re-exported)
+from ..sweep.plot import (CATEGORIES, KINDS, _check_2d, axis_label, boundary_handles, draw_map,  # noqa: F401
+                          legend_handles)
 
 __all__ = ["KINDS", "CATEGORIES", "axis_label", "draw_map", "maps_figure", "maps_svg", "maps_png", "maps_page"]
+
+
+def _kinds(result: Any) -> tuple:
+    """The maps of this result: bounded, at_rest, passive (a scenario's own: stable, passive)."""
+    kinds = tuple(k for k in KINDS if k in result.agreement)
+    return kinds if "at_rest" in kinds else tuple(k for k in ("stable", "passive") if k in result.agreement)
 
 
 def _figure(result: Any, units: Units) -> Any:
     import matplotlib
 
     _check_2d(result)
+    kinds = _kinds(result)
     with matplotlib.rc_context(STYLE):
-        fig, axes = new_figure(4.2, 1, 2)
-        for ax, kind in zip(axes, KINDS):
+        fig, axes = new_figure(3.6, 1, len(kinds))
+        for ax, kind in zip(np.atleast_1d(axes), kinds):
             draw_map(ax, result, kind, units, legend=False)
-        fig.legend(handles=legend_handles(), loc="outside lower center", ncols=2, fontsize=STYLE["legend.fontsize"],
-                   title="who calls the point stable (left) / passive (right)",
+        names = " / ".join(k.replace("_", " ") for k in kinds)
+        fig.legend(handles=legend_handles() + boundary_handles(), loc="outside lower center", ncols=2,
+                   fontsize=STYLE["legend.fontsize"], title=f"who calls the point {names} (left to right)",
                    title_fontsize=STYLE["legend.fontsize"])
     return fig
 
@@ -41,10 +52,15 @@ def caption(result: Any, units: Units = Units()) -> str:
     axes = ", ".join(f"{axis_label(k, units)} from {fmt(v[0])} to {fmt(v[-1])} ({len(v)} values)"
                      for k, v in result.axes.items())
     a = result.agreement
+    kinds = _kinds(result)
+    agree = ", ".join(f"{k.replace('_', ' ')} {100 * a[k]:.1f} %" for k in kinds)
     return (f"Sweep of scenario '{result.scenario}': {result.n_points} points ({axes}), {result.duration:g} s "
-            f"simulated each. Each cell shows whether the simulation, the analysis (exact stability boundary; "
-            f"Colgate–Schenkel passivity), both or neither call the point stable (left) or passive (right). "
-            f"Agreement: stable {100 * a['stable']:.1f} %, passive {100 * a['passive']:.1f} %.")
+            f"simulated each. Each cell shows whether the simulation, the analysis, both or neither call the point "
+            f"{' / '.join(k.replace('_', ' ') for k in kinds)} (left to right). Bounded: no growth (predicted: the "
+            f"exact linear boundary, and the motor's saturation cycle); at rest: no sustained cycle above the "
+            f"chatter threshold (predicted: describing functions of the quantizer and saturation from the release, "
+            f"Coulomb friction); passive: Colgate–Schenkel. Lines: predicted boundaries of bounded (dashed) and at "
+            f"rest (solid). Agreement: {agree}.")
 
 
 def maps_figure(result: Any, units: Units = Units(), fig_id: str = "fig-sweep") -> Figure:
@@ -83,13 +99,14 @@ def maps_page(result: Any, units: Units = Units(), command: str = "stabkit sweep
     rows = "".join(
         f"<tr><th>{k}</th><td>{int(np.sum(result.points[k]))}</td><td>{int(np.sum(result.points[f'predicted_{k}']))}</td>"
         f"<td>{100 * a[k]:.1f} %</td><td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
-        for k in KINDS)
+        for k in _kinds(result))
+    warn = "".join(f"<p>warning: {e(w)}</p>" for w in getattr(result, "warnings", ()))
     return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
             f"<title>sweep {e(result.scenario)}: agreement maps</title><style>{_PAGE_CSS}</style></head><body>"
             f"<h1>Sweep {e(result.scenario)}: simulation against analysis</h1>"
             f"<figure>{maps_svg(result, units)}<figcaption>{e(caption(result, units))}</figcaption></figure>"
             "<table><thead><tr><th></th><th>measured</th><th>predicted</th><th>agreement</th>"
-            f"<th>simulation only</th><th>analysis only</th></tr></thead><tbody>{rows}</tbody></table>"
+            f"<th>simulation only</th><th>analysis only</th></tr></thead><tbody>{rows}</tbody></table>{warn}"
             f"<p><code>{e(command)}</code></p></body></html>\n")
 
 

@@ -1,8 +1,10 @@
 """Agreement maps of a 2-D sweep, drawn on a matplotlib axes (``SweepResult.plot``).
 
 Each grid point is coloured by which of simulation and analysis calls it
-stable (passive); :mod:`stabkit.report.sweep_maps` lays these maps out for the
-report and for ``stabkit sweep --html/--png``.
+bounded (at rest, passive), and the predicted boundaries of ``bounded``
+(dashed) and ``at_rest`` (solid) are drawn over it;
+:mod:`stabkit.report.sweep_maps` lays these maps out for the report and for
+``stabkit sweep --html/--png``.
 """
 from __future__ import annotations
 
@@ -11,9 +13,13 @@ from typing import Any
 
 from ..models.units import Units
 
-__all__ = ["KINDS", "CATEGORIES", "axis_label", "draw_map", "legend_handles"]
+__all__ = ["KINDS", "MAP_KINDS", "CATEGORIES", "axis_label", "draw_map", "draw_boundaries", "legend_handles",
+           "boundary_handles"]
 
-KINDS = ("stable", "passive")
+#: the maps drawn, in order (``stable`` is ``at_rest`` and has no map of its own)
+KINDS = ("bounded", "at_rest", "passive")
+#: kinds a map can be drawn of
+MAP_KINDS = KINDS + ("stable",)
 #: code = 2 * simulated + predicted -> (colour, legend text)
 CATEGORIES = (
     ("#dddddd", "neither (both say no)"),
@@ -32,6 +38,31 @@ def legend_handles() -> list:
     from matplotlib.patches import Patch
 
     return [Patch(facecolor=c, edgecolor="0.3", label=lab) for c, lab in CATEGORIES]
+
+
+#: predicted boundaries drawn over the maps: column -> (line style, legend text)
+BOUNDARIES = {"predicted_bounded": ("--", "predicted boundary of bounded (linear, with saturation)"),
+              "predicted_at_rest": ("-", "predicted boundary of at rest (describing functions, friction)")}
+
+
+def boundary_handles() -> list:
+    """Legend lines of the predicted boundaries."""
+    from matplotlib.lines import Line2D
+
+    return [Line2D([], [], color="k", ls=ls, lw=1.4, label=lab) for ls, lab in BOUNDARIES.values()]
+
+
+def draw_boundaries(ax: Any, result: Any) -> None:
+    """Contour the predicted ``bounded`` / ``at_rest`` columns (where they change) on a 2-D map."""
+    import numpy as np
+
+    (_, v0), (_, v1) = result.axes.items()
+    for col, (ls, _) in BOUNDARIES.items():
+        if col not in result.points:
+            continue
+        z = result.grid(col).astype(float)
+        if z.min() < 0.5 < z.max() and len(v0) > 1 and len(v1) > 1:
+            ax.contour(np.asarray(v1), np.asarray(v0), z, levels=[0.5], colors="k", linestyles=ls, linewidths=1.4)
 
 
 def axis_label(name: str, units: Units = Units()) -> str:
@@ -55,16 +86,19 @@ def _check_2d(result: Any) -> None:
                          f"{len(result.shape)} axis{'es' if len(result.shape) != 1 else ''}")
 
 
-def draw_map(ax: Any, result: Any, kind: str = "stable", units: Units = Units(), legend: bool = True,
+def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units(), legend: bool = True,
              legend_fontsize: Any = None) -> Any:
-    """Draw the agreement map of ``kind`` (``"stable"`` / ``"passive"``) on ``ax``.
+    """Draw the agreement map of ``kind`` (``"bounded"``, ``"at_rest"``, ``"passive"``) on ``ax``.
+
+    The predicted boundaries of bounded (dashed) and at rest (solid) are
+    drawn over the ``bounded`` and ``at_rest`` maps.
 
     Parameters
     ----------
     ax : matplotlib.axes.Axes
     result : SweepResult
         A 2-D sweep.
-    kind : {"stable", "passive"}
+    kind : {"bounded", "at_rest", "passive", "stable"}
     units : Units
         Labels of the axis (linear devices read m, N).
     legend : bool
@@ -81,8 +115,9 @@ def draw_map(ax: Any, result: Any, kind: str = "stable", units: Units = Units(),
 
     from ..errors import InputError
 
-    if kind not in KINDS:
-        raise InputError("kind", f"expected 'stable' or 'passive', got {kind!r}")
+    if kind not in MAP_KINDS or kind not in result.points:
+        have = [k for k in MAP_KINDS if k in result.points]
+        raise InputError("kind", f"expected one of {have}, got {kind!r}")
     _check_2d(result)
     sim = result.grid(kind).astype(int)
     ana = result.grid(f"predicted_{kind}").astype(int)
@@ -90,13 +125,15 @@ def draw_map(ax: Any, result: Any, kind: str = "stable", units: Units = Units(),
     (n0, v0), (n1, v1) = result.axes.items()
     cmap = ListedColormap([c for c, _ in CATEGORIES])
     ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
+    if kind != "passive":
+        draw_boundaries(ax, result)
     ax.set_xlabel(axis_label(n1, units))
     ax.set_ylabel(axis_label(n0, units))
     agree = result.agreement.get(kind)
-    ax.set_title(f"{kind}" + (f" ({100 * agree:.1f} % of points agree)" if agree is not None else ""))
+    ax.set_title(f"{kind.replace('_', ' ')}" + (f" ({100 * agree:.1f} % of points agree)" if agree is not None else ""))
     if legend:
-        ax.legend(handles=legend_handles(), loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
-                  fontsize=legend_fontsize, title=f"who calls the point {kind}", title_fontsize=legend_fontsize)
+        ax.legend(handles=legend_handles() + (boundary_handles() if kind != "passive" else []), loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
+                  fontsize=legend_fontsize, title=f"who calls the point {kind.replace('_', ' ')}", title_fontsize=legend_fontsize)
     return ax
 
 

@@ -32,15 +32,20 @@ class SweepResult(Result):
         Controller samples per point.
     points : dict
         Column name -> 1-D array of length ``n_points`` (grid order): the
-        swept parameters, ``stable``, ``passive`` (measured),
-        ``predicted_stable``, ``predicted_passive`` (analysis), then the
-        scenario's extra measurements (e.g. ``displayed_K``).
+        swept parameters, the measured ``bounded``, ``at_rest``, ``stable``
+        (= ``at_rest``, kept for older callers), ``passive``, their
+        ``predicted_*`` (analysis), the scenario's other predictions
+        (``linear_stable``: the exact linear boundary; ``gain_margin``;
+        ``flags``: why a point's measurement cannot test its prediction, ""
+        when nothing), then its extra measurements (e.g. ``displayed_K``).
+        A scenario of its own may report ``stable`` and ``passive`` only.
     columns : tuple
         Column order of ``points``.
     agreement : dict
-        ``stable`` / ``passive``: fraction of points where simulation and
-        analysis agree; ``*_sim_only`` / ``*_analysis_only``: number of points
-        that only the simulation / only the analysis calls stable (passive).
+        Per measured kind (``bounded``, ``at_rest``, ``stable``, ``passive``):
+        the fraction of points where simulation and analysis agree;
+        ``KIND_sim_only`` / ``KIND_analysis_only``: the number of points that
+        only the simulation / only the analysis calls KIND.
     scenario_steps_per_s : float
         Simulated point-samples per second of wall time (points x n_steps / time).
     wall_time : float
@@ -56,6 +61,9 @@ class SweepResult(Result):
     n_chunks : int
     memory_estimate : int
         Estimated peak memory of the run [bytes] (parent + local workers).
+    warnings : tuple of str
+        One line per kind of flag raised on any point (what to change);
+        ``stabkit sweep`` prints them on stderr.
     """
 
     scenario: str
@@ -74,6 +82,7 @@ class SweepResult(Result):
     chunk_size: int
     n_chunks: int
     memory_estimate: int
+    warnings: tuple = ()
 
     _units = {"duration": "s", "scenario_steps_per_s": "1/s", "wall_time": "s", "memory_estimate": "bytes"}
 
@@ -113,6 +122,7 @@ class SweepResult(Result):
             "n_workers": self.n_workers,
             "chunk_size": self.chunk_size,
             "memory_estimate": self.memory_estimate,
+            "warnings": list(self.warnings),
         }
 
     def write_csv(self, path) -> None:
@@ -145,19 +155,24 @@ class SweepResult(Result):
         if buf.tell():
             yield buf.getvalue()
 
+    def kinds(self) -> tuple:
+        """The measured properties that have a prediction beside them (``agreement``'s keys)."""
+        return tuple(k for k in ("bounded", "at_rest", "stable", "passive") if k in self.agreement)
+
     def as_text(self) -> str:
         """A short human summary."""
         a = self.agreement
         lines = [
             f"sweep {self.scenario}: {self.n_points} points ({' x '.join(f'{k}[{len(v)}]' for k, v in self.axes.items())}), "
-            f"{self.duration:g} s each ({self.n_steps} samples)",
-            f"  measured stable    {int(np.sum(self.points['stable']))}, predicted {int(np.sum(self.points['predicted_stable']))}, "
-            f"agreement {a['stable']:.1%} (sim only {a['stable_sim_only']}, analysis only {a['stable_analysis_only']})",
-            f"  measured passive   {int(np.sum(self.points['passive']))}, predicted {int(np.sum(self.points['predicted_passive']))}, "
-            f"agreement {a['passive']:.1%} (sim only {a['passive_sim_only']}, analysis only {a['passive_analysis_only']})",
-            f"  {self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
-            f"worker(s) ({self.executor}), {self.n_chunks} chunk(s) of <= {self.chunk_size}",
-        ]
+            f"{self.duration:g} s each ({self.n_steps} samples)"]
+        for k in self.kinds():
+            if k == "stable" and "at_rest" in a:
+                continue  # the same column as at_rest
+            lines.append(f"  measured {k:<9} {int(np.sum(self.points[k]))}, predicted "
+                         f"{int(np.sum(self.points[f'predicted_{k}']))}, agreement {a[k]:.1%} (sim only "
+                         f"{a[f'{k}_sim_only']}, analysis only {a[f'{k}_analysis_only']})")
+        lines.append(f"  {self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
+                     f"worker(s) ({self.executor}), {self.n_chunks} chunk(s) of <= {self.chunk_size}")
         return "\n".join(lines)
 
     def _repr_html_(self) -> str:
@@ -171,16 +186,17 @@ class SweepResult(Result):
             f"<tr><th style='text-align:left'>{k}</th><td>{int(np.sum(self.points[k]))}</td>"
             f"<td>{int(np.sum(self.points[f'predicted_{k}']))}</td><td>{100 * a[k]:.1f} %</td>"
             f"<td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
-            for k in ("stable", "passive"))
+            for k in self.kinds() if not (k == "stable" and "at_rest" in a))
+        warn = "".join(f"<p>warning: {e(w)}</p>" for w in self.warnings)
         return (f"<table class='stabkit-result'><caption>sweep {e(self.scenario)}: {self.n_points} points ({axes}), "
                 f"{self.duration:g} s each</caption>"
                 "<tr><th></th><th>measured</th><th>predicted</th><th>agreement</th><th>simulation only</th>"
                 f"<th>analysis only</th></tr>{rows}</table>"
                 f"<p>{self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
-                f"worker(s) ({e(str(self.executor))})</p>")
+                f"worker(s) ({e(str(self.executor))})</p>{warn}")
 
-    def plot(self, ax=None, kind: str = "stable", units=None):
-        """Map of agreement for a 2-D grid: analysis vs simulation of ``kind`` (stable/passive).
+    def plot(self, ax=None, kind: str = "at_rest", units=None):
+        """Map of agreement for a 2-D grid: analysis vs simulation of ``kind`` (bounded/at_rest/stable/passive).
 
         Colours: both true, simulation only, analysis only, both false (legend
         below the axes); axes labelled with the parameter and its unit

@@ -35,7 +35,8 @@ from ..spec.grid import Axis, Grid, make_grid
 from .result import SweepResult
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
-__all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "WORKER_BUDGET"]
+__all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "WORKER_BUDGET", "KINDS",
+           "flag_warnings"]
 
 #: memory one worker may use for a chunk's batched run [bytes] (sets the chunk size)
 WORKER_BUDGET = 384 * 2**20
@@ -290,10 +291,10 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     chunk = plan_chunks(n, per_member, chunk_size)
     n_chunks = math.ceil(n / chunk)
     local = min(n_workers, n_chunks) if scheduler is None else 0
-    need = estimate_sweep_memory(n, per_member, chunk, local, n_columns=len(grid.axes) + 10)
+    need = estimate_sweep_memory(n, per_member, chunk, local, n_columns=len(grid.axes) + 30)
     limit = 0.8 * _available_memory() if max_memory is None else float(max_memory)
     if need > limit:
-        parent = estimate_sweep_memory(n, per_member, chunk, 0, n_columns=len(grid.axes) + 10)
+        parent = estimate_sweep_memory(n, per_member, chunk, 0, n_columns=len(grid.axes) + 30)
         if local > 1 and need - parent > parent:
             cure = f"use fewer workers (n_workers; each holds a chunk of {chunk} points) or fewer points"
         else:
@@ -357,16 +358,9 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
             raise SimulationError(f"scenario {setup.name!r}: measure() returned no {key!r}")
         if f"predicted_{key}" not in pred:
             raise SimulationError(f"scenario {setup.name!r}: predict() returned no 'predicted_{key}'")
-    points: dict[str, np.ndarray] = dict(pts)
-    points["stable"] = cols.pop("stable").astype(bool)
-    points["passive"] = cols.pop("passive").astype(bool)
-    points["predicted_stable"] = np.asarray(pred["predicted_stable"], bool).reshape(n)
-    points["predicted_passive"] = np.asarray(pred["predicted_passive"], bool).reshape(n)
-    points.update(cols)
-    for v in points.values():
-        v.setflags(write=False)
+    points, kinds = _columns(pts, cols, pred, n)
     agreement = {}
-    for key in ("stable", "passive"):
+    for key in kinds:
         s, p = points[key], points[f"predicted_{key}"]
         agreement[key] = float(np.mean(s == p)) if n else 1.0
         agreement[f"{key}_sim_only"] = int(np.sum(s & ~p))
@@ -376,4 +370,47 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
         n_steps=n_steps, n_points=n, points=points, columns=tuple(points), agreement=agreement,
         scenario_steps_per_s=float(n * n_steps / wall) if wall > 0 else math.inf, wall_time=float(wall),
         executor=executor, n_workers=int(used), chunk_size=chunk, n_chunks=n_chunks, memory_estimate=need,
+        warnings=flag_warnings(points.get("flags")),
     )
+
+
+#: measured properties a scenario may report, in column order (each with its ``predicted_*``)
+KINDS = ("bounded", "at_rest", "stable", "passive")
+
+
+def _columns(pts: dict, cols: dict, pred: Mapping[str, Any], n: int) -> tuple[dict, tuple]:
+    """The result's columns: swept values, measured kinds, their predictions, flags, then the rest."""
+    points: dict[str, np.ndarray] = dict(pts)
+    kinds = tuple(k for k in KINDS if k in cols and f"predicted_{k}" in pred)
+    for k in kinds:
+        points[k] = cols.pop(k).astype(bool)
+    for k in kinds:
+        points[f"predicted_{k}"] = np.asarray(pred[f"predicted_{k}"], bool).reshape(n)
+    for k, v in pred.items():
+        if k not in points:
+            points[k] = np.asarray(v).reshape(n)
+    points.update(cols)
+    for v in points.values():
+        v.setflags(write=False)
+    return points, kinds
+
+
+#: what to change, per flag of :func:`stabkit.sweep.rest.point_flags`
+FLAG_ADVICE = {
+    "short-release": "released less than 2 encoder counts from the wall: rest and quantization chatter look alike; "
+                     "release farther (theta0 of the scenario's operator, or sweep theta0) or use a finer encoder",
+    "motor-saturates": "the motor saturates before the wall is measurable (tau_max < K * release or < K * 2 counts): "
+                       "the linear boundary is not what runs; release closer (theta0), lower K, or raise tau_max",
+}
+
+
+def flag_warnings(flags: Optional[np.ndarray]) -> tuple:
+    """One line per kind of flag raised on any point: how many points, and what to change."""
+    if flags is None:
+        return ()
+    out = []
+    for kind, advice in FLAG_ADVICE.items():
+        hit = int(sum(kind in str(f).split("+") for f in np.asarray(flags).tolist()))
+        if hit:
+            out.append(f"{hit} of {len(flags)} points flagged {kind}: {advice}")
+    return tuple(out)

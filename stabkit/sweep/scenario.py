@@ -8,20 +8,30 @@ builder* is any callable ``build(spec, name) -> ScenarioSetup`` and
 :data:`SCENARIOS` maps names to builders (``stabkit.validation.scenarios``
 may register more).
 
-Measured "stable" and "passive" of the released device (``virtual-wall``)
--------------------------------------------------------------------------
+Measured "bounded", "at_rest" and "passive" of the released device (``virtual-wall``)
+--------------------------------------------------------------------------------------
 The isolated device is released from ``theta0`` into the wall; no operator
 touches it, so the operator-work criterion of :class:`~stabkit.simulation.SimResult`
 (``passive``) is vacuous. What a free response can show:
 
-*stable* -- the run did not diverge **and** the device came to rest up to
-quantization chatter: the peak-to-peak of theta over the last quarter of the
-run is at most ``3 q + 0.02 |theta0 - theta_w|`` (q the encoder step; a
-quantized wall may keep a limit cycle of one or two counts even when the
-linear loop is stable, Abbott & Okamura 2005; a saturated motor turns linear
-instability into a large limit cycle instead of a divergence). Points closer
-to the stability boundary than the run can resolve (decay time >~ duration/4)
-read as unstable.
+*bounded* -- no growth: the run did not blow up (``theta_limit``, non-finite
+state) and did not run away (its envelope over the last quarter did not
+grow beyond 1.2 times the first three quarters' under the motor's push:
+:class:`~stabkit.simulation.SimResult` ``stable``). A saturated motor turns
+a linear instability into a limit cycle, which is bounded.
+
+*at_rest* -- bounded **and** the device came to rest up to quantization
+chatter: the peak-to-peak of theta over the last quarter of the run is at
+most ``3 q + 0.02 |theta0 - theta_w|`` (q the encoder step,
+:func:`stabkit.sweep.rest.chatter_threshold`; a one-count bounce across the
+quantizer's dead band is at rest, a sustained quantization or saturation
+cycle is not, Abbott & Okamura 2005). Points closer to the stability
+boundary than the run can resolve (decay time >~ duration/4) read as not at
+rest. *stable* is kept for older callers: it is ``at_rest`` (and
+``predicted_stable`` is ``predicted_at_rest``).
+
+The predictions (``predicted_bounded``, ``predicted_at_rest``) are in
+:mod:`stabkit.sweep.rest`.
 
 *passive* -- a storage function of the sampled loop never increases. For the
 wall ``tau_k = -K x_k - B (x_k - x_{k-1})/T`` (x = theta - theta_w, d = 0,
@@ -82,6 +92,7 @@ from ..models.environment import SpringDamperWall
 from ..models.operator import NoOperator
 from ..simulation.simulate import BATCH_PARAMS
 from .probe import probe_wall_work
+from .rest import chatter_threshold, predict_rest
 
 __all__ = ["ScenarioSetup", "ScenarioBuilder", "SCENARIOS", "get_scenario", "virtual_wall_scenario",
            "measure_released"]
@@ -175,7 +186,8 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
     Returns
     -------
     dict of 1-D arrays
-        ``stable``, ``passive`` (bool), ``displayed_K`` [N m/rad],
+        ``bounded``, ``at_rest``, ``stable`` (= ``at_rest``), ``passive`` (bool),
+        ``displayed_K`` [N m/rad],
         ``tail_ptp`` [rad], ``energy_rise`` [J] (max rise of H above its
         running minimum), ``passive_free`` (the free-response criterion
         alone), ``probe_margin`` (worst operator work / dissipation over the
@@ -191,7 +203,7 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
     x0 = np.abs(flat["theta0"] - flat["theta_w"])
     alive = np.asarray(result.stable).reshape(n)
     tail = np.asarray(result.tail_ptp).reshape(n)
-    settled = alive & (tail <= 3.0 * q + 0.02 * x0)
+    settled = alive & (tail <= chatter_threshold(q, x0))
 
     tmax = np.where(flat["tau_max"] > 0, flat["tau_max"], np.inf)[:, None]
     wm = getattr(result, "wall_measures", None)
@@ -248,7 +260,7 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
     Kd = np.where(good, (r1 * a22 - r2 * a12) / np.where(good, det, 1.0),
                   np.where(a11 > 0, r1 / np.where(a11 > 0, a11, 1.0), np.nan))
     Kd = np.where(alive, Kd, np.nan)
-    return {"stable": settled, "passive": passive, "displayed_K": Kd, "tail_ptp": tail,
+    return {"bounded": alive, "at_rest": settled, "stable": settled, "passive": passive, "displayed_K": Kd, "tail_ptp": tail,
             "energy_rise": rise, "passive_free": passive_free, "probe_margin": pr["probe_margin"],
             "probe_period": pr["probe_period"], "probe_amplitude": pr["probe_amplitude"], "diverged": ~alive}
 
@@ -256,22 +268,31 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
 # ---------------------------------------------------------------------------
 # analytic predictions for the wall
 # ---------------------------------------------------------------------------
-def _wall_predictor(device: Device, b_extra: float):
+def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = None, encoder: Optional[Encoder] = None,
+                    friction: float = 0.0, theta0: float = 0.05, theta_w: float = 0.0,
+                    theta_limit: float = 1e3):
     """predict(points) for the released device against the spring-damper wall.
 
     ``predicted_passive``: Colgate & Schenkel (1997) for the wall with delay,
     ``K in passive_K_range(b + b_extra, B, T, d)`` (paper eq. 1 for d = 0:
-    ``b > K T/2 + |B|``). ``predicted_stable``: K inside an exact stable
-    interval of :func:`stabkit.analysis.stability.stability_boundary` (ZOH
-    plant, d samples of delay). Both are linear analyses: motor saturation,
-    quantization and friction are not in them.
+    ``b > K T/2 + |B|``). ``linear_stable``: K inside an exact stable interval
+    of :func:`stabkit.analysis.stability.stability_boundary` (ZOH plant, d
+    samples of delay). ``predicted_bounded`` / ``predicted_at_rest``: the
+    harmonic balance of the quantizer and the motor's saturation followed from
+    the release, and the friction that holds a quantized spring
+    (:func:`stabkit.sweep.rest.predict_rest`); ``predicted_stable`` is
+    ``predicted_at_rest``. ``flags``: :func:`stabkit.sweep.rest.point_flags`.
     """
     T, d = device.T, device.delay
+    q = encoder.resolution if encoder is not None else 0.0
+    cpr = encoder.counts_per_rev if encoder is not None else None
+    tau_max = motor.tau_max if motor is not None else math.inf
 
     def predict(points: Mapping[str, np.ndarray]) -> dict:
         # imported here: the sweep starts its workers first and predicts while they run
         from ..analysis.passivity import passive_K_range
         from ..analysis.stability import stability_boundary
+        from .rest import point_flags
 
         n = len(next(iter(points.values())))
         get = lambda k, default: np.broadcast_to(np.asarray(points.get(k, default), float), (n,))  # noqa: E731
@@ -294,7 +315,15 @@ def _wall_predictor(device: Device, b_extra: float):
             for a, c in ivals:
                 inside |= (Kg > a) & (Kg < c)
             st[m] = inside
-        return {"predicted_stable": st, "predicted_passive": ps}
+        release = np.abs(get("theta0", theta0) - get("theta_w", theta_w))
+        tm = get("tau_max", tau_max)
+        rest = predict_rest({"K": K, "B": B, "J": J, "b": b, "tau_max": tm, "release": release}, T=T, delay=d,
+                            q=q, counts_per_rev=cpr, friction=np.full(n, friction), theta_limit=theta_limit)
+        bounded = st | rest["predicted_bounded"]
+        at_rest = rest["predicted_at_rest"] & bounded
+        return {"predicted_bounded": bounded, "predicted_at_rest": at_rest, "predicted_stable": at_rest,
+                "predicted_passive": ps, "linear_stable": st, "gain_margin": rest["gain_margin"],
+                "flags": point_flags(K, release, tm, q)}
 
     return predict
 
@@ -334,15 +363,22 @@ def virtual_wall_scenario(spec: Any, name: str = "virtual-wall", *, theta0: floa
     brake = spec.brake
     if brake is not None and not (brake.residual > 0 or brake.viscous > 0):
         brake = None
-    b_extra = brake.viscous if brake is not None else 0.0
     sweepable = {k: BATCH_PARAMS[k][1] for k in ("K", "B", "J", "b", "theta0", "tau_max")}
     return ScenarioSetup(
         name=name, device=spec.device, motor=spec.motor, brake=brake, encoder=spec.encoder,
         operator=NoOperator(theta0=theta0), environment=SpringDamperWall(K=0.0, B=0.0, theta_w=0.0),
         controller=MotorOnly(), duration=duration, sweepable=sweepable,
-        predict=_wall_predictor(spec.device, b_extra), measure=measure_released,
+        predict=_predictor(spec.device, spec.motor, brake, spec.encoder, theta0), measure=measure_released,
         sim_options=_released_options(spec.device, spec.motor, brake, {}),
     )
+
+
+def _predictor(device: Device, motor: Motor, brake: Optional[Brake], encoder: Optional[Encoder], theta0: float,
+               theta_w: float = 0.0, theta_limit: float = 1e3):
+    """The predictor of a released device: the brake's off-state viscous adds to b, its residual to the friction."""
+    b_extra = brake.viscous if brake is not None else 0.0
+    friction = device.coulomb + (brake.residual if brake is not None else 0.0)
+    return _wall_predictor(device, b_extra, motor, encoder, friction, theta0, theta_w, theta_limit)
 
 
 def _released_options(device: Device, motor: Motor, brake: Optional[Brake], extra: Mapping[str, Any]) -> dict:
@@ -396,7 +432,9 @@ def _from_spec(spec: Any, name: str) -> Optional[ScenarioSetup]:
     options = {k: v for k, v in setup.sim_options.items() if k not in ("keep_series", "wall_measures")}
     options.update(sc.options)
     options = _released_options(setup.device, setup.motor, setup.brake, options)
-    return dataclasses.replace(setup, environment=sc.environment, sim_options=options)
+    predict = _predictor(setup.device, setup.motor, setup.brake, setup.encoder, sc.operator.theta0,
+                         sc.environment.theta_w, float(options.get("theta_limit", 1e3)))
+    return dataclasses.replace(setup, environment=sc.environment, sim_options=options, predict=predict)
 
 
 def get_scenario(spec: Any, name: str, registry: Optional[Mapping[str, ScenarioBuilder]] = None) -> ScenarioSetup:
