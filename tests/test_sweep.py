@@ -95,10 +95,13 @@ def test_predictions_match_eq1_and_python_control():
     # paper eq. (1): b > K T / 2 + |B|
     np.testing.assert_array_equal(pred["predicted_passive"], b > K * T / 2 + np.abs(B))
     G = control.c2d(control.tf([1.0], [J, b, 0.0]), T, "zoh")
-    for Ki, Bi, st in zip(K, B, pred["predicted_stable"]):
+    for Ki, Bi, st in zip(K, B, pred["linear_stable"]):
         H = control.tf([Ki + Bi / T, -Bi / T], [1.0, 0.0], T)
         poles = control.poles(control.feedback(G, H))
         assert st == bool(np.max(np.abs(poles)) < 1.0), (Ki, Bi)
+    # the saturating motor bounds every linear instability; at rest needs more than linear stability
+    assert np.all(pred["predicted_bounded"]) and not np.any(pred["predicted_at_rest"] & ~pred["linear_stable"])
+    np.testing.assert_array_equal(pred["predicted_stable"], pred["predicted_at_rest"])
 
 
 # ------------------------------------------------------------------ measurements
@@ -331,9 +334,12 @@ def test_cli_json(capsys):
     assert len(d["points"]) == 6 and d["scenario_steps_per_s"] > 0
     assert [(p["K"], p["B"]) for p in d["points"]] == [(k, bb) for k in (1.0, 50.5, 100.0) for bb in (0.0, 0.004)]
     for p in d["points"]:
-        assert {"stable", "passive", "predicted_stable", "predicted_passive"} <= set(p)
-        assert all(isinstance(p[k], bool) for k in ("stable", "passive", "predicted_stable", "predicted_passive"))
-    assert d["points"][0]["stable"] and d["points"][0]["predicted_passive"]  # K = 1, B = 0
+        kinds = ("bounded", "at_rest", "stable", "passive")
+        assert {*kinds, *(f"predicted_{k}" for k in kinds), "flags"} <= set(p)
+        assert all(isinstance(p[k], bool) for k in (*kinds, *(f"predicted_{k}" for k in kinds)))
+        assert p["stable"] == p["at_rest"] and p["predicted_stable"] == p["predicted_at_rest"]
+    assert d["points"][0]["at_rest"] and d["points"][0]["predicted_passive"]  # K = 1, B = 0
+    assert d["points"][0]["flags"] == "" and d["points"][-1]["flags"] == "motor-saturates"  # 100 x 0.01 > 0.302
 
 
 def test_cli_csv(tmp_path, capsys):
@@ -342,7 +348,9 @@ def test_cli_csv(tmp_path, capsys):
                           "--workers", "1", "--csv", str(f), "--no-progress"], capsys)
     assert code == 0, err
     lines = f.read_text().splitlines()
-    assert lines[0].split(",")[:5] == ["K", "stable", "passive", "predicted_stable", "predicted_passive"]
+    assert lines[0].split(",")[:9] == ["K", "bounded", "at_rest", "stable", "passive", "predicted_bounded",
+                                       "predicted_at_rest", "predicted_stable", "predicted_passive"]
+    assert "flags" in lines[0].split(",")
     assert len(lines) == 5
     bad = tmp_path / "missing-dir" / "s.csv"
     code, out, err = cli(["sweep", "--scenario", "virtual-wall", "--param", "K=1:30:2", "--duration", "0.05",
@@ -441,17 +449,22 @@ def test_swept_values_that_rule_out_the_wall_kernel_fall_back_to_series():
     np.testing.assert_allclose(fast.points["displayed_K"], slow.points["displayed_K"], rtol=1e-9)
 
 
-def test_predictions_do_not_pay_for_sympy():
-    """The sweep predicts while its workers run; the numeric paths must not import sympy (~1 s of CPU)."""
-    import subprocess
-    import sys
+def test_predictions_tabulate_the_describing_functions_once(monkeypatch):
+    """The sweep predicts while its workers run: one quantizer and one saturation DF call per (J, b), not per point."""
+    from stabkit.analysis import describing
 
-    code = ("import sys, numpy as np; from stabkit.spec import load_spec; from stabkit.sweep import get_scenario; "
-            "s = get_scenario(load_spec(None), 'virtual-wall'); "
-            "p = s.predict({'K': np.linspace(1, 60, 7), 'B': np.linspace(-0.002, 0.004, 7)}); "
-            "print('sympy' in sys.modules, int(p['predicted_stable'].sum()))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
-    assert out[0] == "False" and int(out[1]) > 0
+    calls = {"quantizer_df": 0, "saturation_df": 0}
+    for name in calls:
+        real = getattr(describing, name)
+
+        def counted(*a, _real=real, _name=name, **kw):
+            calls[_name] += 1
+            return _real(*a, **kw)
+
+        monkeypatch.setattr(describing, name, counted)
+    s = virtual_wall_scenario(SPEC)
+    p = s.predict({"K": np.linspace(1, 60, 40), "B": np.linspace(0, 0.004, 40), "J": np.repeat([1e-4, 2e-4], 20)})
+    assert calls == {"quantizer_df": 2, "saturation_df": 2} and int(p["predicted_at_rest"].sum()) > 0
 
 
 def test_compact_json_fast_path_matches_the_cleaning_path():

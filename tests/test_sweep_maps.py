@@ -45,12 +45,14 @@ def test_html_maps_label_both_axes_with_units_and_have_a_legend(maps):
     svgs = re.findall(r"<svg.*?</svg>", html, flags=re.S)
     assert len(svgs) == 1
     texts = _svg_texts(svgs[0])
-    # both panels (stable, passive) label K and B with their units
-    assert sum(t.startswith("virtual stiffness K [N m/rad]") for t in texts) == 2, texts
-    assert sum(t.startswith("virtual damping B [N m s/rad]") for t in texts) == 2, texts
-    assert any(t.startswith("stable") for t in texts) and any(t.startswith("passive") for t in texts)
+    # the three panels (bounded, at rest, passive) label K and B with their units
+    assert sum(t.startswith("virtual stiffness K [N m/rad]") for t in texts) == 3, texts
+    assert sum(t.startswith("virtual damping B [N m s/rad]") for t in texts) == 3, texts
+    for title in ("bounded", "at rest", "passive"):
+        assert any(t.startswith(title + " (") for t in texts), title
     assert 'id="legend_1"' in svgs[0]
-    for label in ("both", "simulation only", "analysis only", "neither"):
+    for label in ("both", "simulation only", "analysis only", "neither", "predicted boundary of bounded",
+                  "predicted boundary of at rest"):
         assert any(t.startswith(label) for t in texts), label
 
 
@@ -61,7 +63,7 @@ def test_png_is_a_valid_image_of_both_maps(maps):
     assert kind == b"IHDR" and length == 13
     width, height = struct.unpack(">II", png[16:24])
     assert zlib.crc32(png[12:29]) == struct.unpack(">I", png[29:33])[0]  # the header's checksum
-    assert width >= 800 and 0.3 * width < height < width  # two maps side by side, legend below
+    assert width >= 800 and 0.3 * width < height < width  # three maps side by side, legend below
     assert png.endswith(b"IEND\xaeB`\x82")
 
 

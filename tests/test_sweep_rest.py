@@ -1,0 +1,195 @@
+"""Sweeps predict what they measure: ``bounded`` and ``at_rest`` (stabkit/sweep/rest.py), and the flags.
+
+Independent references: the critical gain of the phase crossover against
+python-control closed-loop poles (the loop scaled by g_c is marginal); the
+amplitude flow against a brute-force walk of the amplitude ODE on a
+hand-made N(A); the measurements of the linear (unquantized, unsaturated)
+wall against its closed-loop poles; the bench's 25 x 25 grid against the
+simulation; the flags against their definition written out here.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import control
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from stabkit.cli import main as cli_main
+from stabkit.models.actuators import Motor
+from stabkit.sweep import run_sweep, virtual_wall_scenario
+from stabkit.sweep.rest import final_amplitude, gain_margins, point_flags
+from stabkit.sweep.scenario import _predictor
+
+from devices import BENCH, BENCH_SPEC
+
+
+def _poles_radius(J, b, T, K, B, g=1.0):
+    G = control.c2d(control.tf([1.0], [J, b, 0.0]), T, "zoh")
+    H = control.tf([g * (K + B / T), -g * B / T], [1.0, 0.0], T)
+    return float(np.max(np.abs(control.poles(control.feedback(G, H)))))
+
+
+def test_critical_gain_makes_the_loop_marginal():
+    """g_c > 1 <=> the closed loop's poles are inside the unit circle; g_c H puts a pole on it."""
+    J, b, T = BENCH.J, BENCH.b, BENCH.T
+    K = np.array([5.0, 20.0, 24.0, 26.0, 40.0, 60.0, 40.0])
+    B = np.array([0.0, 0.0, 0.0, 0.0, 0.002, 0.004, 0.0])
+    gc, Habs, om = gain_margins(J, b, T, 0, K, B)
+    for k, bb, g, h, w in zip(K, B, gc, Habs, om):
+        assert (g > 1) == (_poles_radius(J, b, T, k, bb) < 1), (k, bb)
+        assert abs(_poles_radius(J, b, T, k, bb, g) - 1.0) < 2e-4, (k, bb, g)
+        z = np.exp(-1j * w * T)
+        assert h == pytest.approx(abs(k + bb * (1 - z) / T), rel=1e-3)
+
+
+def test_amplitude_flow_is_the_walk_of_the_amplitude_equation():
+    """dA/dt ~ N(A) - g_c from A0, walked in small steps, ends where final_amplitude says."""
+    A = np.geomspace(0.01, 100.0, 4001)
+    # a lobe above 1.2 on (0.5, 2) and a rise past 1 from 10 on: rest, cycles and runaway
+    N = np.where((A > 0.5) & (A < 2.0), 1.3, 0.0) + np.where(A > 10.0, 1.0 + 0.01 * A, 0.0)
+    cases = [(1.25, 3.0), (1.25, 1.0), (1.25, 0.2), (1.1, 20.0), (1.1, 5.0), (1.5, 1.0), (1.5, 50.0)]
+    gc = np.array([c[0] for c in cases])
+    A0 = np.array([c[1] for c in cases])
+    got = final_amplitude(np.broadcast_to(N, (len(cases), A.size)), A, gc, A0)
+    for (g, a0), end in zip(cases, got):
+        i = int(np.searchsorted(A, a0))  # brute force: one grid step at a time
+        for _ in range(A.size):
+            grow = N[i] > g
+            j = i + (1 if grow else -1)
+            if j < 0:
+                walk = 0.0
+                break
+            if j >= A.size:
+                walk = math.inf
+                break
+            if (N[j] > g) != grow:  # the sign of dA/dt changes: a stable cycle between i and j
+                walk = A[j]  # final_amplitude reports the grid point past the sign change
+                break
+            i = j
+        assert end == walk, (g, a0, end, walk)
+    np.testing.assert_array_equal(got == 0, [False, False, True, False, False, True, False])
+
+
+def _clear(r, J, b, T):
+    """Points far enough from the linear boundary for the run to resolve (as in test_sweep.py)."""
+    rho = np.array([_poles_radius(J, b, T, k, bb) for k, bb in zip(r.points["K"], r.points["B"])])
+    return rho ** (r.n_steps * 0.75) < 1e-3, rho > 1.0 + 1e-4
+
+
+def test_linear_wall_bounded_and_at_rest_are_the_linear_boundary():
+    """No encoder, no saturation: bounded and at rest both follow the closed-loop poles, and so do the predictions."""
+    motor = Motor(tau_max=1e6)
+    s = virtual_wall_scenario(BENCH_SPEC, theta0=0.01)
+    s = dataclasses.replace(s, encoder=None, motor=motor, predict=_predictor(BENCH, motor, None, None, 0.01))
+    r = run_sweep(BENCH_SPEC, s, ["K=5:60:12", "B=0:0.003:4"], duration=2.0, n_workers=1)
+    stable, unstable = _clear(r, BENCH.J, BENCH.b, BENCH.T)
+    assert stable.sum() > 10 and unstable.sum() > 5
+    for k in ("bounded", "at_rest"):
+        assert np.all(r.points[k][stable]) and not np.any(r.points[k][unstable]), k
+        assert np.all(r.points[f"predicted_{k}"][stable]) and not np.any(r.points[f"predicted_{k}"][unstable]), k
+    np.testing.assert_array_equal(r.points["predicted_bounded"], r.points["linear_stable"])
+
+
+def _boundary_distance(pred: np.ndarray) -> np.ndarray:
+    """Grid steps (chessboard) from each cell to the nearest cell the prediction puts on the other side."""
+    return np.where(pred, ndimage.distance_transform_cdt(pred, metric="chessboard"),
+                    ndimage.distance_transform_cdt(~pred, metric="chessboard"))
+
+
+@pytest.mark.slow
+def test_bench_grid_predictions_agree_with_the_measurements():
+    """The bench's (K, B) grid, 5 s per point (README's sweep): bounded and at rest against their predictions.
+
+    The linear boundary alone calls 93 % of the points' rest correctly (the encoder's cycles are
+    outside it); the describing-function flow 96 %, and what it misses sits next to its boundary.
+    """
+    r = run_sweep(BENCH_SPEC, "virtual-wall", ["K=1:60:25", "B=0:0.005:25"], duration=5.0)
+    a = r.agreement
+    assert a["bounded"] >= 0.98
+    at_rest, pred = r.grid("at_rest"), r.grid("predicted_at_rest")
+    linear = float(np.mean(r.grid("linear_stable") == at_rest))
+    assert a["at_rest"] >= 0.955 and a["at_rest"] > linear + 0.02, (a["at_rest"], linear)
+    assert at_rest.sum() > 300 and (~at_rest).sum() > 150  # both sides are on the grid
+    dist = _boundary_distance(pred)[at_rest != pred]
+    assert np.mean(dist <= 1) >= 0.75 and np.mean(dist <= 2) >= 0.9, np.bincount(dist)
+    # the encoder's cycles inside the linear boundary are predicted, not only the linear instability
+    inside = r.grid("linear_stable") & ~at_rest
+    assert inside.sum() >= 20 and np.mean(~pred[inside]) >= 0.6
+
+
+KNOB_4KHZ = """
+[device]
+J = 2e-5
+b = 2e-4
+T = 2.5e-4
+[motor]
+tau_max = 0.1
+[encoder]
+counts_per_rev = 1024
+[operators.released]
+type = "none"
+theta0 = 0.01
+[environments.wall]
+type = "spring-damper"
+K = 5.0
+B = 0.0
+[controllers.motor]
+type = "motor-only"
+[scenarios.knob]
+operator = "released"
+environment = "wall"
+controller = "motor"
+duration = 0.05
+"""
+
+
+def test_flags_warn_once_per_kind_and_mark_the_points(tmp_path, capsys):
+    """A 4 kHz knob released under 2 counts and saturating: one stderr line per kind, a flags column."""
+    spec = tmp_path / "knob.toml"
+    spec.write_text(KNOB_4KHZ)
+    csv = tmp_path / "knob.csv"
+    argv = ["sweep", str(spec), "--scenario", "knob", "--param", "K=1:30:4", "--param", "theta0=0.004:0.04:3",
+            "--workers", "1", "--no-progress"]
+    assert cli_main.main([*argv, "--json"]) == 0
+    out, err = capsys.readouterr()
+    d = json.loads(out)
+    q = 2 * math.pi / 1024
+    K = np.array([p["K"] for p in d["points"]])
+    x0 = np.array([p["theta0"] for p in d["points"]])
+    short, sat = x0 < 2 * q, (0.1 < K * x0) | (0.1 < K * 2 * q)
+    assert short.any() and sat.any() and (~short & ~sat).any() and (short & sat).any()
+    for p, s, t in zip(d["points"], short, sat):
+        assert set(filter(None, p["flags"].split("+"))) == {n for n, on in (("short-release", s),
+                                                                           ("motor-saturates", t)) if on}
+    lines = [ln for ln in err.splitlines() if "warning" in ln]
+    assert len(lines) == 2, err
+    assert f"{int(short.sum())} of 12 points flagged short-release" in lines[0] and "theta0" in lines[0]
+    assert f"{int(sat.sum())} of 12 points flagged motor-saturates" in lines[1] and "tau_max" in lines[1]
+    assert len(d["warnings"]) == 2
+    assert cli_main.main([*argv, "--csv", str(csv)]) == 0
+    out, err = capsys.readouterr()
+    assert sum("warning" in ln for ln in err.splitlines()) == 2
+    rows = csv.read_text().splitlines()
+    col = rows[0].split(",").index("flags")
+    assert [r.split(",")[col] for r in rows[1:]] == [p["flags"] for p in d["points"]]
+
+
+def test_flags_of_nothing_to_flag_are_empty_and_no_warning():
+    K = np.array([1.0, 2.0])
+    f = point_flags(K, np.array([0.05, 0.05]), np.array([10.0, 10.0]), 2 * math.pi / 2000)
+    assert f.tolist() == ["", ""]
+    from stabkit.sweep.run import flag_warnings
+
+    assert flag_warnings(f) == ()
+
+
+def test_help_says_what_to_change(capsys):
+    with pytest.raises(SystemExit):
+        cli_main.main(["sweep", "--help"])
+    out = "".join(capsys.readouterr().out.split())  # argparse wraps lines (and hyphenated words)
+    for needle in ("short-release", "motor-saturates", "bounded", "atrest", "theta0", "tau_max"):
+        assert needle in out, needle
