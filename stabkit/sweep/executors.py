@@ -102,7 +102,11 @@ def _init_worker(threads: int) -> None:
             ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
         except Exception:  # pragma: no cover - no libc prctl: only the orphan protection is lost
             pass
-    os.environ["NUMBA_NUM_THREADS"] = str(threads)
+    if "numba" not in sys.modules:
+        # numba reads this at import; once imported (a forked or preloaded worker), changing it makes
+        # numba's next compile (a cold cache) fail with "Cannot set NUMBA_NUM_THREADS ... once the threads
+        # have been launched": set_num_threads below is enough then
+        os.environ["NUMBA_NUM_THREADS"] = str(threads)
     try:
         import numba
 
