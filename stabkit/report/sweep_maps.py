@@ -2,9 +2,10 @@
 
 Drawn from a :class:`~stabkit.sweep.result.SweepResult` (nothing is computed
 here): one panel per property the sweep measured, each grid point coloured
-by which of the two calls it bounded (at rest, passive), the predicted
-boundaries of bounded (dashed) and at rest (solid) over the first two, a
-legend naming the four colours and the two lines, and both axes labelled
+by which of the two calls it bounded (at rest, passive), the exact linear
+boundary (dotted) and the predicted boundaries of bounded (dashed) and at
+rest (solid) over the first two, a legend naming the four colours and the
+three lines, and both axes labelled
 with the swept parameter and its unit. Used by ``SweepResult.plot``,
 ``stabkit sweep --html/--png`` and the report's named sweep.
 """
@@ -59,8 +60,8 @@ def caption(result: Any, units: Units = Units()) -> str:
             f"{' / '.join(k.replace('_', ' ') for k in kinds)} (left to right). Bounded: no growth (predicted: the "
             f"exact linear boundary, and the motor's saturation cycle); at rest: no sustained cycle above the "
             f"chatter threshold (predicted: describing functions of the quantizer and saturation from the release, "
-            f"Coulomb friction); passive: Colgate–Schenkel. Lines: predicted boundaries of bounded (dashed) and at "
-            f"rest (solid). Agreement: {agree}.")
+            f"Coulomb friction); passive: Colgate–Schenkel. Lines: the exact linear boundary (dotted), the "
+            f"predicted boundaries of bounded (dashed) and at rest (solid). Agreement: {agree}.")
 
 
 def maps_figure(result: Any, units: Units = Units(), fig_id: str = "fig-sweep") -> Figure:

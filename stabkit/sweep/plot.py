@@ -1,8 +1,9 @@
 """Agreement maps of a 2-D sweep, drawn on a matplotlib axes (``SweepResult.plot``).
 
 Each grid point is coloured by which of simulation and analysis calls it
-bounded (at rest, passive), and the predicted boundaries of ``bounded``
-(dashed) and ``at_rest`` (solid) are drawn over it;
+bounded (at rest, passive), and the exact linear boundary (dotted) and the
+predicted boundaries of ``bounded`` (dashed) and ``at_rest`` (solid) are
+drawn over it;
 :mod:`stabkit.report.sweep_maps` lays these maps out for the report and for
 ``stabkit sweep --html/--png``.
 """
@@ -41,7 +42,8 @@ def legend_handles() -> list:
 
 
 #: predicted boundaries drawn over the maps: column -> (line style, legend text)
-BOUNDARIES = {"predicted_bounded": ("--", "predicted boundary of bounded (linear, with saturation)"),
+BOUNDARIES = {"linear_stable": (":", "linear stability boundary (exact)"),
+              "predicted_bounded": ("--", "predicted boundary of bounded (linear, with saturation)"),
               "predicted_at_rest": ("-", "predicted boundary of at rest (describing functions, friction)")}
 
 
@@ -53,7 +55,7 @@ def boundary_handles() -> list:
 
 
 def draw_boundaries(ax: Any, result: Any) -> None:
-    """Contour the predicted ``bounded`` / ``at_rest`` columns (where they change) on a 2-D map."""
+    """Contour the linear boundary and the predicted ``bounded`` / ``at_rest`` columns (where they change)."""
     import numpy as np
 
     (_, v0), (_, v1) = result.axes.items()
@@ -90,8 +92,9 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
              legend_fontsize: Any = None) -> Any:
     """Draw the agreement map of ``kind`` (``"bounded"``, ``"at_rest"``, ``"passive"``) on ``ax``.
 
-    The predicted boundaries of bounded (dashed) and at rest (solid) are
-    drawn over the ``bounded`` and ``at_rest`` maps.
+    The linear boundary (dotted) and the predicted boundaries of bounded
+    (dashed) and at rest (solid) are drawn over the ``bounded`` and
+    ``at_rest`` maps.
 
     Parameters
     ----------
@@ -130,7 +133,7 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
     ax.set_xlabel(axis_label(n1, units))
     ax.set_ylabel(axis_label(n0, units))
     agree = result.agreement.get(kind)
-    ax.set_title(f"{kind.replace('_', ' ')}" + (f" ({100 * agree:.1f} % of points agree)" if agree is not None else ""))
+    ax.set_title(f"{kind.replace('_', ' ')}" + (f" ({100 * agree:.1f} % agree)" if agree is not None else ""))
     if legend:
         ax.legend(handles=legend_handles() + (boundary_handles() if kind != "passive" else []), loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
                   fontsize=legend_fontsize, title=f"who calls the point {kind.replace('_', ' ')}", title_fontsize=legend_fontsize)
