@@ -193,3 +193,17 @@ def test_help_says_what_to_change(capsys):
     out = "".join(capsys.readouterr().out.split())  # argparse wraps lines (and hyphenated words)
     for needle in ("short-release", "motor-saturates", "bounded", "atrest", "theta0", "tau_max"):
         assert needle in out, needle
+
+
+def test_coulomb_friction_stops_the_cycles_it_is_predicted_to_stop():
+    """5 mN m of Coulomb friction: the released runs that cycle without it come to rest, as its describing function says."""
+    spec = BENCH_SPEC.replace_hardware("device", coulomb=0.005)
+    grid = ["K=18:30:5", "B=0:0.001:3"]
+    r = run_sweep(spec, virtual_wall_scenario(spec, theta0=0.01), grid, duration=2.0, n_workers=1)
+    bare = run_sweep(BENCH_SPEC, virtual_wall_scenario(BENCH_SPEC, theta0=0.01), grid, duration=2.0, n_workers=1)
+    cycled = ~bare.points["at_rest"]
+    assert cycled.sum() >= 4 and not np.any(bare.points["predicted_at_rest"][cycled & ~bare.points["linear_stable"]])
+    assert np.all(r.points["at_rest"][cycled]) and np.all(r.points["predicted_at_rest"][cycled])
+    assert r.agreement["at_rest"] == 1.0
+    # not the Abbott & Okamura bound alone: 2 f_c / q = 3.2 N m/rad is below every K here
+    assert 2 * 0.005 / BENCH_SPEC.encoder.resolution < 18

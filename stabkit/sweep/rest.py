@@ -36,15 +36,25 @@ rest at ``A0 = |theta0 - theta_w|`` the amplitude therefore moves
   ``N_q = 0`` (Abbott & Okamura 2005: with no Coulomb friction a quantized
   spring never settles exactly, but it can settle inside the dead band).
 
+Coulomb friction f_c (the device's plus the brake's always-on residual) is
+its describing function's equivalent damping ``4 f_c / (pi A w*)``
+(:func:`~stabkit.analysis.describing.coulomb_damping`) added to b, so the
+critical gain depends on A (:func:`friction_margins`): large at small
+amplitudes, where friction stops the cycles.
+
 ``predicted_bounded``: that final amplitude is finite (and within the
 simulator's ``theta_limit``). Without saturation and quantization it is the
 linear boundary itself; with a saturating motor a linearly unstable wall
 settles on the saturation limit cycle instead (``N_s -> 0`` as A grows), so it
-is *bounded* but not at rest. ``predicted_at_rest``: the final amplitude's
-peak-to-peak ``2 A`` is within the chatter threshold, **or** Coulomb friction
-(the device's plus the brake's always-on residual) holds the quantized spring,
-``K <= 2 f_c / q`` (:func:`~stabkit.analysis.quantization.quantization_K_max`,
-Abbott & Okamura 2005).
+is *bounded* but not at rest. ``predicted_at_rest``: the flow ends in the
+dead band (no cycle between it and the release: the simulated cycles of the
+quantizer's first steps are larger than their describing-function amplitude,
+about 2 counts peak-to-peak where the DF gives 1.4 to 2.3, so any cycle the
+release reaches counts as not at rest), **or** Coulomb friction (the device's
+plus the brake's always-on residual) holds the quantized spring of a linearly
+stable loop, ``K <= 2 f_c / q``
+(:func:`~stabkit.analysis.quantization.quantization_K_max`, Abbott & Okamura
+2005).
 
 Everything here calls public functions of :mod:`stabkit.analysis`; the flow
 along A is written in this module (no analysis function follows a release).
@@ -56,7 +66,8 @@ from typing import Mapping, Optional
 
 import numpy as np
 
-__all__ = ["chatter_threshold", "gain_margins", "final_amplitude", "point_flags", "predict_rest"]
+__all__ = ["chatter_threshold", "gain_margins", "friction_margins", "final_amplitude", "point_flags",
+           "predict_rest"]
 
 #: frequency grid [fraction of pi/T] for the phase crossovers
 _N_OMEGA = 1500
@@ -154,6 +165,46 @@ def _equivalent_gain(A: np.ndarray, q: float, tau_max: np.ndarray, Habs: np.ndar
     return Nq[None, :] * Ns
 
 
+def friction_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray, omega: np.ndarray,
+                     f_c: float, A: np.ndarray) -> np.ndarray:
+    """Critical gain at each amplitude with Coulomb friction's equivalent damping added to b.
+
+    ``b + 4 f_c / (pi A w*)`` (:func:`~stabkit.analysis.describing.coulomb_damping`
+    at the frictionless crossover w*): the margins of :func:`gain_margins` on a
+    table of 16 dampings (log-spaced from b to 1e4 b), interpolated in log b.
+
+    Parameters
+    ----------
+    J, b, T, delay
+        Device (b with the brake's viscous) and delay.
+    K, B, omega : ndarray
+        Wall per point and its frictionless crossover frequency [rad/s].
+    f_c : float
+        Coulomb friction [N m] (the device's plus the brake's residual).
+    A : ndarray
+        Amplitude grid [rad].
+
+    Returns
+    -------
+    ndarray (points, amplitudes)
+    """
+    from ..analysis.describing import coulomb_damping
+
+    lo = b if b > 0 else 1e-9 * J / T
+    table = lo * np.geomspace(1.0, 1e4, 16)
+    g = np.stack([gain_margins(J, float(bt), T, delay, K, B)[0] for bt in table], axis=1)
+    ok = np.isfinite(omega)
+    beq = np.zeros((len(K), A.size))
+    beq[ok] = coulomb_damping(np.broadcast_to(A, (int(ok.sum()), A.size)), omega[ok][:, None], f_c)
+    x = np.clip(np.log((b + beq) / lo) / np.log(1e4) * 15.0, 0.0, 15.0)
+    i = np.minimum(x.astype(int), 14)
+    w = x - i
+    rows = np.arange(len(K))[:, None]
+    with np.errstate(invalid="ignore"):  # inf margins (no crossover) stay inf
+        out = np.where(w > 0, (1 - w) * g[rows, i] + w * g[rows, i + 1], g[rows, i])
+    return np.where(np.isnan(out), np.inf, out)
+
+
 def final_amplitude(N: np.ndarray, A: np.ndarray, gc: np.ndarray, A0: np.ndarray) -> np.ndarray:
     """Where the amplitude flow ``dA ~ sign(N(A) - g_c)`` started at A0 ends (0: rest, inf: unbounded).
 
@@ -163,7 +214,8 @@ def final_amplitude(N: np.ndarray, A: np.ndarray, gc: np.ndarray, A0: np.ndarray
         Equivalent gain on the grid ``A`` (increasing).
     A : ndarray
     gc : ndarray
-        Critical gain per point (inf: never unstable).
+        Critical gain per point (inf: never unstable), or per point and
+        amplitude (points, amplitudes) when it depends on A (friction).
     A0 : ndarray
         Release amplitude per point.
 
@@ -171,7 +223,8 @@ def final_amplitude(N: np.ndarray, A: np.ndarray, gc: np.ndarray, A0: np.ndarray
     -------
     ndarray
     """
-    grow = N > gc[:, None]
+    gc = np.asarray(gc, float)
+    grow = N > (gc[:, None] if gc.ndim == 1 else gc)
     out = np.zeros(len(gc))
     i0 = np.clip(np.searchsorted(A, A0), 0, A.size - 1)
     for p in range(len(gc)):
@@ -259,14 +312,19 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
     K, B, J, b = (np.asarray(points[k], float) for k in ("K", "B", "J", "b"))
     tmax, A0 = np.asarray(points["tau_max"], float), np.asarray(points["release"], float)
     n = K.size
+    f = np.broadcast_to(np.asarray(friction, float), (n,))
     gc, Aend = np.full(n, np.inf), np.zeros(n)
     A = _amplitude_grid(q, A0, theta_limit)
     uniq, inv = np.unique(np.stack([J, b], axis=1), axis=0, return_inverse=True)
     for g, (Jg, bg) in enumerate(uniq):
         m = np.flatnonzero(inv.reshape(-1) == g)
-        gc[m], Habs, _ = gain_margins(float(Jg), float(bg), T, delay, K[m], B[m])
-        Aend[m] = final_amplitude(_equivalent_gain(A, q, tmax[m], Habs), A, gc[m], A0[m])
-    f = np.asarray(friction, float)
+        gc[m], Habs, om = gain_margins(float(Jg), float(bg), T, delay, K[m], B[m])
+        N = _equivalent_gain(A, q, tmax[m], Habs)
+        for fc in np.unique(f[m]):  # friction's equivalent damping raises the margin at small amplitudes
+            mf = f[m] == fc
+            gA = gc[m][mf] if fc == 0 else friction_margins(float(Jg), float(bg), T, delay, K[m][mf], B[m][mf],
+                                                               om[mf], float(fc), A)
+            Aend[m[mf]] = final_amplitude(N[mf], A, gA, A0[m][mf])
     if q > 0 and np.any(f > 0):  # Abbott & Okamura 2005: K <= 2 f_c / q holds the quantized spring
         kq = np.array([quantization_K_max(float(x), counts_per_rev) if counts_per_rev else 2.0 * x / q for x in f])
         hold = (f > 0) & (K <= kq)
@@ -275,6 +333,6 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
     bounded = Aend < theta_limit
     # any cycle the release reaches is "not at rest": the simulated cycles of the quantizer's first steps
     # are larger than their describing-function amplitude (2 counts where the DF gives 1 to 1.5)
-    at_rest = bounded & ((Aend == 0) | hold)
+    at_rest = bounded & ((Aend == 0) | (hold & (gc > 1)))  # friction holds a linearly stable spring
     return {"predicted_bounded": bounded, "predicted_at_rest": at_rest, "predicted_amplitude": Aend,
             "gain_margin": gc}
