@@ -101,7 +101,7 @@ def test_predictions_match_eq1_and_python_control():
         assert st == bool(np.max(np.abs(poles)) < 1.0), (Ki, Bi)
     # the saturating motor bounds every linear instability; at rest needs more than linear stability
     assert np.all(pred["predicted_bounded"]) and not np.any(pred["predicted_at_rest"] & ~pred["linear_stable"])
-    np.testing.assert_array_equal(pred["predicted_stable"], pred["predicted_at_rest"])
+    np.testing.assert_array_equal(pred["predicted_stable"], pred["linear_stable"])  # the old pair's meaning
 
 
 # ------------------------------------------------------------------ measurements
@@ -337,7 +337,7 @@ def test_cli_json(capsys):
         kinds = ("bounded", "at_rest", "stable", "passive")
         assert {*kinds, *(f"predicted_{k}" for k in kinds), "flags"} <= set(p)
         assert all(isinstance(p[k], bool) for k in (*kinds, *(f"predicted_{k}" for k in kinds)))
-        assert p["stable"] == p["at_rest"] and p["predicted_stable"] == p["predicted_at_rest"]
+        assert p["stable"] == p["at_rest"] and p["predicted_stable"] == p["linear_stable"]
     assert d["points"][0]["at_rest"] and d["points"][0]["predicted_passive"]  # K = 1, B = 0
     assert d["points"][0]["flags"] == "" and d["points"][-1]["flags"] == "motor-saturates"  # 100 x 0.01 > 0.302
 

@@ -22,7 +22,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "sustained cycle above ~1.5 encoder counts) and was passive, and put the analytic predictions beside "
         "them: bounded from the exact linear boundary (and the motor's saturation cycle), at rest from the "
         "describing functions of the quantizer and saturation followed from the release (and Coulomb friction), "
-        "passive from Colgate-Schenkel. 'stable' is at_rest. Local processes by default, or an existing "
+        "passive from Colgate-Schenkel. 'stable' (= at_rest) and 'predicted_stable' (the linear boundary) are "
+        "kept for older callers. Local processes by default, or an existing "
         "dask.distributed cluster with --scheduler.",
         epilog="Flags (JSON/CSV column 'flags', one warning line per kind on stderr): 'short-release' - the "
         "release is under 2 encoder counts from the wall, rest and chatter look alike: release farther (theta0 "

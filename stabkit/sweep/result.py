@@ -33,8 +33,10 @@ class SweepResult(Result):
     points : dict
         Column name -> 1-D array of length ``n_points`` (grid order): the
         swept parameters, the measured ``bounded``, ``at_rest``, ``stable``
-        (= ``at_rest``, kept for older callers), ``passive``, their
-        ``predicted_*`` (analysis), the scenario's other predictions
+        (= ``at_rest``), ``passive``, their ``predicted_*`` (analysis;
+        ``predicted_stable`` is the exact linear boundary: ``stable`` and
+        ``predicted_stable`` are the old pair, kept for older callers), the
+        scenario's other predictions
         (``linear_stable``: the exact linear boundary; ``gain_margin``;
         ``flags``: why a point's measurement cannot test its prediction, ""
         when nothing), then its extra measurements (e.g. ``displayed_K``).
