@@ -348,8 +348,9 @@ def test_cli_csv(tmp_path, capsys):
                           "--workers", "1", "--csv", str(f), "--no-progress"], capsys)
     assert code == 0, err
     lines = f.read_text().splitlines()
-    assert lines[0].split(",")[:9] == ["K", "bounded", "at_rest", "stable", "passive", "predicted_bounded",
-                                       "predicted_at_rest", "predicted_stable", "predicted_passive"]
+    # the columns of older files first, in their order, then the new pair
+    assert lines[0].split(",")[:9] == ["K", "stable", "passive", "predicted_stable", "predicted_passive", "bounded",
+                                       "at_rest", "predicted_bounded", "predicted_at_rest"]
     assert "flags" in lines[0].split(",")
     assert len(lines) == 5
     bad = tmp_path / "missing-dir" / "s.csv"

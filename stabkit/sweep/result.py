@@ -32,14 +32,13 @@ class SweepResult(Result):
         Controller samples per point.
     points : dict
         Column name -> 1-D array of length ``n_points`` (grid order): the
-        swept parameters, the measured ``bounded``, ``at_rest``, ``stable``
-        (= ``at_rest``), ``passive``, their ``predicted_*`` (analysis;
-        ``predicted_stable`` is the exact linear boundary: ``stable`` and
-        ``predicted_stable`` are the old pair, kept for older callers), the
-        scenario's other predictions
-        (``linear_stable``: the exact linear boundary; ``gain_margin``;
-        ``flags``: why a point's measurement cannot test its prediction, ""
-        when nothing), then its extra measurements (e.g. ``displayed_K``).
+        swept parameters; the old pair as older files had it, measured
+        ``stable`` (= ``at_rest``) and ``passive``, ``predicted_stable`` (the
+        exact linear boundary) and ``predicted_passive``; then the measured
+        ``bounded`` and ``at_rest`` and their ``predicted_*``; the scenario's
+        other predictions (``linear_stable``, ``gain_margin``, ``flags``: why a
+        point's measurement cannot test its prediction, "" when nothing); then
+        its extra measurements (e.g. ``displayed_K``).
         A scenario of its own may report ``stable`` and ``passive`` only.
     columns : tuple
         Column order of ``points``.

@@ -379,13 +379,15 @@ KINDS = ("bounded", "at_rest", "stable", "passive")
 
 
 def _columns(pts: dict, cols: dict, pred: Mapping[str, Any], n: int) -> tuple[dict, tuple]:
-    """The result's columns: swept values, measured kinds, their predictions, flags, then the rest."""
+    """The result's columns: swept values, the old pair (stable, passive) and its predictions as before,
+    then bounded, at_rest and theirs, the other predictions (flags...), then the rest of the measurements."""
     points: dict[str, np.ndarray] = dict(pts)
     kinds = tuple(k for k in KINDS if k in cols and f"predicted_{k}" in pred)
-    for k in kinds:
-        points[k] = cols.pop(k).astype(bool)
-    for k in kinds:
-        points[f"predicted_{k}"] = np.asarray(pred[f"predicted_{k}"], bool).reshape(n)
+    for block in (("stable", "passive"), ("bounded", "at_rest")):  # the first block: the columns older files had
+        for k in (k for k in block if k in kinds):
+            points[k] = cols.pop(k).astype(bool)
+        for k in (k for k in block if k in kinds):
+            points[f"predicted_{k}"] = np.asarray(pred[f"predicted_{k}"], bool).reshape(n)
     for k, v in pred.items():
         if k not in points:
             points[k] = np.asarray(v).reshape(n)
