@@ -1,0 +1,123 @@
+"""Every device spec in ``analyses/`` validates: no verdict disagrees, every skip says why.
+
+One spec is one device (the paper's bench, a desktop axis, a voice-coil axis,
+a robot joint, a knob, a brake-only handle...; each file's header says what
+it models and where its numbers come from). For each, the checks of
+``stabkit validate`` (:func:`stabkit.validation.run.validate`, in-process)
+compare the analyses with simulations of that device; the test is
+parametrized per spec so a failure names the device.
+
+The not-applicable rule: a check the device does not support is not a
+failure, but its reason must let the reader see *what* makes it inapplicable:
+it names a number (a digit: ``coulomb = 0.02 N m``) or a spec field. A field
+is a field name of ``docs/spec.md`` (generated from the loader;
+``tests/test_spec_reference.py`` keeps it current) quoted (```coulomb```), in
+an assignment or comparison (``coulomb = 0``, ``K > 25``) or, for names that
+cannot be prose (``tau_max``, ``velocity_filter_hz``), anywhere; or a spec
+table in brackets (``[brake]``, ``[scenarios.NAME]``). Prose alone ("the
+motor did not saturate", "the device has Coulomb friction") does not pass.
+
+Runtime: a validation simulates the device for every verdict group, about 1
+to 4 minutes per spec on a loaded 2-core machine; the two tests of a spec
+share one validation (``_validated``).
+"""
+from __future__ import annotations
+
+import functools
+import re
+from pathlib import Path
+
+import pytest
+
+from stabkit.errors import StabkitError
+from stabkit.spec import load_spec
+from stabkit.validation.run import validate
+
+ROOT = Path(__file__).resolve().parents[1]
+SPECS = sorted((ROOT / "analyses").glob("*.toml"))
+
+pytestmark = pytest.mark.slow
+
+
+def _spec_fields() -> frozenset[str]:
+    """Every field name the spec reference lists (first column of its tables)."""
+    text = (ROOT / "docs" / "spec.md").read_text()
+    return frozenset(re.findall(r"^\| `([A-Za-z_][A-Za-z0-9_]*)` \|", text, flags=re.M))
+
+
+FIELDS = _spec_fields()
+_TABLE = re.compile(r"\[(device|motor|brake|encoder|operators|environments|controllers|scenarios|report)\b[^\]]*\]")
+
+
+def names_number_or_field(reason: str) -> bool:
+    """Whether ``reason`` names a number, a spec field or a spec table (see the module docstring).
+
+    Parameters
+    ----------
+    reason : str
+        A not-applicable verdict's reason.
+
+    Returns
+    -------
+    bool
+    """
+    if re.search(r"\d", reason) or _TABLE.search(reason):
+        return True
+    for f in FIELDS:
+        # Many field names are English words ("delay", "scenario", "mass"): those count only
+        # quoted (`delay`) or as an assignment (delay = ...); identifiers like tau_max anywhere.
+        quoted = re.search(rf"`{f}`|\b{f}\s*[=<>]", reason)
+        if quoted or (re.search(r"[_0-9]", f) and re.search(rf"\b{f}\b", reason)):
+            return True
+    return False
+
+
+@functools.lru_cache(maxsize=None)
+def _validated(path: Path):
+    """One validation per spec for both tests (None and the error text if validate refused or crashed)."""
+    try:
+        return validate(load_spec(path)), None
+    except StabkitError as exc:  # a refusal or a crash inside an analysis: the device is not validated
+        return None, f"{type(exc).__name__}: {exc}"
+
+
+def _run_or_fail(path: Path):
+    run, error = _validated(path)
+    if run is None:
+        pytest.fail(f"{path.name}: validate did not finish: {error}")
+    return run
+
+
+def test_the_field_list_is_read():
+    """The field list comes from docs/spec.md: a broken parse would let every prose reason pass."""
+    assert {"coulomb", "tau_max", "current_lag", "viscous", "velocity_filter_hz", "B_brake", "k_lim"} <= FIELDS
+    assert names_number_or_field("[device] coulomb = 0.02 N m: the Coulomb threshold is checked instead")
+    assert names_number_or_field("no [brake]")
+    assert not names_number_or_field("the motor did not saturate while compressing")
+    assert not names_number_or_field("no scenario runs energy bounding on an active spring")
+    assert not names_number_or_field("the device has Coulomb friction, which the frictionless prediction leaves out")
+    assert names_number_or_field("no scenario whose controller is `energy-bounding`: set `controller`")
+    assert names_number_or_field("the motor never reached tau_max while compressing")
+
+
+def test_there_are_devices_unlike_the_bench():
+    assert len(SPECS) >= 8, [p.name for p in SPECS]
+
+
+@pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])
+def test_no_verdict_disagrees(path):
+    run = _run_or_fail(path)
+    bad = [f"{v.name}: predicted {v.predicted!r}, measured {v.measured!r} ({v.tolerance})"
+           for v in run.verdicts if v.status == "disagree"]
+    if bad:
+        pytest.fail(f"{path.name}: {len(bad)} of {len(run.verdicts)} verdicts disagree:\n  " + "\n  ".join(bad))
+
+
+@pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])
+def test_not_applicable_verdicts_say_why(path):
+    run = _run_or_fail(path)
+    skipped = [v for v in run.verdicts if v.status == "not_applicable"]
+    vague = [f"{v.name}: {v.reason!r}" for v in skipped if not (v.reason.strip() and names_number_or_field(v.reason))]
+    if vague:
+        pytest.fail(f"{path.name}: {len(vague)} of {len(skipped)} not-applicable verdicts give no number or field:\n  "
+                    + "\n  ".join(vague))
