@@ -89,9 +89,13 @@ def test_a_fractional_delay_gets_diolaitis_label(capsys, tmp_path):
     b, T, tf = 2.5e-3, 2e-4, 0.5e-4
     out = _bounds(capsys, HYBRID.format(d=0, tf=tf), tmp_path)
     assert "2b/T" not in out
-    m = re.search(r"k_lim = ≈ 2b/\(T \+ 2 t_d\).*?\s([0-9.e+-]+) N m/rad", out)
-    assert m and float(m.group(1)) == pytest.approx(2 * b / (T + 2 * tf), rel=1e-5)  # Diolaiti et al. 2006
-    assert "whole samples of delay only" in out  # the numbers that do not see t_f say so
+    m = re.search(r"k_lim = spring with t_d = dT \+ t_f.*?2b/\(T \+ 2 t_d\) = ([0-9.e+-]+)\)\s+([0-9.e+-]+) N m/rad", out)
+    assert m, out
+    assert float(m.group(1)) == pytest.approx(2 * b / (T + 2 * tf), rel=1e-3)  # Diolaiti et al. 2006, printed beside
+    # the exact bound with t_f lies below the ideal 2b/T and below Diolaiti's approximation (for sampled-linear
+    # motions only): the intersample term lowers it
+    assert float(m.group(2)) < 2 * b / (T + 2 * tf) < 2 * b / T
+    assert "whole samples of delay only" not in out  # every number now sees t_f
 
 
 def test_json_keys_are_the_library_attribute_names(capsys, tmp_path):

@@ -168,8 +168,6 @@ class DeviceBounds(Result):
                 text = value
             else:
                 text = f"{_num(value)} {unit}"
-            if frac and key in ("passive_K_max", "stable_K_max", "b_min", "brake_damping_min"):
-                text += " (whole samples of delay only)"
             lines.append(f"{label:<44} {text}")
             if key == "stable_K_max" and self.stable_K_min > 0:
                 lines.append(f"{'  stable only above':<44} {_num(self.stable_K_min)} N m/rad")
@@ -250,14 +248,15 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
     if K is not None:
         K = within("K", nonnegative("K", K), *WALL_RANGES["K"])
     d = device.delay
-    if B == 0:  # the numbers the headline's candidates ask for too (cached)
+    tf_ = {"fractional_delay": device.fractional_delay} if device.fractional_delay else {}
+    if B == 0 and not tf_:  # the numbers the headline's candidates ask for too (cached)
         k_passive, stab = spring_K_max(device.b, device.T, d), isolated_stability(device.J, device.b, device.T, d)
     else:
-        k_passive = passive_K_max(device.b, B, device.T, d)
-        stab = stability_boundary(device.J, device.b, device.T, B=B, delay=d)
+        k_passive = passive_K_max(device.b, B, device.T, d, **tf_)
+        stab = stability_boundary(device.J, device.b, device.T, B=B, delay=d, **tf_)
     b_min = brake_min = None
     if K is not None:
-        b_min = wall_b_min(K, B, device.T, d)
+        b_min = wall_b_min(K, B, device.T, d, **tf_)
         # The brake's damping is physical: it adds to b (paper sec. 2). With
         # B = 0 and d = 0 this is the paper's b + B_brake = TK/2.
         brake_min = max(0.0, b_min - device.b) if math.isfinite(b_min) else math.inf

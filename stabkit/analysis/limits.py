@@ -232,7 +232,7 @@ def spring_limit(b: float, T: float, delay: int = 0, fractional_delay: float = 0
         t_d = delay * T + fractional_delay
         approx = 2.0 * b / (T + 2.0 * t_d)
         return (passive_K_max(b, 0.0, T, delay, fractional_delay=fractional_delay), "sampling and delay",
-                f"exact with t_d = dT + t_f = {t_d:.4g} s (≈ 2b/(T + 2 t_d) = {approx:.4g}, Diolaiti et al. 2006)")
+                f"spring with t_d = dT + t_f = {t_d:.4g} s, exact (Diolaiti et al. 2006's 2b/(T + 2 t_d) = {approx:.4g})")
     value = spring_K_max(b, T, delay)
     if delay == 0:
         return value, "sampling", "2b/T"
