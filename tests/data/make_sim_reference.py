@@ -310,9 +310,32 @@ def perturbed(case, field: str, direction: float):
     return (name, engines, fast, (dev,) + tuple(args[1:]), kw)
 
 
-def _tolerances(ref: list, others: list) -> tuple[list, list]:
-    """Per float leaf its tolerances, per exact leaf whether it is robust, from the reruns ``others``."""
-    tols, robust = [], []
+_PHYSICAL = {"ledger_error": "energy", "min_operator_work": "energy", "min_motor_energy": "energy",
+             "min_observer": "energy", "wall_measures.energy_rise": "energy", "wall_measures.H0": "energy",
+             "tail_ptp": "angle", "max_penetration": "angle"}
+"""Summaries that can sit at rounding level (a residual, a settled member's ripple): floor of their tolerance."""
+
+
+def _physical_scales(ref: list) -> dict:
+    """The run's energy scale (largest final ledger entry) and angle scale (largest theta, theta_w, theta0)."""
+    def top(names):
+        vals = [np.abs(v[np.isfinite(v)]) for n, k, v in ref if k != "x" and n in names]
+        return max((float(a.max()) for a in vals if a.size), default=0.0)
+    energy = top({n for n, _, _ in ref if n.startswith("final_ledger.")})
+    return {"energy": energy, "angle": top({"series.theta", "params.theta_w", "params.theta0", "max_penetration"})}
+
+
+def _tolerances(ref: list, others: list) -> tuple[list, list, int]:
+    """Per float leaf its tolerances, per exact leaf whether it is robust, from the reruns ``others``.
+
+    Also returns how many floats got their tolerance from the measured spread.
+
+    A summary of :data:`_PHYSICAL` gets at least RTOL of the run's energy or
+    angle scale: ``ledger_error`` is rounding only, its own value moves by
+    100 % between machines.
+    """
+    tols, robust, measured = [], [], 0
+    phys = _physical_scales(ref)
     by_name = [{n: v for n, _, v in o} for o in others]
     for name, kind, v in ref:
         alts = [o[name] for o in by_name if name in o]
@@ -323,8 +346,11 @@ def _tolerances(ref: list, others: list) -> tuple[list, list]:
         for a in alts:
             dev = np.maximum(dev, _deviation(v, a) if a.shape == v.shape else np.inf)
         scale = _scales(v, kind == "s")
-        tols.append(np.maximum(np.maximum(RTOL * scale, RTOL * 1e-3 * scale.max(initial=0.0)), SAFETY * dev))
-    return tols, robust
+        floor = max(RTOL * 1e-3 * scale.max(initial=0.0), RTOL * phys.get(_PHYSICAL.get(name), 0.0))
+        tol = np.maximum(RTOL * scale, floor)
+        measured += int(np.sum(SAFETY * dev > tol))
+        tols.append(np.maximum(tol, SAFETY * dev))
+    return tols, robust, measured
 
 
 def run_case(case, engine):
@@ -431,29 +457,20 @@ def main():
         names.append(key), digests.append(fingerprint(res))
         refs[key] = leaves(res)
     t1 = time.time()
-    tols, robust = {}, {}
+    tols, robust, measured = {}, {}, {}
     for case, engine, key in keys():
         others = [leaves(run_case(perturbed(case, f, d), engine)) for _, f, d in PERTURBATIONS]
         others += [refs[f"{case[0]}|{e}"] for e in case[1] if e != engine]
-        tols[key], robust[key] = _tolerances(refs[key], others)
+        tols[key], robust[key], measured[key] = _tolerances(refs[key], others)
     packed = _pack(names, refs, tols, robust)
     meta = dict(rtol=RTOL, safety=SAFETY, perturbations=[p[0] for p in PERTURBATIONS] + ["other engine"])
     np.savez_compressed(PATH, runs=np.array(names), fields=np.array(fields(res)), digests=np.array(digests),
                         env=np.array(json.dumps(environment())), meta=np.array(json.dumps(meta)), **packed)
-    loose = _report(names, refs, tols, robust)
+    sens = sum(bool(measured[k]) or not all(robust[k]) for k in names)
     print(f"{len(names)} runs x {len(fields(res))} fields -> {PATH}")
-    print(f"reference runs {t1 - t0:.0f} s, sensitivity runs {time.time() - t1:.0f} s; {loose}")
-
-
-def _report(names, refs, tols, robust) -> str:
-    """How many runs have rounding-sensitive floats (tolerance above RTOL of the scale) or exact leaves."""
-    sens = 0
-    for key in names:
-        floats = [(k, v) for _, k, v in refs[key] if k != "x"]
-        loose = any(np.any(t > RTOL * np.maximum(_scales(v, k == "s"), 1e-300) * 1.0000001)
-                    for (k, v), t in zip(floats, tols[key]))
-        sens += loose or not all(robust[key])
-    return f"{sens} of {len(names)} runs are sensitive to rounding in some leaf"
+    print(f"reference runs {t1 - t0:.0f} s, sensitivity runs {time.time() - t1:.0f} s; {sens} runs have floats "
+          f"({sum(measured.values())} in all) or exact leaves ({sum(not r for k in names for r in robust[k])}) "
+          "that rounding-sized perturbations moved beyond RTOL")
 
 
 if __name__ == "__main__":
