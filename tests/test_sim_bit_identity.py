@@ -19,11 +19,13 @@ message says which, and why):
   differ (numpy's SIMD loops, LLVM's instruction choice, the BLAS under
   ``expm``): every float of the fingerprint (per member sum, sum of |x|,
   first, last and max |x| of each series; summaries as they are) must lie
-  within its tolerance, ``1e-9`` of its scale, or for a run that rounding
-  visibly moves (quantized encoders, stick-slip, divergence: one ulp of J or b,
-  or the other engine, changed it) ten times the change that showed. Flags,
-  reasons and event names must match exactly where no such perturbation
-  changed them.
+  within its tolerance: ``1e-9`` of its scale (a summary that can sit at
+  rounding level, such as ``ledger_error``, at least ``1e-9`` of the run's
+  energy or angle scale), or, where rounding visibly moved it at generation
+  time (quantized encoders, stick-slip, divergence: a rerun with J or b one
+  ulp off, or the other engine, changed it), ten times the change that
+  showed. Flags, reasons and event names must match exactly where no such
+  rerun changed them.
 
 ``STABKIT_SIM_REFERENCE=numeric`` (or ``bits``) forces a mode.
 """

@@ -15,7 +15,9 @@ kernel and the dedicated wall kernel) and records, per run:
   kept as they are; integers, booleans and strings (flags, reasons, event
   names, shapes) are kept as digests;
 * a tolerance for every float of that fingerprint,
-  ``max(RTOL * scale, RTOL * 1e-3 * leaf scale, SAFETY * measured)``, where
+  ``max(RTOL * scale, RTOL * 1e-3 * leaf scale, SAFETY * measured)`` (for
+  the summaries of :data:`_PHYSICAL`, which can sit at rounding level, also
+  at least ``RTOL`` of the run's energy or angle scale), where
   ``measured`` is the largest change of that float seen when the run is
   repeated with rounding-sized perturbations (:data:`PERTURBATIONS`: J and b
   one ulp off) and, for a case run by both engines, on the other engine. A
@@ -31,8 +33,11 @@ kernel and the dedicated wall kernel) and records, per run:
 in the recorded environment, and the float fingerprints within their
 tolerances (robust exact leaves still exactly) in any other (:func:`mode`).
 
-Regenerate the file only for a change of behaviour made on purpose, from
-unchanged code on the machine that is to hold the bits.
+Regenerate the file only for a change of behaviour made on purpose (or to
+move the bits to another machine, from unchanged code). It takes about 5
+minutes on 2 shared cores with numba's cache warm, plus the compilation
+(about 8 minutes) on a fresh checkout: the sensitivity reruns cost three
+times the reference runs.
 """
 from __future__ import annotations
 
