@@ -22,15 +22,20 @@ def not_applicable_verdicts(spec: Spec) -> list[Verdict]:
     dev = spec.device
     out: list[Verdict] = []
     if spec.motor is None:
+        for name in ("linear response and stability limit of the sampled wall", "passivity of the sampled wall"):
+            out.append(not_applicable(name, "no [motor]: a passive-only device renders no sampled spring "
+                                      "(Colgate & Schenkel's loop needs an active actuator)"))
         out.append(not_applicable("saturation limit cycle (describing function)", "no [motor]: nothing saturates"))
     elif dev.coulomb > 0:
         out.append(not_applicable("saturation limit cycle without friction (describing function)",
-                                  "the device has Coulomb friction: the Coulomb + saturation threshold is checked instead"))
+                                  f"the device has Coulomb friction ([device] coulomb = {dev.coulomb:g}): "
+                                  "the Coulomb + saturation threshold is checked instead"))
     if spec.encoder is None:
         out.append(not_applicable("quantization limit cycles", "no [encoder]: ideal position sensor"))
     elif dev.coulomb > 0:
         out.append(not_applicable("quantization limit cycles without friction",
-                                  "the device has Coulomb friction, which the frictionless prediction leaves out"))
+                                  f"the device has Coulomb friction ([device] coulomb = {dev.coulomb:g}), "
+                                  "which the frictionless prediction leaves out"))
     if dev.coulomb == 0:
         out.append(not_applicable("Coulomb-friction growth threshold", "no Coulomb friction in [device]"))
     fig9_twin = _has(spec, (StiffnessBounding, EnergyStiffnessBounding), UnilateralWall) and _has(
@@ -45,8 +50,10 @@ def not_applicable_verdicts(spec: Spec) -> list[Verdict]:
     missing = "no [brake]" if spec.brake is None else "no [motor]" if spec.motor is None else ""
     if not hybrid or not _has(spec, (EnergyBounding,), ActiveSpring):
         out.append(not_applicable("energy bounding on an active spring",
-                                  missing or "no scenario runs energy bounding on an active spring"))
+                                  missing or "no [scenarios] table runs an energy-bounding controller on an "
+                                  "active-spring environment"))
     if not hybrid or not _has(spec, (StiffnessBounding, EnergyStiffnessBounding), UnilateralWall):
         out.append(not_applicable("stiffness bounding on a unilateral wall",
-                                  missing or "no scenario runs stiffness bounding on a unilateral wall"))
+                                  missing or "no [scenarios] table runs a stiffness-bounding controller on a "
+                                  "unilateral-wall environment"))
     return out

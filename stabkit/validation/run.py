@@ -30,7 +30,7 @@ from typing import Any, Callable, Iterable
 from ..analysis.stability import plant_stability_boundary, stability_boundary
 from ..models.plant import LinearPlant
 from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing, StiffnessBounding
-from ..models.environment import ActiveSpring, UnilateralWall
+from ..models.environment import ActiveSpring, SpringDamperWall, UnilateralWall
 from ..errors import SimulationError, SpecError
 from ..simulation import simulate
 from ..simulation.simulate import WORK_BUDGET
@@ -134,14 +134,17 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     hw = {"motor": spec.motor, "brake": spec.brake}
     K_stab = plant_stability_boundary(LinearPlant.of(dev, spec.motor, spec.brake)).K_max
     K_lin = 0.8 * K_stab if K_stab > 0 else b_ref / dev.T
-    tasks.append(("linear response", lambda runs: [forced_response_verdict(dev, K_lin, 0.2 * b_ref, d, **hw)]))
-    for B, dd in ((0.0, d), (0.5 * b_ref, d), (-0.3 * b_ref, d), (0.5 * b_ref, d + 1)):
-        tasks.append((f"stability limit B={B:g} d={dd}",
-                      lambda runs, B=B, dd=dd: [stability_limit_verdict(dev, B, dd, **hw)]))
-    for B in (0.0, 0.3 * dev.b):
-        tasks.append((f"passivity B={B:g}", lambda runs, B=B: passivity_verdicts(dev, B, motor=spec.motor,
-                                                                                    brake=spec.brake)))
-    K_max = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=d).K_max
+    if spec.motor is not None:  # a passive-only device renders no sampled spring (not_applicable_verdicts)
+        tasks.append(("linear response", lambda runs: [forced_response_verdict(dev, K_lin, 0.2 * b_ref, d, **hw)]))
+        for B, dd in ((0.0, d), (0.5 * b_ref, d), (-0.3 * b_ref, d), (0.5 * b_ref, d + 1)):
+            tasks.append((f"stability limit B={B:g} d={dd}",
+                          lambda runs, B=B, dd=dd: [stability_limit_verdict(dev, B, dd, **hw)]))
+        for B in (0.0, 0.3 * dev.b):
+            tasks.append((f"passivity B={B:g}", lambda runs, B=B: passivity_verdicts(dev, B, motor=spec.motor,
+                                                                                        brake=spec.brake)))
+    # the limit-cycle checks simulate the motor (with its current loop) without the brake
+    K_max = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=d, fractional_delay=dev.fractional_delay,
+                               current_lag=spec.motor.current_lag if spec.motor is not None else 0.0).K_max
     if spec.motor is not None and dev.coulomb == 0:  # with friction: the Coulomb + saturation cycle below
         tasks.append(("saturation limit cycle",
                       lambda runs: saturation_limit_cycle_verdicts(dev, 1.6 * K_max, spec.motor)))
@@ -183,7 +186,8 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     tasks.append(("not applicable", lambda runs: not_applicable_verdicts(spec)))
     q = spec.encoder.resolution if spec.encoder is not None else None
     for sc in spec.scenarios.values():
-        tasks.append((f"scenario {sc.name}", lambda runs, sc=sc: [_bounded_verdict(sc, _get(runs, sc), q)]))
+        tasks.append((f"scenario {sc.name}", lambda runs, sc=sc: [_bounded_verdict(sc, _get(runs, sc), q,
+                                                                                    _linear_limit(spec, sc))]))
     return tasks
 
 
@@ -208,14 +212,29 @@ def _controller_k_lim(controller: Any, dev: Any) -> float:
     return float(own) if own is not None else passive_K_max(dev.b, 0.0, dev.T, dev.delay)
 
 
-def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None) -> Verdict:
+def _linear_limit(spec: Spec, sc: Scenario) -> float | None:
+    """The stability limit of a motor-only linear wall scenario (None for any other scenario)."""
+    env = sc.environment
+    if spec.motor is None or not _is(sc.controller, MotorOnly) or not isinstance(env, (SpringDamperWall,
+                                                                                      UnilateralWall)):
+        return None
+    filt = sc.options.get("velocity_filter_hz") if isinstance(env, UnilateralWall) else None
+    return plant_stability_boundary(LinearPlant.of(spec.device, spec.motor, spec.brake, velocity_filter_hz=filt),
+                                    env.B, closed_form=False).K_max
+
+
+def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None, K_stable: float | None = None) -> Verdict:
     """Every scenario must simulate to the end without diverging and without a sustained oscillation.
 
     ``SimResult.stable`` only says no state crossed the divergence limits: a
     cycle bounded by the motor's saturation passes it. The tail of each
     member is also read by :func:`~stabkit.simulation.measure.sustained_oscillation`
     (above 2 encoder counts, or 5 % of the largest excursion without an encoder).
+    A motor-only wall stiffer than its linear stability limit ``K_stable`` is
+    predicted to oscillate: then only divergence disagrees.
     """
+    env_K = getattr(sc.environment, "K", None)
+    unstable = K_stable is not None and env_K is not None and env_K > K_stable
     import numpy as np
 
     from ..simulation.measure import sustained_oscillation
@@ -227,7 +246,7 @@ def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None) -> Ve
         osc = [sustained_oscillation(res.member(i)["theta"], T, quantum) for i in range(np.size(res.stable))]
         bad = [o for o in osc if o.sustained]
         if bad:
-            ok, o = False, bad[0]
+            ok, o = unstable, bad[0]
             measured = (f"bounded, but a sustained oscillation in the last quarter: {o.amplitude:.3g} rad "
                         f"(half peak-to-peak) at {o.frequency_hz:.4g} Hz")
         else:
@@ -235,6 +254,12 @@ def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None) -> Ve
             measured = (f"bounded to the end, no sustained oscillation ({o.n_swings} swings across "
                         f"+-{o.threshold:.3g} rad in the last quarter)")
     band = "2 encoder counts" if quantum else "5 % of the largest excursion"
+    if unstable:
+        return Verdict(f"scenario '{sc.name}' runs to the end without diverging", "bounded, oscillating", measured,
+                       "no state beyond the divergence limits", ok, "",
+                       f"{sc.controller_name} on {sc.environment_name}, {sc.duration:g} s; K = {env_K:g} is above the "
+                       f"linear stability limit {K_stable:.4g} of the device's loop, so a (saturation-bounded) "
+                       "oscillation is expected")
     return Verdict(f"scenario '{sc.name}' runs to the end without diverging or a sustained oscillation", "bounded",
                    measured, f"no state beyond the divergence limits; no oscillation above {band} in the last quarter",
                    ok, "", f"{sc.controller_name} on {sc.environment_name}, {sc.duration:g} s")
