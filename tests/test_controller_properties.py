@@ -356,10 +356,21 @@ def _stiffness_excess(res, k_lim, d):
 @settings(max_examples=8, **SETTINGS)
 @given(run=stiff_runs(StiffnessBounding()))
 def test_stiffness_bounding_never_exceeds_k_lim(run):
+    """The motor's torque changes by at most k_lim |dtheta*| (eq. 13), except where it drops to
+    the rendered wall torque (S <= 1: tau_sb may not stay beyond tau_h) or to 0 (release reset):
+    there |tau_m| only decreases (StiffnessBounding docstring)."""
     res, k_lim, d = run
+    s = res.series
     exc = _stiffness_excess(res, k_lim, d)
-    assert np.max(exc) <= 1e-12, np.max(exc)
-    assert np.all(np.abs(res.series["tau_m"]) <= res.params["tau_max"][:, None] * (1 + 1e-15))
+    tm = s["tau_m"][:, d + 1:]
+    tm_prev = s["tau_m"][:, d:-1]
+    th = s["tau_h"][:, 1:s["tau_h"].shape[1] - d]  # the reference each command of tm answered
+    tmax = res.params["tau_max"][:, None]
+    to_wall = (tm == np.clip(th, -tmax, tmax)) | ((th == 0) & (tm == 0))
+    over = exc > 1e-12
+    assert np.all(to_wall[over]), np.max(np.where(to_wall, -np.inf, exc))
+    assert np.all(np.abs(tm[over]) <= np.abs(tm_prev[over]))
+    assert np.all(np.abs(s["tau_m"]) <= tmax * (1 + 1e-15))
 
 
 @settings(max_examples=6, **SETTINGS)
@@ -386,4 +397,9 @@ def test_energy_stiffness_bounding_k_lim_between_energy_switches(run):
     sw = forced[:, 1:] | forced[:, :-1]
     exc = _stiffness_excess(res, k_lim, d)
     exc = np.where(sw[:, :exc.shape[1]], -np.inf, exc)
+    # a drop to the rendered wall torque (S <= 1, StiffnessBounding docstring) may be faster
+    tmax = res.params["tau_max"][:, None]
+    tm1, tm0 = s["tau_m"][:, d + 1:], s["tau_m"][:, d:-1]
+    drop = (tm1 == np.clip(s["tau_h"][:, 1:n - d], -tmax, tmax)) & (np.abs(tm1) <= np.abs(tm0))
+    exc = np.where(drop, -np.inf, exc)
     assert np.max(exc) <= 1e-12, np.max(exc)

@@ -123,7 +123,9 @@ def test_energy_stiffness_bounding_stiff_active_spring_regression(engine):
     P < 0) the motor got sat(tau_sb) after the exit (tau_h = 0, P = 0), pushing along
     the velocity against the brake. The observer then fell to -3.44e-3 J, 11 times the
     one-sample bound tau_max max|omega_hat| T = 3.08e-4 J. Now the switch also looks at
-    the motor's own power, and tau_sb = 0 when tau_h = 0."""
+    the motor's own power, and tau_sb = 0 when tau_h = 0; and since the unloading rule of
+    StiffnessBounding (k2 > k_lim: back along k_lim) the motor no longer returns the
+    created energy at all, so its observer stays >= 0."""
     op = ImpedanceOperator(PushRelease(0.0, 0.3, 0.02, 0.1, 0.05, 0.1), m_h=1e-4, b_h=0.2, k_h=50.0)
     env = ActiveSpring(k1=2.0, k2=30.0, theta_w=0.1)
     assert env.k2 > DEV.k_lim
@@ -135,7 +137,10 @@ def test_energy_stiffness_bounding_stiff_active_spring_regression(engine):
         E = s["E"]
         bound = MOTOR.tau_max * np.max(np.abs(s["omega_hat"])) * DEV.T
         assert r.min_observer >= -bound * (1 + 1e-12)
-        assert r.min_observer < 0  # the spring did create energy: the switch was needed
+        if r.controller == "energy_bounding":
+            assert r.min_observer < 0  # the spring did create energy: the switch was needed
+        else:  # k2 > k_lim: the motor unloads along its k_lim spring and creates none
+            assert r.min_observer >= -1e-12
         assert np.all(np.diff(E)[E[:-1] < 0] >= -1e-15 * (1 + np.abs(E[:-1][E[:-1] < 0])))
     s = res["energy_stiffness_bounding"].series
     E_prev = np.concatenate([[0.0], s["E"][:-1]])

@@ -114,14 +114,45 @@ class EnergyBounding:
 class StiffnessBounding:
     """Stiffness bounding, paper eq. (13), (14).
 
-    tau_sb(k) = tau_sb(k-1) + sign(D) min(|D|, k_lim |dtheta|),
-    D = tau_h(k) - tau_sb(k-1), dtheta = theta*(k) - theta*(k-1):
-    eq. (13) written without the division (with a quantized encoder dtheta is
-    often 0, docs/conventions.md, "The encoder") and symmetric in both directions, so that the motor's
-    incremental stiffness |d tau_sb| / |dtheta| never exceeds k_lim. The motor
-    gets sat(tau_sb) (beta of eq. 14 times tau_h, in both power phases); while
-    dissipating (P >= 0) the brake supplies the part of tau_h - tau_m that
-    opposes the velocity (all of it at rest).
+    tau_sb is the motor's share of tau_h (eq. 13, "the effective torque sent
+    to the motor"); dtheta = theta*(k) - theta*(k-1), D = tau_h(k) - tau_sb(k-1).
+
+    * **In general** (loading, at rest, or unloading a soft environment):
+      tau_sb(k) = tau_sb(k-1) + sign(D) min(|D|, k_lim |dtheta|): eq. (13)
+      written without the division (with a quantized encoder dtheta is often
+      0, docs/conventions.md, "The encoder"), so the motor's incremental
+      stiffness never exceeds k_lim.
+    * **Unloading a stiff environment** (moving with the push of tau_h,
+      tau_h dtheta > 0, tau_sb on tau_h's side, and tau_h fell by more than
+      k_lim |dtheta| since k-1): eq. (13) read as sec. 4.2's text says, the
+      controller deduces the *environment's* stiffness from the variation of
+      its torque, here above k_lim, so the second case applies,
+      tau_sb(k) = k_lim dtheta + tau_sb(k-1) with the signed displacement:
+      tau_sb goes back along k_lim, tau_sb(k-1) - sign(tau_sb) min(k_lim
+      |dtheta|, |tau_sb|) (not past 0). The literal ratio
+      (tau_h(k) - tau_sb(k-1)) / dtheta is negative at the first unloading
+      sample (tau_sb lags below tau_h), which would jump the motor up to
+      tau_h; and the symmetric form above would raise tau_sb towards tau_h
+      while leaving. Either makes the motor push harder than its k_lim
+      spring and, a few samples later, harder than the wall (tau_sb
+      falling at k_lim while tau_h falls at K). A wall stiffer than k_lim is
+      thus unloaded by the motor along its k_lim spring, back to about 0 at
+      the wall's surface; the brake is off (P < 0: it cannot restore energy,
+      paper sec. 4.1). tau_h(k-1) is kept in the controller state ``tau_prev``.
+    * **Never beyond tau_h** on its side: where tau_sb tau_h > 0,
+      |tau_sb| <= |tau_h| (S = tau_sb / tau_h <= 1: beta of eq. 14 is an
+      unsaturation ratio, <= 1 like eq. 8's). A larger tau_sb would make the
+      motor push harder than the wall, or, while the brake renders the
+      difference, make the brake hold the device inside the wall.
+      This can move tau_sb by more than k_lim |dtheta| (towards 0 only).
+    * **Release reset** (our choice, as in :class:`EnergyStiffnessBounding`):
+      tau_sb = 0 where tau_h = 0, so that the motor does not keep a lagging
+      torque in free space.
+
+    The motor gets sat(tau_sb) (beta of eq. 14 times tau_h, in both power
+    phases); while dissipating (P >= 0) the brake supplies the part of
+    tau_h - tau_m that opposes the velocity (all of it at rest).
+    Implemented by ``stabkit.simulation.control_laws.bound_np`` / ``bound_nb``.
     """
 
     k_lim: float | None = None
@@ -156,7 +187,8 @@ class EnergyStiffnessBounding(StiffnessBounding):
       E >= -tau_max max|omega_hat| T, as for :class:`EnergyBounding`. When
       P >= 0 and the motor is off, the brake renders tau_h (it opposes the
       velocity or holds).
-    * **Release reset of tau_sb (our choice).** When tau_h = 0 (the
+    * **Release reset of tau_sb (our choice, shared with
+      :class:`StiffnessBounding`).** When tau_h = 0 (the
       environment let go), tau_sb = 0 at once instead of eq. (13)'s bounded
       step. Otherwise tau_sb keeps its lag and moves only by k_lim |dtheta|,
       not at all at rest, so the motor keeps pushing with tau_h = 0 (up to
@@ -172,8 +204,7 @@ class EnergyStiffnessBounding(StiffnessBounding):
     observer with the brake's dissipation of a dissipative environment torque.
     That is the coupled observer E_c that sec. 4.1 rejects, because the brake
     (2 N m) is far stronger than the motor. And E stays comparable with
-    :class:`EnergyBounding`'s. :class:`EnergyBounding` and
-    :class:`StiffnessBounding` are unchanged.
+    :class:`EnergyBounding`'s. :class:`EnergyBounding` is unchanged.
     """
 
     name = "energy_stiffness_bounding"

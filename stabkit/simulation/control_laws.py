@@ -92,19 +92,49 @@ def sharing_nb(code, tau_h, sigma, E, tau_sat):
 
 
 # ------------------------------------------------- StiffnessBounding eq. (13)-(14), EnergyStiffnessBounding
+def bound_np(tau_h, dth, prev, h_prev, k_lim):
+    """The motor's share tau_sb(k) of eq. (13) from tau_sb(k-1) = ``prev`` and tau_h(k-1) = ``h_prev``.
+
+    As the StiffnessBounding docstring states: tau_sb moves towards tau_h by
+    at most k_lim |dtheta*| (eq. 13 without the division), except while
+    unloading a stiff environment (moving with the push of tau_h,
+    tau_h dtheta* > 0, whose torque fell by more than k_lim |dtheta*| since
+    the last sample: eq. 13's stiffness above k_lim), where tau_sb goes back
+    along k_lim towards 0 (at most k_lim |dtheta*|, not past 0). Then on
+    tau_h's side |tau_sb| <= |tau_h| (S = tau_sb / tau_h <= 1), and
+    tau_sb = 0 where tau_h = 0 (release reset).
+    """
+    step = k_lim * np.abs(dth)
+    D = tau_h - prev
+    tsb = prev + np.sign(D) * np.minimum(np.abs(D), step)  # eq. (13) without division
+    stiff = (tau_h * dth > 0) & (prev * tau_h >= 0) & (np.sign(tau_h) * (h_prev - tau_h) > step)
+    tsb = np.where(stiff, prev - np.sign(prev) * np.minimum(step, np.abs(prev)), tsb)
+    tsb = np.where((tsb * tau_h > 0) & (np.abs(tsb) > np.abs(tau_h)), tau_h, tsb)  # S <= 1
+    return np.where(tau_h == 0, 0.0, tsb)  # release reset
+
+
+@njit(inline="always", **JIT)
+def bound_nb(tau_h, dth, prev, h_prev, k_lim):
+    """As :func:`bound_np`, for one member."""
+    step = k_lim * abs(dth)
+    D = tau_h - prev
+    tsb = prev + sgn(D) * min(abs(D), step)  # eq. (13) without division
+    if tau_h * dth > 0.0 and prev * tau_h >= 0.0 and sgn(tau_h) * (h_prev - tau_h) > step:  # stiff unloading
+        tsb = prev - sgn(prev) * min(step, abs(prev))
+    if tsb * tau_h > 0.0 and abs(tsb) > abs(tau_h):  # S <= 1
+        tsb = tau_h
+    if tau_h == 0.0:  # release reset
+        tsb = 0.0
+    return tsb
+
+
 def stiffness_np(code, tau_h, om, dth, P, sigma, E, st, p):
-    """tau_sb moves towards tau_h by at most k_lim |dtheta*| (eq. 13), the motor renders sat(tau_sb) (eq. 14),
-    the brake the rest where it opposes the motion; updates ``st["tau_sb"]``."""
+    """tau_sb from :func:`bound_np` (eq. 13), the motor renders sat(tau_sb) (eq. 14), the brake the rest
+    where it opposes the motion; updates ``st["tau_sb"]``."""
     esb = code == C.ENERGY_STIFFNESS_BOUNDING
     tau_sat = p["tau_sat"]
-    D = tau_h - st["tau_sb"]
-    step = np.minimum(np.abs(D), p["k_lim"] * np.abs(dth))  # eq. (13) without division
-    tsb = st["tau_sb"] + np.sign(D) * step
-    if esb:
-        # release reset (our choice, EnergyStiffnessBounding docstring): tau_h = 0,
-        # the environment let go, so the bounded torque does not keep lagging
-        tsb = np.where(tau_h == 0, 0.0, tsb)
-    st["tau_sb"] = tsb
+    st["tau_sb"] = tsb = bound_np(tau_h, dth, st["tau_sb"], st["tau_prev"], p["k_lim"])
+    st["tau_prev"] = tau_h.copy()  # stiffness bounding keeps tau_h(k-1) there
     um = np.clip(tsb, -tau_sat, tau_sat)  # beta(eq. 14) * tau_h
     diff = tau_h - um
     opp = np.where(om == 0, np.abs(diff), np.maximum(0.0, -np.sign(om) * diff))
@@ -124,13 +154,10 @@ def stiffness_np(code, tau_h, om, dth, P, sigma, E, st, p):
 
 
 @njit(inline="always", **JIT)
-def stiffness_nb(code, tau_h, om, dth, P, sigma, E, tsb, tau_sat, k_lim, full):
-    """As :func:`stiffness_np`; returns ``(um, ub, S, alpha, tau_sb)``, S and alpha only if ``full``."""
-    D = tau_h - tsb
-    step = min(abs(D), k_lim * abs(dth))  # eq. (13) without division
-    tsb = tsb + sgn(D) * step
-    if code == C.ENERGY_STIFFNESS_BOUNDING and tau_h == 0.0:  # release reset
-        tsb = 0.0
+def stiffness_nb(code, tau_h, om, dth, P, sigma, E, tsb, hprev, tau_sat, k_lim, full):
+    """As :func:`stiffness_np` (``hprev`` = tau_h(k-1)); returns ``(um, ub, S, alpha, tau_sb)``, S and alpha
+    only if ``full``."""
+    tsb = bound_nb(tau_h, dth, tsb, hprev, k_lim)
     um = clip(tsb, -tau_sat, tau_sat)  # eq. (14)
     diff = tau_h - um
     if om == 0.0:
@@ -246,7 +273,8 @@ def control_step(code, tau_h, om, dth, T, st, p):
     T : float
         Sampling period.
     st : dict of ndarray
-        Controller state: ``E`` (observer), ``tau_sb``, ``tau_prev``; updated in place.
+        Controller state: ``E`` (observer), ``tau_sb``, ``tau_prev`` (the previous motor torque of the
+        Hannaford-Ryu and Kim-Ryu controllers, the previous tau_h of stiffness bounding); updated in place.
     p : dict of ndarray
         Parameters: ``tau_sat``, ``k_lim``, ``B_brake``, ``b_eff``,
         ``tau_max`` (motor), ``brake_tau_max``.
@@ -296,7 +324,8 @@ def control(code, tau_h, om, dth, T, E, tsb, tprev, tau_sat, k_lim, B_brake, b_e
     if code == C.POWER_SHARING or code == C.ENERGY_BOUNDING:
         um, ub, S, alpha = sharing_nb(code, tau_h, sigma, E, tau_sat)
     elif code == C.STIFFNESS_BOUNDING or code == C.ENERGY_STIFFNESS_BOUNDING:
-        um, ub, S, alpha, tsb = stiffness_nb(code, tau_h, om, dth, P, sigma, E, tsb, tau_sat, k_lim, full)
+        um, ub, S, alpha, tsb = stiffness_nb(code, tau_h, om, dth, P, sigma, E, tsb, tprev, tau_sat, k_lim, full)
+        tprev = tau_h  # stiffness bounding keeps tau_h(k-1) in tau_prev
     else:
         um, ub, S, alpha = direct_nb(code, tau_h, om, P, B_brake, tau_max, full)
     ub = max(ub, 0.0)
