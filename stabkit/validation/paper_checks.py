@@ -8,10 +8,13 @@
     motor is off while restoring, so E can drop at most tau_max |omega_hat| T
     in the sample that crosses zero). Power-flow sharing alone on the same
     motion drives the observer clearly negative and the operator gains energy.
-(e) Stiffness bounding on the 85 N m/rad wall (paper sec. 5.2, Fig. 9): the
+(e) Stiffness bounding on the 85 N m/rad wall (paper sec. 5.2, Fig. 9), from
+    the torque displayed at the shaft (motor and brake as applied): the
     motor displays at most k_lim = 2b/T, the brake the rest (K - k_lim) until
-    the motor saturates, then the brake carries the whole stiffness; the same
-    wall by the motor alone oscillates.
+    the motor saturates, then the brake carries the whole stiffness; loading
+    displays K; unloading displays k_lim (brake off, the motor back along
+    its k_lim spring) and never more than the wall; the same wall by the
+    motor alone oscillates.
 """
 from __future__ import annotations
 
@@ -20,7 +23,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..simulation.measure import contact_oscillation, first_after, wall_stiffness
+from ..simulation.measure import contact_oscillation, first_after
+from ..simulation.shaft import shaft_stiffness
 from .verdict import Verdict, not_applicable, relative_verdict
 
 FIG8_ORDER = ("contact", "motor_saturated", "brake_on", "reversal", "brake_off", "observer_negative", "observer_nonnegative")
@@ -108,39 +112,80 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float) 
 
 def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim: float, theta_w: float,
                                 resolution: float | None, brake_tau_max: float | None = None,
-                                delay: int = 0) -> list[Verdict]:
-    """Fig. 9 verdicts from the stiffness-bounding run and the motor-only wall run.
+                                delay: int = 0, unloading_stiffness: float | None = None,
+                                side: float = 1.0) -> list[Verdict]:
+    """Fig. 9 verdicts from the torque displayed at the shaft of the stiffness-bounding run.
 
-    If the brake reaches its torque limit the fits stop there; a range left
-    too short to fit (e.g. the brake saturating before the motor: the wall
-    asks more than the actuators can give) makes those verdicts fail with
-    a measured "n/a".
+    The displayed torque is the motor's as applied (``tau_m``: saturated,
+    through the current loop) plus the brake's as the simulator applied it
+    (:func:`stabkit.simulation.shaft.brake_torque`, its sign from the motion
+    or the stick state), fitted against the measured penetration over
+    loading and unloading apart (:func:`stabkit.simulation.shaft.shaft_stiffness`).
+
+    Parameters
+    ----------
+    sb, motor_only : SimResult
+        The stiffness-bounding run and the motor-only run of the same wall
+        (None: its verdict is left out); scalar runs with series.
+    K, k_lim : float
+        The wall's stiffness and the controller's bound [N m/rad].
+    theta_w : float
+        The wall's position [rad].
+    resolution : float or None
+        The encoder's step [rad] (the oscillation threshold).
+    brake_tau_max : float, optional
+        The brake's limit: the loading fits stop where it is reached.
+    delay : int
+        Samples of computational delay.
+    unloading_stiffness : float, optional
+        The predicted displayed stiffness while leaving the wall with the
+        motor unsaturated; default ``k_lim``: the brake is off (P < 0) and
+        the motor goes back along its k_lim spring (StiffnessBounding docstring).
+    side : float
+        +1 for a wall at theta > theta_w.
+
+    Returns
+    -------
+    list of Verdict
+        A range left too short to fit gives a failing verdict with a nan measurement.
     """
     out: list[Verdict] = []
-    m = sb.member(0)
-    fit = wall_stiffness(sb.t, m, sb.member_events(0), brake_tau_max, delay)
+    p = sb.params
+    fit = shaft_stiffness(sb.member(0), side, theta_w, float(p["tau_max"]), brake_tau_max, delay,
+                          float(p["viscous"]), float(p["coulomb"]))
     if fit is None:
         return [Verdict("Fig. 9 wall contact", "contact", "no contact", "contact", False)]
+    k_unl = k_lim if unloading_stiffness is None else unloading_stiffness
     out.append(Verdict(
         name=f"Fig. 9: motor's displayed stiffness <= k_lim (2b/T for no delay) = {k_lim:.4g} N m/rad",
         predicted=k_lim, measured=fit.motor, tolerance="<= k_lim (1 + 1e-6)",
         agree=bool(fit.motor <= k_lim * (1 + 1e-6)), unit="N m/rad",
-        detail="least squares of -tau_m against the encoder angle, contact to motor saturation",
+        detail="least squares of the applied motor torque against the penetration, contact to motor saturation",
     ))
     out.append(relative_verdict("Fig. 9: brake supplies the difference K - k_lim", K - k_lim, fit.brake, 0.05,
-                                unit="N m/rad", detail="same range; the paper reports about 60 N m/rad"))
-    out.append(relative_verdict("Fig. 9: total stiffness", K, fit.total, 0.05, unit="N m/rad",
-                                detail="motor + brake, contact to motor saturation"))
+                                unit="N m/rad", detail="applied brake torque, same range; the paper reports about 60"))
+    out.append(relative_verdict("Fig. 9: displayed stiffness while loading", K, fit.loading, 0.05, unit="N m/rad",
+                                detail="motor + brake as applied, contact to the deepest point"))
     events = sb.member_events(0)
     t_c = first_after(events, "contact", 0.0)
     if first_after(events, "motor_saturated", t_c) < first_after(events, "reversal", t_c):
         # only when the motor did saturate while compressing (a soft k_lim may never get there)
         out.append(relative_verdict("Fig. 9: after motor saturation the brake carries the whole stiffness", K,
                                     fit.brake_after_saturation, 0.05, unit="N m/rad",
-                                    detail="brake slope from motor saturation to the deepest point"))
+                                    detail="applied brake torque, motor saturation to the deepest point"))
     else:
         out.append(not_applicable("Fig. 9: after motor saturation the brake carries the whole stiffness",
                                   "the motor did not saturate while compressing"))
+    out.append(relative_verdict("Fig. 9: displayed stiffness while unloading", k_unl, fit.unloading, 0.05,
+                                unit="N m/rad",
+                                detail=f"motor + brake as applied while leaving, motor unsaturated "
+                                       f"({fit.n_unloading} samples); brake off, motor back along k_lim"))
+    out.append(Verdict(
+        name="Fig. 9: while unloading the shaft never pushes harder than the wall",
+        predicted="<= |tau_h|", measured=fit.unloading_excess, tolerance="excess <= 1e-9 N m",
+        agree=bool(fit.unloading_excess <= 1e-9), unit="N m",
+        detail="max of displayed minus wall torque while leaving (eq. 14: S <= 1)",
+    ))
     if motor_only is not None:
         q = resolution if resolution else 0.0
         osc_mo = contact_oscillation(motor_only.t, motor_only.member(0)["theta"], motor_only.member_events(0))
