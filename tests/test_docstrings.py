@@ -85,7 +85,6 @@ PENDING = {
     "stabkit.validation.paper_checks.energy_bounding_verdicts",
     "stabkit.validation.paper_checks.fig8_sequence",
     "stabkit.validation.paper_checks.one_sample_bound",
-    "stabkit.validation.paper_checks.stiffness_bounding_verdicts",
     "stabkit.validation.passivity_checks.passivity_verdicts",
     "stabkit.validation.passivity_checks.random_motions",
     "stabkit.validation.run.ValidationRun.as_dict",

@@ -71,6 +71,13 @@ class ShaftFit:
     n_unloading: int
 
     def as_dict(self) -> dict[str, float]:
+        """The fit as a plain dictionary.
+
+        Returns
+        -------
+        dict
+            Field name to value.
+        """
         return dataclasses.asdict(self)
 
 
