@@ -158,11 +158,16 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
     # the label of the default k_lim: never 2b/T on a delayed device (Colgate & Schenkel 1997)
     which = "2b/T for no delay" if delay == 0 else f"the controller's, or 2b/({2 * delay + 1}T) with d = {delay}"
     k_unl = k_lim if unloading_stiffness is None else unloading_stiffness
+    # with a current loop the applied torque lags the command: its slope against the penetration is not
+    # the commanded k_lim to rounding (1 % allowed, the lag's effect at contact frequencies is ~0.2 %)
+    lag = float(np.ravel(p.get("current_lag", 0.0))[0])
+    rel = 1e-6 if lag == 0 else 1e-2
     out.append(Verdict(
         name=f"Fig. 9: motor's displayed stiffness <= k_lim ({which}) = {k_lim:.4g} N m/rad",
-        predicted=k_lim, measured=fit.motor, tolerance="<= k_lim (1 + 1e-6)",
-        agree=bool(fit.motor <= k_lim * (1 + 1e-6)), unit="N m/rad",
-        detail="least squares of the applied motor torque against the penetration, contact to motor saturation",
+        predicted=k_lim, measured=fit.motor, tolerance=f"<= k_lim (1 + {rel:g})",
+        agree=bool(fit.motor <= k_lim * (1 + rel)), unit="N m/rad",
+        detail="least squares of the applied motor torque against the penetration, contact to motor saturation"
+               + (f"; current loop {lag:g} s" if lag else ""),
     ))
     out.append(relative_verdict("Fig. 9: brake supplies the difference K - k_lim", K - k_lim, fit.brake, 0.05,
                                 unit="N m/rad", detail="applied brake torque, same range; the paper reports about 60"))
@@ -176,8 +181,10 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
                                     fit.brake_after_saturation, 0.05, unit="N m/rad",
                                     detail="applied brake torque, motor saturation to the deepest point"))
     else:
+        peak = float(np.max(np.abs(sb.member(0)["tau_m"])))
         out.append(not_applicable("Fig. 9: after motor saturation the brake carries the whole stiffness",
-                                  "the motor did not saturate while compressing"))
+                                  f"the motor did not saturate while compressing (peak |tau_m| = {peak:.4g} "
+                                  f"< tau_max = {float(np.ravel(p['tau_max'])[0]):.4g})"))
     out.append(relative_verdict("Fig. 9: displayed stiffness while unloading", k_unl, fit.unloading, 0.05,
                                 unit="N m/rad",
                                 detail=f"motor + brake as applied while leaving, motor unsaturated "
