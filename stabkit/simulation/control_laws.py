@@ -25,7 +25,7 @@ import numpy as np
 from ..models.codes import ControllerCode as C
 from ._jit import JIT, clip, njit, sgn
 
-__all__ = ["control_step", "control"]
+__all__ = ["control_step", "control", "observe_np", "observe_nb"]
 
 
 # ------------------------------------------------- eq. (8): beta, the unsaturation ratio
@@ -153,9 +153,16 @@ def stiffness_nb(code, tau_h, om, dth, P, sigma, E, tsb, tau_sat, k_lim, full):
 
 # ------------------------------------------------- Hannaford & Ryu 2002 passivity controller
 def passivity_np(tau_h, om, dth, T, E, st, p):
-    """Observer of the energy that entered through the motor port during the last sample (held torque x
-    quantized displacement); while it is negative a variable damper alpha dissipates it. Updates ``st``."""
-    E1 = E - st["tau_prev"] * dth
+    """Observer of the energy that entered through the motor port during the last sample (the torque the
+    motor held during it, ``st["tau_held"]``, x quantized displacement); while it is negative a variable
+    damper alpha dissipates it. Updates ``st``.
+
+    The held torque is the delay line's output, not this law's previous command: with a delay d (and a
+    fractional t_f) the torque held during the last sample was computed d samples earlier (a mix of two
+    commands), and pairing the displacement with the wrong torque makes the observer blind to the delay's
+    energy (Hannaford & Ryu 2002 pair each displacement with the force applied during it).
+    """
+    E1 = E - st["tau_held"] * dth
     need = (E1 < 0) & (om != 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         damp = np.where(need, -E1 / (T * np.where(om != 0, om, 1.0) ** 2), 0.0)
@@ -166,9 +173,10 @@ def passivity_np(tau_h, om, dth, T, E, st, p):
 
 
 @njit(inline="always", **JIT)
-def passivity_nb(tau_h, om, dth, T, E, tprev, tau_max):
-    """As :func:`passivity_np`; returns ``(um, ub, S, alpha, E, tau_prev)``."""
-    E1 = E - tprev * dth
+def passivity_nb(tau_h, om, dth, T, E, theld, tau_max):
+    """As :func:`passivity_np` (``theld``: the torque held during the last sample); returns
+    ``(um, ub, S, alpha, E, tau_prev)``."""
+    E1 = E - theld * dth
     if E1 < 0.0 and om != 0.0:
         damp = -E1 / (T * (om * om))
     else:
@@ -178,49 +186,83 @@ def passivity_nb(tau_h, om, dth, T, E, tprev, tau_max):
 
 
 # ------------------------------------------------- Kim & Ryu 2004 energy bounding
+# G(k), the energy the held torque gives the shaft during the last sample beyond the trapezoid of the law's
+# own torques, (tau_held(k-1) - (tau(k) + tau(k-1))/2) dtheta(k), is bounded by the reservoir plus the least
+# the physical damping dissipates, b_eff dtheta^2 / T (Kim & Ryu 2004, "Energy bounding algorithm based on
+# passivity theorem for stable haptic interaction control", HAPTICS'04). Without delay tau_held(k-1) =
+# tau(k-1) and G = -(1/2) (tau(k) - tau(k-1)) dtheta; with a delay the held torque was computed d samples
+# earlier (a mix of two with a fractional delay) and the extra G0 = (tau_held - tau(k-1)) dtheta counts the
+# delay's energy, so that an empty reservoir bounds a spring at 2 b_eff / ((2d + 1) T), the passive limit of
+# a delayed spring (Colgate & Schenkel 1997), with b_eff = b.
 def kim_ryu_np(tau_h, dth, T, E, st, p):
-    """The torque change is limited so that its ZOH-generated energy stays within the stored energy plus
-    b_eff dtheta^2 / T. Updates ``st``."""
+    """The torque change is limited so that the energy G the held torque generates stays within the stored
+    energy plus b_eff dtheta^2 / T. Updates ``st`` (``tau_prev``: the law's last torque; ``tau_held``: the
+    torque the motor held during the last sample; ``q``: the encoder step)."""
     prev = st["tau_prev"]
+    G0 = (st["tau_held"] - prev) * dth  # the delay's share (0 without delay)
+    delayed = G0 != 0
     Dt = tau_h - prev
-    G = -0.5 * Dt * dth  # ZOH-generated energy of the torque change
+    G = np.where(delayed, G0 - 0.5 * Dt * dth, -0.5 * Dt * dth)
     avail = E + p["b_eff"] * dth * dth / T
     over = G > avail
     with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(over, avail / np.where(over, G, 1.0), 1.0)
-    Dt = Dt * scale
-    # no displacement: the estimate G = 0 says nothing; allow only changes that
-    # reduce |tau| (documented choice), so a backlog is not released at rest
-    grow = (dth == 0) & (np.abs(prev + Dt) > np.abs(prev))
-    Dt = np.where(grow, 0.0, Dt)
+        scale = np.where(over & ~delayed, avail / np.where(over, G, 1.0), 1.0)
+        Dt = np.where(over & delayed, 2.0 * (G0 - avail) / np.where(delayed, dth, 1.0), Dt * scale)
+    Dt = _rest_np(prev, Dt, dth, E, p["b_eff"], st["q"], T)
     um = np.clip(prev + Dt, -p["tau_max"], p["tau_max"])
-    G = -0.5 * (um - prev) * dth
+    G = np.where(delayed, G0 - 0.5 * (um - prev) * dth, -0.5 * (um - prev) * dth)
     st["E"] = np.maximum(avail - G, 0.0)
     st["tau_prev"] = um
     return um, np.zeros_like(tau_h), np.ones_like(tau_h), beta_np(tau_h, p["tau_max"])
 
 
+def _rest_np(prev, Dt, dth, E, b_eff, q, T):
+    """The torque change when the encoder saw no motion (dtheta* = 0, so G = 0 says nothing).
+
+    An ideal sensor (q = 0) reads 0 only at rest, where no torque change does
+    work: Kim & Ryu's bound lets it through (a spring released at rest is
+    rendered). A quantizing encoder reads 0 while the shaft creeps within a
+    count, and a backlog released at once would do work in the next count's
+    motion: a growth of |tau| is let through only as far as the reservoir and
+    the damping pay for one count, |d tau| <= 2 (E + b_eff q^2 / T) / q
+    (our choice), so that a spring is still rendered from rest.
+    """
+    grow = (dth == 0) & (np.abs(prev + Dt) > np.abs(prev)) & (q > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cap = 2.0 * (E + b_eff * q * q / T) / np.where(q > 0, q, 1.0)
+    return np.where(grow, np.clip(Dt, -cap, cap), Dt)
+
+
 @njit(inline="always", **JIT)
-def kim_ryu_nb(tau_h, dth, T, E, tprev, b_eff, tau_max, full):
+def kim_ryu_nb(tau_h, dth, T, E, tprev, theld, q, b_eff, tau_max, full):
     """As :func:`kim_ryu_np`; returns ``(um, ub, S, alpha, E, tau_prev)``."""
     prev = tprev
+    G0 = (theld - prev) * dth
+    delayed = G0 != 0.0
     Dt = tau_h - prev
-    G = -0.5 * Dt * dth
+    G = G0 - 0.5 * Dt * dth if delayed else -0.5 * Dt * dth
     avail = E + b_eff * dth * dth / T
     if G > avail:
-        Dt = Dt * (avail / G)
-    if dth == 0.0 and abs(prev + Dt) > abs(prev):
-        Dt = 0.0
+        if delayed:
+            Dt = 2.0 * (G0 - avail) / dth
+        else:
+            Dt = Dt * (avail / G)
+    if dth == 0.0 and abs(prev + Dt) > abs(prev) and q > 0.0:
+        cap = 2.0 * (E + b_eff * q * q / T) / q
+        Dt = clip(Dt, -cap, cap)
     um = clip(prev + Dt, -tau_max, tau_max)
-    G = -0.5 * (um - prev) * dth
+    G = G0 - 0.5 * (um - prev) * dth if delayed else -0.5 * (um - prev) * dth
     alpha = beta_nb(tau_h, tau_max) if full else 0.0
     return um, 0.0, 1.0, alpha, max(avail - G, 0.0), um
 
 
 # ------------------------------------------------- the energy observer (paper sec. 4.1)
+# The engines call it after the delay line, with the torques the actuators hold over the sample (the delay
+# line's output, a mix of two commands with a fractional delay), not the commands just computed: with a
+# delay those reach the actuators d samples later. Without delay the two are the same numbers.
 def observer_np(E, um, ub, om, sigma, T, p):
     """E(k+1) = E(k) - (sat(um) + tau_b sigma) omega_hat T: logged for every hybrid controller, used by
-    EnergyBounding and EnergyStiffnessBounding."""
+    EnergyBounding and EnergyStiffnessBounding (um, ub: the motor and brake torques held from kT)."""
     um_s = np.clip(um, -p["tau_max"], p["tau_max"])
     tb = -np.sign(om) * np.minimum(ub, p["brake_tau_max"])
     return E - (um_s + tb * sigma) * om * T
@@ -232,6 +274,45 @@ def observer_nb(E, um, ub, om, sigma, T, tau_max, btmax):
     um_s = clip(um, -tau_max, tau_max)
     tb = -sgn(om) * min(ub, btmax)
     return E - (um_s + tb * sigma) * om * T
+
+
+def observe_np(code, st, tau_h, om, um_h, ub_h, T, p):
+    """The sec. 4.1 observer's update for the controllers that use it (not Hannaford-Ryu, Kim-Ryu).
+
+    Parameters
+    ----------
+    code : ControllerCode
+    st : dict of ndarray
+        Controller state; ``st["E"]`` is updated in place.
+    tau_h, om : ndarray
+        Reference torque and estimated velocity of this sample (sigma of eq. 9).
+    um_h, ub_h : ndarray
+        The motor command and brake magnitude held over this sample (the
+        delay line's output; a mix of two commands with a fractional delay).
+    T : float
+        Sampling period.
+    p : dict of ndarray
+        Parameters (``tau_max``, ``brake_tau_max``).
+
+    Returns
+    -------
+    None
+    """
+    if code in (C.PASSIVITY_CONTROLLER, C.KIM_RYU):
+        return
+    P = -tau_h * om
+    sigma = (P < 0).astype(float)
+    st["E"] = observer_np(st["E"], um_h, ub_h, om, sigma, T, p)
+
+
+@njit(inline="always", **JIT)
+def observe_nb(code, E, tau_h, om, um_h, ub_h, T, tau_max, btmax):
+    """As :func:`observe_np`; returns the new E."""
+    if code == C.PASSIVITY_CONTROLLER or code == C.KIM_RYU:
+        return E
+    P = -tau_h * om
+    sigma = 1.0 if P < 0.0 else 0.0
+    return observer_nb(E, um_h, ub_h, om, sigma, T, tau_max, btmax)
 
 
 # ------------------------------------------------- dispatch
@@ -246,7 +327,11 @@ def control_step(code, tau_h, om, dth, T, st, p):
     T : float
         Sampling period.
     st : dict of ndarray
-        Controller state: ``E`` (observer), ``tau_sb``, ``tau_prev``; updated in place.
+        Controller state: ``E`` (observer), ``tau_sb``, ``tau_prev`` (the law's
+        last torque), ``tau_held`` (the torque the motor held during the last
+        sample, set by the engine from the delay line), ``q`` (encoder step);
+        updated in place. The sec. 4.1 observer is updated by the engine
+        afterwards (:func:`observe_np`), with the torques actually applied.
     p : dict of ndarray
         Parameters: ``tau_sat``, ``k_lim``, ``B_brake``, ``b_eff``,
         ``tau_max`` (motor), ``brake_tau_max``.
@@ -273,25 +358,27 @@ def control_step(code, tau_h, om, dth, T, st, p):
     else:  # pragma: no cover - codes are validated by build_setup()
         raise ValueError(code)
     ub = np.maximum(ub, 0.0)
-    st["E"] = observer_np(E, um, ub, om, sigma, T, p)
     return um, ub, S, alpha
 
 
 @njit(inline="always", **JIT)
-def control(code, tau_h, om, dth, T, E, tsb, tprev, tau_sat, k_lim, B_brake, b_eff, tau_max, btmax, full):
+def control(code, tau_h, om, dth, T, E, tsb, tprev, tau_sat, k_lim, B_brake, b_eff, tau_max, btmax, full, theld, q):
     """One controller sample for one member (numba): :func:`control_step` on scalars.
 
-    Returns ``(um, ub, S, alpha, E, tau_sb, tau_prev)``. With ``full=False``
+    ``theld``: the torque the motor held during the last sample (the delay
+    line's output); ``q``: the encoder step. Returns ``(um, ub, S, alpha, E,
+    tau_sb, tau_prev)``; E is the Hannaford-Ryu or Kim-Ryu observer, the
+    sec. 4.1 observer is updated afterwards (:func:`observe_nb`). With ``full=False``
     the logged-only outputs S and alpha are not computed (returned as 0)
     where they cost a division; um, ub and the controller state are the same.
     """
     P = -tau_h * om
     sigma = 1.0 if P < 0.0 else 0.0
     if code == C.PASSIVITY_CONTROLLER:
-        um, ub, S, alpha, E, tprev = passivity_nb(tau_h, om, dth, T, E, tprev, tau_max)
+        um, ub, S, alpha, E, tprev = passivity_nb(tau_h, om, dth, T, E, theld, tau_max)
         return um, ub, S, alpha, E, tsb, tprev
     if code == C.KIM_RYU:
-        um, ub, S, alpha, E, tprev = kim_ryu_nb(tau_h, dth, T, E, tprev, b_eff, tau_max, full)
+        um, ub, S, alpha, E, tprev = kim_ryu_nb(tau_h, dth, T, E, tprev, theld, q, b_eff, tau_max, full)
         return um, ub, S, alpha, E, tsb, tprev
     if code == C.POWER_SHARING or code == C.ENERGY_BOUNDING:
         um, ub, S, alpha = sharing_nb(code, tau_h, sigma, E, tau_sat)
@@ -300,4 +387,4 @@ def control(code, tau_h, om, dth, T, E, tsb, tprev, tau_sat, k_lim, B_brake, b_e
     else:
         um, ub, S, alpha = direct_nb(code, tau_h, om, P, B_brake, tau_max, full)
     ub = max(ub, 0.0)
-    return um, ub, S, alpha, observer_nb(E, um, ub, om, sigma, T, tau_max, btmax), tsb, tprev
+    return um, ub, S, alpha, E, tsb, tprev

@@ -71,8 +71,9 @@ def _reduce(s):
     N, Phi_u = s.substeps, s.Phi_u
     PH = np.ascontiguousarray(np.concatenate([Phi_u[:, :3, :], s.Phis_u[:, 2:3, :]], axis=1), dtype=f64)
     # whole-sample propagation (sub-steps only where friction needs them): only while Van Loan's
-    # weights over a full T stay accurate, the same bound as for the sub-steps (|eig| T <= 1)
-    fast = (not has_op) and N > 1 and L.spectral_step(s.Mu, s.T) <= 1.0
+    # weights over a full T stay accurate, the same bound as for the sub-steps (|eig| T <= 1), and
+    # not with a fractional delay (the commands switch inside the sample)
+    fast = (not has_op) and N > 1 and s.frac_step == 0 and L.spectral_step(s.Mu, s.T) <= 1.0
     nu = Phi_u.shape[0]
     if fast:
         PhiT_u, WT_u = L.propagators(s.Mu, s.T)
@@ -134,7 +135,8 @@ def _config(s, red, opkind, m):
                                                                  red.pos(L.I_FR))
     cfg[KN.C_BRAKE] = int(s.has_brake)
     cfg[KN.C_NLTI] = m
-    fcfg = np.array([s.T, s.h, s.q, s.a_f, s.theta_limit, s.omega_limit], dtype=f64)
+    cfg[KN.C_FRAC] = s.frac_step
+    fcfg = np.array([s.T, s.h, s.q, s.a_f, s.theta_limit, s.omega_limit, s.frac_step / s.substeps], dtype=f64)
     return cfg, fcfg
 
 
@@ -175,7 +177,8 @@ def _wall_runner(s, wallC, MC, maxev):
     def run(sl, whole):
         return KW.run_wall(wallC if whole else wallC[sl], s.n_steps, s.delay, _qmode(s), s.record_every, maxev,
                            s.keep_series, s.T, s.q, s.a_f, s.theta_limit, s.omega_limit, m, s.n_rec,
-                           s.ekind == EnvKind.UNILATERAL, s.side, None if MC is None else (MC if whole else MC[sl]))
+                           s.ekind == EnvKind.UNILATERAL, s.side, None if MC is None else (MC if whole else MC[sl]),
+                           s.frac_step / s.substeps)
     return run
 
 
@@ -309,7 +312,7 @@ def _wall_coefficients(s, red):
 
     The shape: MotorOnly, LTI environment of order <= 2 (e.g. the spring-damper
     wall) or unilateral wall, no operator, no brake, no Coulomb friction, no current lag, one
-    sub-step per sample (and divergence limits <= 1e100, so that the ledger
+    sub-step per sample apart from a fractional delay's (and divergence limits <= 1e100, so that the ledger
     terms that are zero in this shape stay exactly zero and the kinetic energy
     of a non-diverged state is finite).
     """
@@ -322,8 +325,8 @@ def _wall_coefficients(s, red):
             return None
     elif s.ekind != EnvKind.UNILATERAL:
         return None
-    if not isinstance(s.operator, NoOperator) or s.has_brake or s.friction or red.lagged or s.substeps != 1:
-        return None
+    if not isinstance(s.operator, NoOperator) or s.has_brake or s.friction or red.lagged or s.substeps_base != 1:
+        return None  # (a fractional delay's finer grid alone is no obstacle: the kernel propagates its two parts)
     if not (s.theta_limit <= 1e100 and s.omega_limit <= 1e100 and 0.5 * np.max(Jt) * s.omega_limit ** 2 < 1e300):
         return None
     if np.any(p["k_h"] != 0) or np.any(p["b_h"] != 0) or np.any(p["m_h"] != 0):
@@ -332,10 +335,24 @@ def _wall_coefficients(s, red):
 
 
 def _wall_columns(s, QW):
-    """The coefficient columns ``W_*`` of the wall kernel, per member."""
+    """The coefficient columns ``W_*`` of the wall kernel, per member.
+
+    With a fractional delay t_f the sample is propagated in two exact parts,
+    ``expm(M t_f)`` under the previous command (columns ``W_FP*``, ``W_FA*``,
+    ``W_FB*``) and ``expm(M (T - t_f))`` under the new one (``W_P*``, ``W_A*``, ``W_B*``).
+    """
     p, inv, Phi_u = s.p, s.inv, s.Phi_u
     nb = inv.shape[0]
-    C = np.empty((nb, KW.N_COEF))
+    C = np.zeros((nb, KW.N_COEF))
+    if s.frac_step > 0:
+        Phi_f, W_f = L.propagators(s.Mu, s.fractional_delay)
+        QF = KN.pack_quadratic(W_f)
+        C[:, KW.W_FP00:KW.W_FP02 + 1] = Phi_f[inv, 0, :3]
+        C[:, KW.W_FP10:KW.W_FP12 + 1] = Phi_f[inv, 1, :3]
+        C[:, KW.W_FA0:KW.W_FA5 + 1] = QF[inv, 0, :6]
+        C[:, KW.W_FB0:KW.W_FB5 + 1] = QF[inv, 1, :6]
+        Phi_u, W_r = L.propagators(s.Mu, s.T - s.fractional_delay)
+        QW = KN.pack_quadratic(W_r)
     Ph = Phi_u[inv]
     Qa = QW[inv, 0, :6]
     Qb = QW[inv, 1, :6]

@@ -20,7 +20,7 @@ from ..errors import InputError, SimulationError
 from ..models.codes import EnvKind, Why
 from ..models.operator import ImpedanceOperator, TorqueOperator
 from . import linear as L
-from .control_laws import control_step
+from .control_laws import control_step, observe_np
 from .result import LEDGER, SERIES, make_result
 
 __all__ = ["run"]
@@ -78,7 +78,8 @@ class _Loop:
             self.yh = np.repeat((dc * x0)[:, None], max(den.shape[1] - 1, 1), axis=1)
         self.kchoice = p["k1"].copy()
         self.env_state = s.environment.state0 if s.ekind == EnvKind.FUNCTION else None
-        self.cst = {"E": np.zeros(nb), "tau_sb": np.zeros(nb), "tau_prev": np.zeros(nb)}
+        self.cst = {"E": np.zeros(nb), "tau_sb": np.zeros(nb), "tau_prev": np.zeros(nb), "tau_held": np.zeros(nb),
+                    "q": s.q}
         self.buf_um = np.zeros((s.delay + 1, nb))
         self.buf_ub = np.zeros((s.delay + 1, nb))
         self.led = {k: np.zeros(nb) for k in LEDGER}
@@ -97,6 +98,11 @@ class _Loop:
         self.tail_start = int(0.75 * s.n_steps)
         self.Phi, self.W, self.Phis = s.Phi_u[s.inv], s.W_u[s.inv], s.Phis_u[s.inv]
         self.grid = np.arange(s.substeps + 1) * s.h
+        # fractional delay: the brake limit applied before the switch (the zero command's at the start)
+        self.Fb_held = np.maximum(0.0, p["residual"]) if s.has_brake else np.zeros(nb)
+        self.ubm_held = np.zeros(nb)  # the brake magnitude (<= its tau_max) the observer saw held before t_f
+        self.switch = None
+        self.w_old = s.frac_step / s.substeps  # share of a sample the previous command holds
 
     def quant(self, th):
         """The encoder's reading: mid-tread rounding or truncation to the step q."""
@@ -162,7 +168,17 @@ class _Loop:
         return tau_h, (np.asarray(env.contact(thq), bool) if env.contact else tau_h != 0)
 
     def actuate(self, k, um, ub):
-        """Commands delayed by d samples and held: motor command (saturated), brake friction limit Fb."""
+        """Commands delayed by d samples and held: motor command (saturated), brake friction limit Fb.
+
+        Returns ``(Fb, Ff, um_h, ub_h)``: the brake limit and the friction
+        applied from kT, and the motor command and brake magnitude held over
+        the sample as the observers count them. With a fractional delay
+        (``frac_step`` m > 0) the previous sample's commands hold until the
+        sub-step m (:meth:`integrate` switches there, to ``self.switch``), and
+        the held torques are the mix, a share ``w_old`` = m / N of the
+        previous command and the rest of the new one. Sets ``tau_held``, the
+        motor torque held over the sample, for the next sample's law.
+        """
         s, p, d = self.s, self.s.p, self.s.delay
         slot = k % (d + 1)
         self.buf_um[slot] = um
@@ -170,10 +186,21 @@ class _Loop:
         app = (k - d) % (d + 1)
         um_a, ub_a = self.buf_um[app], self.buf_ub[app]
         tcmd = np.clip(um_a, -p["tau_max"], p["tau_max"])
-        self.z[:, L.I_TC] = tcmd
-        self.z[:, L.I_TM] = np.where(s.a_m > 0, self.z[:, L.I_TM], tcmd)
         Fb = np.maximum(np.minimum(ub_a, p["brake_tau_max"]), p["residual"]) if s.has_brake else np.zeros(s.nb)
-        return Fb, Fb + p["coulomb"]
+        if s.frac_step == 0:
+            self.z[:, L.I_TC] = tcmd
+            self.z[:, L.I_TM] = np.where(s.a_m > 0, self.z[:, L.I_TM], tcmd)
+            self.cst["tau_held"] = tcmd
+            return Fb, Fb + p["coulomb"], um_a, ub_a
+        w_old, w_new = self.w_old, 1.0 - self.w_old
+        ubm = np.minimum(ub_a, p["brake_tau_max"])
+        um_h = w_old * self.z[:, L.I_TC] + w_new * tcmd
+        ub_h = w_old * self.ubm_held + w_new * ubm
+        self.ubm_held = ubm
+        self.cst["tau_held"] = um_h
+        self.switch = (tcmd, Fb, Fb + p["coulomb"])
+        Fb_old, self.Fb_held = self.Fb_held, Fb
+        return Fb_old, Fb_old + p["coulomb"], um_h, ub_h
 
     def operator_inputs(self, tk, th):
         """The operator's feed-forward f, f1 on the sub-step grid, its torque tau_z at kT (sets U_operator)."""
@@ -252,11 +279,20 @@ class _Loop:
             self.rec[name][r] = self.led[name]
 
     def integrate(self, f0, f1, Ff, Fb):
-        """One sample of sub-steps; the ledger accrues each sub-step's exact integrals."""
+        """One sample of sub-steps; the ledger accrues each sub-step's exact integrals.
+
+        With a fractional delay the new commands (``self.switch``) take over
+        at the start of sub-step ``frac_step``: the stick-slip test and the
+        friction work of every later sub-step see them.
+        """
         s, led, p = self.s, self.led, self.s.p
         kh, bh = p["k_h"], p["b_h"]
         z = self.z
         for i in range(s.substeps):
+            if i == s.frac_step and i > 0:
+                tcmd, Fb, Ff = self.switch
+                z[:, L.I_TC] = tcmd
+                z[:, L.I_TM] = np.where(s.a_m > 0, z[:, L.I_TM], tcmd)
             z[:, L.I_F] = f0[:, i]
             z[:, L.I_F1] = f1[:, i]
             zn, qi, absd = _substep(z, self.Phi, self.W, self.Phis, s.M, s.Ms, kh, Ff, s.h)
@@ -321,7 +357,8 @@ def run(s):
         tau_h, contact = r.environment(tk, thq, om_hat)
         um, ub, S, alpha = control_step(s.code, tau_h, om_hat, dth, s.T, r.cst, s.p)
         P = -tau_h * om_hat
-        Fb, Ff = r.actuate(k, um, ub)
+        Fb, Ff, um_h, ub_h = r.actuate(k, um, ub)
+        observe_np(s.code, r.cst, tau_h, om_hat, um_h, ub_h, s.T, s.p)
         f0, f1, tau_z = r.operator_inputs(tk, th)
         r.bookkeep(k, th)
         if r.ev is not None:

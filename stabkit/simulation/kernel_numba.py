@@ -40,7 +40,7 @@ import numpy as np
 
 from ..models.codes import EVENT_NAMES, EnvKind, EventKind, OperatorKind, Why
 from ._jit import HAVE_NUMBA, JIT, njit, numba, prange, sgn  # noqa: F401 (HAVE_NUMBA, numba re-exported)
-from .control_laws import control
+from .control_laws import control, observe_nb
 from .kernel_step import (N_PF, N_SUMM, S_ALIVE, S_DIVAT, S_KE0, S_LEDERR, S_MAXPEN, S_MINE,  # noqa: F401
                           S_MINEM, S_MINW, S_THI, S_TLO, S_WHY, S_WMT, S_WOT, S_XPRE, active_spring, actuators,
                           bookkeep, delay_line, event, first_reading, ledger_residual, log_events, lti_short,
@@ -59,11 +59,11 @@ PARAM_ORDER = ("J", "b", "coulomb", "tau_max", "current_lag", "brake_tau_max", "
 
 # integer configuration
 (C_CODE, C_EKIND, C_SIDE, C_NSTEPS, C_N, C_DELAY, C_QMODE, C_OPKIND, C_KEEP, C_RECEVERY, C_EVENTS,
- C_MAXEV, C_TAIL, C_FAST, C_NA, C_ITC, C_IF, C_IF1, C_IFR, C_BRAKE, C_NLTI) = range(21)
-N_CFG = 21
+ C_MAXEV, C_TAIL, C_FAST, C_NA, C_ITC, C_IF, C_IF1, C_IFR, C_BRAKE, C_NLTI, C_FRAC) = range(22)
+N_CFG = 22
 # float configuration
-F_T, F_H, F_Q, F_AF, F_THLIM, F_OMLIM = range(6)
-N_FCFG = 6
+F_T, F_H, F_Q, F_AF, F_THLIM, F_OMLIM, F_WO = range(7)  # F_WO: share of a sample the previous command holds
+N_FCFG = 7
 N_TAYLOR = 30
 
 
@@ -438,6 +438,7 @@ def _member(i, a, o):
     hJt = 0.5 * prm[P_JT, i]
     fast, lag_any, fric, op = cfg[C_FAST] != 0, cfg[C_ITC] >= 0, cfg[C_IFR] >= 0, cfg[C_IF] >= 0
     N, h, na, i_f, i_fr = cfg[C_N], fcfg[F_H], cfg[C_NA], cfg[C_IF], cfg[C_IFR]
+    msw = cfg[C_FRAC]  # fractional delay: the sub-step at which the sample's new commands take over (0: at kT)
     b_, visc, kh, bh = prm[P_B, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i]
     th, om = prm[P_TH0, i], prm[P_OM0, i]
     tm = tc = f = f1 = fr = 0.0  # state (full layout names; components absent from the run stay 0)
@@ -456,6 +457,10 @@ def _member(i, a, o):
     kchoice = k1
     tsat, klim, Bbr, beff, resid = prm[P_TSAT, i], prm[P_KLIM, i], prm[P_BBR, i], prm[P_BEFF, i], prm[P_RES, i]
     buf_um, buf_ub, pf = np.zeros(d + 1), np.zeros(d + 1), np.zeros(N_PF)
+    Fb_h = max(0.0, resid) if has_brake else 0.0  # brake limit before a fractional delay's switch
+    ubm_h = theld = 0.0  # brake magnitude held before the switch; motor torque held over the last sample
+    w_old = fcfg[F_WO]
+    w_new = 1.0 - w_old
     slot = rcount = 0
     KE0 = hJt * (om * om)
     KE = KE0
@@ -475,14 +480,27 @@ def _member(i, a, o):
             tau_h, contact, x1, y1, kchoice = _environment(ekind, m, side, thq - thw, om_hat, x1, y1, n0, n1, d0, d1,
                                                            den_one, Kw, Bw, k1, k2, kchoice)
         um, ub, S, alpha, E, tsb, tprev = control(code, tau_h, om_hat, dth, T, E, tsb, tprev, tsat, klim, Bbr, beff,
-                                                  tmax, btmax, keep)
+                                                  tmax, btmax, keep, theld, q)
         P = -tau_h * om_hat
         um_a, ub_a = um, ub
         if d > 0:
             um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
-        tc, Fb = actuators(um_a, ub_a, tmax, has_brake, btmax, resid)
-        if not lagged:
-            tm = tc
+        tc_n, Fb_n = actuators(um_a, ub_a, tmax, has_brake, btmax, resid)
+        if msw == 0:
+            tc = tc_n
+            Fb = Fb_n
+            if not lagged:
+                tm = tc
+            um_h, ub_h, theld = um_a, ub_a, tc
+        else:  # the previous commands hold until sub-step msw; the observers count the mix
+            Fb = Fb_h
+            Fb_h = Fb_n
+            ubm = min(ub_a, btmax)
+            um_h = w_old * tc + w_new * tc_n
+            ub_h = w_old * ubm_h + w_new * ubm
+            ubm_h = ubm
+            theld = um_h
+        E = observe_nb(code, E, tau_h, om_hat, um_h, ub_h, T, tmax, btmax)
         tau_z = 0.0
         if opkind != OperatorKind.NONE:
             tau_z, U = _operator_at(opA, opS, opkind, k, th, om, kh, bh, U)
@@ -514,6 +532,12 @@ def _member(i, a, o):
                 D_c += Fc * absd
                 W_op += -bh * q0
         for jj in range(0 if done else N):  # sub-step by sub-step, the ledger accruing each one's integrals
+            if jj == msw and jj > 0:  # fractional delay: the new commands from here on
+                tc = tc_n
+                if not lagged:
+                    tm = tc
+                Fb = Fb_n
+                Ff = Fb + Fc
             if op:
                 f, f1 = _feed(opA, opS, opkind, k, jj, kh, bh)
             th_a = th

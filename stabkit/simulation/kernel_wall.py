@@ -16,7 +16,10 @@ code. This kernel keeps only what that shape needs:
   the quadratic form of the Van Loan weights (:func:`stabkit.simulation.linear.propagators`,
   packed by :func:`stabkit.simulation.kernel_numba.pack_quadratic`);
 * the operator work, the Coulomb and the brake dissipation are identically
-  zero in this shape (and the brake's viscous part only adds ``visc int omega^2``).
+  zero in this shape (and the brake's viscous part only adds ``visc int omega^2``);
+* a fractional delay t_f splits the sample in two exact parts, ``[kT, kT + t_f)``
+  under the previous command and the rest under the new one (columns
+  ``W_FP*``, ``W_FA*``, ``W_FB*``), each with its own rows and weights.
 
 Why this kernel keeps its own sample loop instead of the shared phases of
 :mod:`stabkit.simulation.kernel_step` (which the general kernel uses): written
@@ -61,7 +64,11 @@ __all__ = ["HAVE_NUMBA", "run_wall"]
 # per-lane coefficient columns
 (W_P00, W_P01, W_P02, W_P10, W_P11, W_P12, W_A0, W_A1, W_A2, W_A3, W_A4, W_A5, W_B0, W_B1, W_B2, W_B3,
  W_B4, W_B5, W_N0, W_N1, W_D0, W_D1, W_THW, W_TMAX, W_BV, W_VISC, W_HJT, W_TH0, W_OM0) = range(29)
-N_COEF = 29
+# a fractional delay t_f: the same rows and weights over [0, t_f), before the switch (the W_P*, W_A*, W_B*
+# columns then cover the rest of the sample, [t_f, T))
+(W_FP00, W_FP01, W_FP02, W_FP10, W_FP11, W_FP12, W_FA0, W_FA1, W_FA2, W_FA3, W_FA4, W_FA5, W_FB0, W_FB1, W_FB2,
+ W_FB3, W_FB4, W_FB5) = range(29, 47)
+N_COEF = 47
 
 # per-member coefficients of the in-kernel measurements of a released device (``wall_measures``)
 (MC_THW, MC_HJT, MC_HK, MC_TAU, MC_XS, MC_LOFF, MC_CB) = range(7)
@@ -137,6 +144,9 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
     om_lim = fcfg[4]
     side = fcfg[5]
     uni = cfg[8] != 0
+    frac = cfg[10] != 0  # fractional delay: the previous command holds over [kT, kT + t_f)
+    w_old = fcfg[6]  # t_f / T
+    w_new = 1.0 - w_old
     noquant = qmode == 0
     rnd = qmode == 1
     qinv = 1.0 / q if q > 0.0 else 0.0
@@ -169,6 +179,24 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
     bv = C[i, W_BV]
     visc = C[i, W_VISC]
     hJt = C[i, W_HJT]
+    FP00 = C[i, W_FP00]
+    FP01 = C[i, W_FP01]
+    FP02 = C[i, W_FP02]
+    FP10 = C[i, W_FP10]
+    FP11 = C[i, W_FP11]
+    FP12 = C[i, W_FP12]
+    FA0 = C[i, W_FA0]
+    FA1 = C[i, W_FA1]
+    FA2 = C[i, W_FA2]
+    FA3 = C[i, W_FA3]
+    FA4 = C[i, W_FA4]
+    FA5 = C[i, W_FA5]
+    FB0 = C[i, W_FB0]
+    FB1 = C[i, W_FB1]
+    FB2 = C[i, W_FB2]
+    FB3 = C[i, W_FB3]
+    FB4 = C[i, W_FB4]
+    FB5 = C[i, W_FB5]
 
     th = C[i, W_TH0]
     om = C[i, W_OM0]
@@ -215,6 +243,7 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
     pf_p = False
     buf = np.zeros(d + 1)
     slot = 0
+    tm = 0.0
     rcount = 0
     meas = cfg[9] != 0
     acc = _acc0()
@@ -246,8 +275,6 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
             tau_h = -y
             contact = x > 0.0
         um = tau_h
-        um_s = min(max(um, -tmax), tmax)
-        E = E - um_s * om_hat * T
         P = -tau_h * om_hat
         if d == 0:
             um_a = um
@@ -255,7 +282,14 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
             buf[slot] = um
             slot = slot + 1 if slot < d else 0
             um_a = buf[slot]
+        tm_o = tm  # the command held from kT (the previous one with a fractional delay)
         tm = min(max(um_a, -tmax), tmax)
+        if frac:  # the sec. 4.1 observer counts the torque held over the sample (control_laws.observe_nb)
+            um_s = min(max(w_old * tm_o + w_new * tm, -tmax), tmax)
+        else:
+            tm_o = tm
+            um_s = min(max(tm, -tmax), tmax)
+        E = E - um_s * om_hat * T
         res = KE - KE0 - (0.0 + Wm - Db - Dv - 0.0)
         if not abs(res) <= lerr:  # a NaN residual stays visible, as in the general kernel
             lerr = abs(res)
@@ -294,21 +328,31 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
                     _event(ev_t, ev_c, ev_n, i, tk, EV.REVERSAL, maxev)
                 last_sign = sg
         if meas and rcount == 0:
-            _measure(acc, MC, i, k, th, om, tm)
+            _measure(acc, MC, i, k, th, om, tm_o)
         if keep:
             if rcount == 0:
                 a = abs(tau_h)
-                record(rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm, 0.0, 0.0, 1.0,
+                record(rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm_o, 0.0, 0.0, 1.0,
                        min(a, tmax) / a if a > 0.0 else 1.0, E, P, 0.0, Wm, Db, Dv, 0.0, KE, 0.0)
         rcount = rcount + 1 if rcount < rec_every - 1 else 0
         if k == n_steps:
             break
         if not alive:
             continue
-        n_th = P00 * th + P01 * om + P02 * tm
-        n_om = P10 * th + P11 * om + P12 * tm
-        q0 = (A0 * th + A1 * om + A2 * tm) * th + (A3 * om + A4 * tm) * om + A5 * tm * tm
-        q1 = (B0 * th + B1 * om + B2 * tm) * th + (B3 * om + B4 * tm) * om + B5 * tm * tm
+        if frac:  # [kT, kT + t_f) under the previous command, then the rest of the sample under the new one
+            f_th = FP00 * th + FP01 * om + FP02 * tm_o
+            f_om = FP10 * th + FP11 * om + FP12 * tm_o
+            q0 = (FA0 * th + FA1 * om + FA2 * tm_o) * th + (FA3 * om + FA4 * tm_o) * om + FA5 * tm_o * tm_o
+            q1 = (FB0 * th + FB1 * om + FB2 * tm_o) * th + (FB3 * om + FB4 * tm_o) * om + FB5 * tm_o * tm_o
+            n_th = P00 * f_th + P01 * f_om + P02 * tm
+            n_om = P10 * f_th + P11 * f_om + P12 * tm
+            q0 += (A0 * f_th + A1 * f_om + A2 * tm) * f_th + (A3 * f_om + A4 * tm) * f_om + A5 * tm * tm
+            q1 += (B0 * f_th + B1 * f_om + B2 * tm) * f_th + (B3 * f_om + B4 * tm) * f_om + B5 * tm * tm
+        else:
+            n_th = P00 * th + P01 * om + P02 * tm
+            n_om = P10 * th + P11 * om + P12 * tm
+            q0 = (A0 * th + A1 * om + A2 * tm) * th + (A3 * om + A4 * tm) * om + A5 * tm * tm
+            q1 = (B0 * th + B1 * om + B2 * tm) * th + (B3 * om + B4 * tm) * om + B5 * tm * tm
         ke = hJt * (n_om * n_om)
         # = not finite(ke, theta, omega, tau_m) or |theta| > limit or |omega| > limit (NaN compares
         # false); ke is finite whenever |omega| <= omega_limit (run_wall's precondition)
@@ -349,7 +393,7 @@ def _kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
 
 
 def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_limit, omega_limit, m, n_rec,
-             unilateral=False, side=1, MC=None):
+             unilateral=False, side=1, MC=None, fractional=0.0):
     """Allocate the outputs (the general kernel's layout) and run the wall kernel.
 
     Parameters
@@ -369,6 +413,10 @@ def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_l
         Coefficients (columns ``MC_*``) of the in-kernel measurements of a
         released device (:func:`_measure`), taken every ``record_every``
         samples; None: no measurements.
+    fractional : float
+        t_f / T of a fractional delay (0: none): the ``W_FP*``, ``W_FA*``, ``W_FB*`` columns
+        propagate [kT, kT + t_f) under the previous command, the ``W_P*``,
+        ``W_A*``, ``W_B*`` columns the rest of the sample under the new one.
 
     Returns
     -------
@@ -380,8 +428,8 @@ def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_l
     nb = C.shape[0]
     meas = MC is not None
     cfg = np.array([n_steps, d, qmode, record_every, maxev, int(0.75 * n_steps), m, int(bool(keep)),
-                    int(bool(unilateral)), int(meas)], dtype=np.int64)
-    fcfg = np.array([T, q, a_f, theta_limit, omega_limit, float(side)], dtype=np.float64)
+                    int(bool(unilateral)), int(meas), int(fractional > 0)], dtype=np.int64)
+    fcfg = np.array([T, q, a_f, theta_limit, omega_limit, float(side), float(fractional)], dtype=np.float64)
     summ, fled, rec, ev_t, ev_c, ev_n = outputs(nb, n_rec, keep, maxev)
     C = np.ascontiguousarray(C, dtype=np.float64)
     MCa = np.ascontiguousarray(MC, dtype=np.float64) if meas else np.zeros((0, N_MC))

@@ -30,6 +30,12 @@ class SimResult(Result):
 
     Attributes
     ----------
+    fractional_delay : float
+        The fractional delay t_f the run integrated [s]: the device's
+        ``fractional_delay`` put on the sub-step grid (``substeps`` is raised
+        so that it lies on it when t_f / T = p / q with a small q, otherwise it
+        is rounded to the nearest sub-step, see
+        :func:`stabkit.simulation.setup._fractional_grid`); 0 without one.
     t : ndarray or None
         Recorded sample times [s] (None when ``keep_series=False``).
     series : dict of ndarray or None
@@ -37,7 +43,8 @@ class SimResult(Result):
         ``theta_q`` (quantized), ``omega_hat`` (estimate), ``tau_h`` (reference),
         ``tau_m`` (motor torque at kT: the held command, or the current-loop
         state with a lag), ``tau_b`` (brake torque limit applied from kT:
-        magnitude, the brake model decides its sign), ``tau_z`` (operator
+        magnitude, the brake model decides its sign; with a fractional delay
+        both are those held from kT, the previous commands, until kT + t_f), ``tau_z`` (operator
         torque at kT), ``S``, ``alpha``, ``E`` (observer), ``P`` (= -tau_h omega_hat).
     ledger : dict of ndarray or None
         Cumulative, exact (within the model): ``W_operator`` = int tau_z omega dt,
@@ -130,8 +137,9 @@ class SimResult(Result):
     wall_measures: Optional[dict] = None
     passive_known: Optional[np.ndarray] = None
     reason: Optional[np.ndarray] = None
+    fractional_delay: float = 0.0
 
-    _units = {"T": "s", "duration": "s"}
+    _units = {"T": "s", "duration": "s", "fractional_delay": "s"}
 
     @property
     def n_members(self) -> int:
@@ -320,5 +328,5 @@ def make_result(s, t_rec, series, ledger, sm, led, events) -> SimResult:
         max_penetration=rs(sm["max_pen"]), tail_ptp=rs(sm["tail_hi"] - sm["tail_lo"]),
         ledger_error=rs(sm["led_err"]), final_ledger={k: rs(v.copy()) for k, v in led.items()},
         events=events, params={k: rs(v) for k, v in p.items()},
-        passive_known=rs(vd["passive_known"]), reason=rs(vd["reason"]),
+        passive_known=rs(vd["passive_known"]), reason=rs(vd["reason"]), fractional_delay=float(s.fractional_delay),
     )

@@ -36,6 +36,10 @@ __all__ = ["SimSetup", "build_setup", "estimate_memory", "BATCH_PARAMS", "MAX_SU
 #: most sub-steps per sample (stiff or nearly massless devices beyond it are refused, not run for hours)
 MAX_SUBSTEPS = 10_000
 
+#: finest sub-step grid chosen for a fractional delay alone: t_f / T = p / q is integrated exactly when some
+#: N in [substeps, max(substeps, FRACTION_SUBSTEPS)] is a multiple of q, else rounded to that grid's nearest step
+FRACTION_SUBSTEPS = 64
+
 #: batchable parameters: name -> (constraint, description)
 BATCH_PARAMS = {
     "J": ("positive", "device inertia [kg m^2]"),
@@ -177,6 +181,11 @@ class SimSetup:
         Per-member parameters (keys of :data:`BATCH_PARAMS`, defaults filled in).
     T, h, n_steps, substeps, delay : float, float, int, int, int
         Sampling period, sub-step, samples, sub-steps per sample, samples of delay.
+    frac_step, fractional_delay, substeps_base : int, float, int
+        The fractional delay on the sub-step grid (:func:`_fractional_grid`):
+        the command of a sample reaches the actuators after ``frac_step``
+        sub-steps, i.e. ``fractional_delay = frac_step * h`` [s] (0: at kT);
+        ``substeps_base`` is the number of sub-steps the run needs without it.
     controller, code : str, ControllerCode
         Controller name and code.
     ekind, side, environment : EnvKind, int, object
@@ -251,6 +260,9 @@ class SimSetup:
     memory: int
     wall_fastpath: bool = True
     max_event_bytes: int = 256 * 2**20
+    frac_step: int = 0
+    fractional_delay: float = 0.0
+    substeps_base: int = 1
 
 
 def _check_models(device, motor, brake, encoder, operator, controller):
@@ -380,6 +392,35 @@ def _substeps(M, T, friction, substeps):
     return N
 
 
+def _fractional_grid(tf, T, N0):
+    """Sub-steps and switch index of a fractional delay t_f: ``(N, m, extra whole samples)``.
+
+    The command of sample n reaches the actuators at nT + dT + t_f, so within
+    a sample the previous command holds for t_f and the new one for the rest.
+    The linear part is integrated exactly on the sub-step grid h = T / N, so
+    the switch is put on it: the smallest N >= N0 (up to
+    ``max(N0, FRACTION_SUBSTEPS)``) with t_f / T N an integer (t_f / T = p / q,
+    N a multiple of q) makes it exact; otherwise N = max(N0, FRACTION_SUBSTEPS)
+    and t_f is rounded to the nearest sub-step, m = round(t_f / h) (the
+    engines then integrate ``m h``, which ``SimResult.fractional_delay``
+    reports). A t_f rounded up to a whole sample is one more sample of delay.
+    """
+    if tf == 0.0:
+        return N0, 0, 0
+    r = tf / T
+    top = max(N0, FRACTION_SUBSTEPS)
+    N = top
+    for n in range(N0, top + 1):
+        x = r * n
+        if abs(x - round(x)) <= 1e-9 * n:
+            N = n
+            break
+    m = int(round(r * N))
+    if m >= N:
+        return N, 0, 1
+    return N, m, 0
+
+
 def _charge(nb, n_steps, n_rec, N, T, duration, keep_series, n_ev, op_grid, max_memory, substeps_given):
     """Refuse a run beyond the memory allowed or the caller's work budget; charge the budget. Returns bytes."""
     need = estimate_memory(nb, n_rec, keep_series, n_steps=n_steps, substeps=N, operator_grid=op_grid,
@@ -468,7 +509,8 @@ def build_setup(device, motor, brake, encoder, operator, environment, controller
     a_m = np.where(lag > 0, 1.0 / np.where(lag > 0, lag, 1.0), 0.0)
     M, Ms = L.system_matrices(Jt, bt, p["k_h"], a_m)
     friction = brake is not None or bool(np.any(p["coulomb"] > 0))
-    N = _substeps(M, T, friction, substeps)
+    N0 = _substeps(M, T, friction, substeps)
+    N, frac_step, extra = _fractional_grid(device.fractional_delay, T, N0)
     use_numba = _use_numba(engine, ekind)  # every array of the run counted before the first large one
     need = _charge(nb, n_steps, n_rec, N, T, duration, keep_series, max_events if events else 0,
                    use_numba and isinstance(operator, (ImpedanceOperator, TorqueOperator)), max_memory,
@@ -488,7 +530,7 @@ def build_setup(device, motor, brake, encoder, operator, environment, controller
                          "SpringDamperWall environment); pass wall_measures=False and keep_series=True and measure "
                          "the series instead")
     return SimSetup(
-        batch_shape=batch_shape, nb=nb, p=p, T=T, h=h, n_steps=n_steps, substeps=N, delay=device.delay,
+        batch_shape=batch_shape, nb=nb, p=p, T=T, h=h, n_steps=n_steps, substeps=N, delay=device.delay + extra,
         controller=controller.name, code=code, ekind=ekind, side=side, environment=environment,
         lti=_lti_coefficients(environment, p, T, nb) if ekind == EnvKind.LTI else None, operator=operator,
         has_brake=brake is not None, friction=friction, q=encoder.resolution if encoder is not None else 0.0,
@@ -496,4 +538,5 @@ def build_setup(device, motor, brake, encoder, operator, environment, controller
         events=events, max_events=max_events, theta_limit=theta_limit, omega_limit=omega_limit,
         wall_measures=wall_measures, Jt=Jt, a_m=a_m, M=M, Ms=Ms, inv=inv.reshape(-1), Mu=Mu, Msu=Msu,
         Phi_u=Phi_u, W_u=W_u, Phis_u=scipy.linalg.expm(Msu * h), engine="numba" if use_numba else "numpy",
-        memory=need, wall_fastpath=wall_fastpath, max_event_bytes=max_event_bytes)
+        memory=need, wall_fastpath=wall_fastpath, max_event_bytes=max_event_bytes, frac_step=frac_step,
+        fractional_delay=frac_step * h, substeps_base=N0)

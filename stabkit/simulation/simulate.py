@@ -7,8 +7,9 @@ The physical device is continuous, the controller sampled (paper Fig. 4 and Fig.
   ``q floor(theta/q)`` as an incremental counter reads), the velocity is the
   backward difference of theta* (optionally low-pass filtered), the
   environment gives tau_h(k), the controller the motor torque request and
-  the brake magnitude, which are applied d samples later (Device.delay) and
-  held (ZOH) for one period;
+  the brake magnitude, which are applied d samples later (Device.delay), plus
+  ``Device.fractional_delay`` t_f inside the sample (the previous commands
+  hold until kT + t_f, on the sub-step grid), and held (ZOH) for one period;
 * between samples the linear part (inertia, viscous damping, passive
   operator, current loop, held inputs) is integrated exactly with the matrix
   exponential (:mod:`stabkit.simulation.linear`); the brake's and the
