@@ -191,3 +191,24 @@ def test_stability_limit_moves_with_the_fractional_delay(engine):
     # the growth rates are those of the model's eigenvalues
     for f, g in zip((0.97, 1.03), rates):
         assert g == pytest.approx(np.log(closed_loop_radius(f * K_tf, B, d, tf)), rel=0.2, abs=2e-5)
+
+
+@needs_numba
+def test_hybrid_device_engines_agree_and_the_ledger_closes():
+    """Brake stick-slip, Coulomb friction, encoder and energy bounding with d = 1 and t_f:
+    the switch inside the sample is seen by the friction sub-steps of both engines alike."""
+    from stabkit.models.actuators import Brake, Encoder
+    from stabkit.models.controllers import EnergyBounding
+    from stabkit.models.environment import UnilateralWall
+
+    dev = Device(J=J, b=b, T=T, delay=1, fractional_delay=0.3 * T, coulomb=0.002)
+    args = (dev, Motor(0.302), Brake(2.0, residual=0.005), Encoder(2000), NoOperator(theta0=0.01),
+            UnilateralWall(K=40.0, theta_w=0.001), EnergyBounding(), 0.05)
+    rn = simulate(*args, engine="numpy", batch={"K": np.array([10.0, 80.0])})
+    rj = simulate(*args, engine="numba", batch={"K": np.array([10.0, 80.0])})
+    assert rn.substeps == rj.substeps == 10 and rn.fractional_delay == pytest.approx(0.3 * T)
+    for k in ("theta", "tau_m", "tau_b", "E"):
+        assert np.allclose(rj.series[k], rn.series[k], rtol=1e-9, atol=1e-12), k
+    assert np.max(np.abs(rn.series["theta"] - rn.series["theta"][:, :1])) > 1e-3  # it moved
+    scale = max(1e-9, float(np.max(np.abs(rn.final_ledger["D_brake"]))))
+    assert np.max(rn.ledger_error) < 1e-10 * scale and np.max(rj.ledger_error) < 1e-10 * scale
