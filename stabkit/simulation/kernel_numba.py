@@ -531,26 +531,33 @@ def _member(i, a, o):
                 D_b += visc * q0 + Fb * absd
                 D_c += Fc * absd
                 W_op += -bh * q0
-        for jj in range(0 if done else N):  # sub-step by sub-step, the ledger accruing each one's integrals
-            if jj == msw and jj > 0:  # fractional delay: the new commands from here on
+        # sub-step by sub-step, the ledger accruing each one's integrals; with a fractional delay in two
+        # segments, [0, msw) under the previous commands and [msw, N) under the new ones (the switch is kept
+        # out of the sub-step loop: inside it, it made the friction path measurably slower)
+        j0 = 0
+        for seg in range(2):
+            j1 = (msw if seg == 0 else N) if not done else 0
+            if seg == 1 and msw > 0:  # fractional delay: the new commands from here on
                 tc = tc_n
                 if not lagged:
                     tm = tc
                 Fb = Fb_n
                 Ff = Fb + Fc
-            if op:
-                f, f1 = _feed(opA, opS, opkind, k, jj, kh, bh)
-            th_a = th
-            cross, th, om, tm, fr, sg, q0, q1, q2, absd = _substep(PH, QW, u, th, om, tm, tc, f, f1, kh, Ff, lag_any,
-                                                                   op, fric)
-            if cross:
-                th, om, tm, q0, q1, q2, absd = _crossing(M, Ms, act, GLS, GLW2, zc, v, tmp, u, th, om, tm, tc, f, f1,
-                                                         fr, kh, Ff, sg, h, na, i_f, i_fr)
-            W_m += q1
-            D_v += b_ * q0
-            D_b += visc * q0 + Fb * absd
-            D_c += Fc * absd
-            W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
+            for jj in range(j0, j1):
+                if op:
+                    f, f1 = _feed(opA, opS, opkind, k, jj, kh, bh)
+                th_a = th
+                cross, th, om, tm, fr, sg, q0, q1, q2, absd = _substep(PH, QW, u, th, om, tm, tc, f, f1, kh, Ff,
+                                                                       lag_any, op, fric)
+                if cross:
+                    th, om, tm, q0, q1, q2, absd = _crossing(M, Ms, act, GLS, GLW2, zc, v, tmp, u, th, om, tm, tc, f,
+                                                             f1, fr, kh, Ff, sg, h, na, i_f, i_fr)
+                W_m += q1
+                D_v += b_ * q0
+                D_b += visc * q0 + Fb * absd
+                D_c += Fc * absd
+                W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
+            j0 = j1
         KE = hJt * (om * om)
         finite = (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm)
                   and np.isfinite(W_op + W_m + D_b + D_v + D_c))
