@@ -150,7 +150,9 @@ MEANINGS: dict[str, dict[str, tuple[str, str]]] = {
         "controller": ("", "Name of a `[controllers.NAME]` table."),
         "duration": ("s", "Simulated time: at least one sample, at most 1e8 samples."),
         "velocity_filter_hz": ("Hz", "Corner of a first-order filter on the velocity estimate (backward difference "
-                                     "of the measured position)."),
+                                     "of the measured position) that the controllers, the unilateral wall's B and "
+                                     "the active spring use. A `spring-damper` environment is the H(z) of paper "
+                                     "eq. (1) on the encoder reading: its B uses the unfiltered difference."),
         "quantizer": ("", "How the encoder quantizes: `\"round\"` or `\"floor\"`."),
         "substeps": ("", "Integration sub-steps per sample, 1 to 10000."),
         "description": ("", "Free text shown in the report's scenario table."),
