@@ -185,6 +185,13 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
         out.append(not_applicable("Fig. 9: after motor saturation the brake carries the whole stiffness",
                                   f"the motor did not saturate while compressing (peak |tau_m| = {peak:.4g} "
                                   f"< tau_max = {float(np.ravel(p['tau_max'])[0]):.4g})"))
+    if fit.n_unloading < _MIN_FIT_SAMPLES:
+        tau_m = float(np.ravel(p["tau_max"])[0])
+        why = (f"only {fit.n_unloading} samples (fewer than {_MIN_FIT_SAMPLES}) leave the wall with the motor below "
+               f"tau_max = {tau_m:.4g} and the shaft moving out: no unloading slope to fit in this scenario")
+        out += [not_applicable("Fig. 9: displayed stiffness while unloading", why),
+                not_applicable("Fig. 9: while unloading the shaft never pushes harder than the wall", why)]
+        return out + _motor_only_rows(motor_only, K, resolution)
     out.append(relative_verdict("Fig. 9: displayed stiffness while unloading", k_unl, fit.unloading, 0.05,
                                 unit="N m/rad",
                                 detail=f"motor + brake as applied while leaving, motor unsaturated "
@@ -195,6 +202,16 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
         agree=bool(fit.unloading_excess <= 1e-9), unit="N m",
         detail="max of displayed minus wall torque while leaving (eq. 14: S <= 1)",
     ))
+    return out + _motor_only_rows(motor_only, K, resolution)
+
+
+#: fewer unloading samples than this leave no slope to fit
+_MIN_FIT_SAMPLES = 5
+
+
+def _motor_only_rows(motor_only: Any | None, K: float, resolution: float | None) -> list[Verdict]:
+    """The motor-only twin's row of the Fig. 9 group (none without a twin)."""
+    out: list[Verdict] = []
     if motor_only is not None:
         q = resolution if resolution else 0.0
         osc_mo = contact_oscillation(motor_only.t, motor_only.member(0)["theta"], motor_only.member_events(0))
@@ -208,6 +225,5 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
             unit="",
             detail="peak-to-peak of theta minus its 25 ms moving average, middle half of the contact",
         ))
+
     return out
-
-
