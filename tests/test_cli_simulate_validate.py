@@ -128,14 +128,14 @@ def test_validate_device_only_spec_and_a_failing_prediction(capsys, small_device
     f = small_device_file
     import stabkit.validation.linear_checks as lc
 
-    real = lc.stability_boundary
+    real = lc.plant_stability_boundary
 
     class Wrong:  # a prediction 2 % off must be caught by the 0.5 % verdict
         def __init__(self, r):
             self.K_max = 1.02 * r.K_max
             self.stabilizable = r.stabilizable
 
-    monkeypatch.setattr(lc, "stability_boundary", lambda *a, **k: Wrong(real(*a, **k)))
+    monkeypatch.setattr(lc, "plant_stability_boundary", lambda *a, **k: Wrong(real(*a, **k)))
     code, out, err = run(capsys, "validate", str(f), "--json", "--quiet")
     d = json.loads(out)
     assert code == 1 and not d["all_agree"]

@@ -399,7 +399,7 @@ def _fractional_grid(tf, T, N0):
     a sample the previous command holds for t_f and the new one for the rest.
     The linear part is integrated exactly on the sub-step grid h = T / N, so
     the switch is put on it: the smallest N >= N0 (up to
-    ``max(N0, FRACTION_SUBSTEPS)``) with t_f / T N an integer (t_f / T = p / q,
+    ``max(N0, FRACTION_SUBSTEPS)``) with t_f / T N an integer to 1e-6 (t_f / T = p / q,
     N a multiple of q) makes it exact; otherwise N = max(N0, FRACTION_SUBSTEPS)
     and t_f is rounded to the nearest sub-step, m = round(t_f / h) (the
     engines then integrate ``m h``, which ``SimResult.fractional_delay``
@@ -412,7 +412,8 @@ def _fractional_grid(tf, T, N0):
     N = top
     for n in range(N0, top + 1):
         x = r * n
-        if abs(x - round(x)) <= 1e-9 * n:
+        # within 1e-6 of a sub-step: a spec's 1e-4 s at T = 3.333333e-4 s is 0.3 T for the grid
+        if abs(x - round(x)) <= 1e-6 * max(1.0, x):
             N = n
             break
     m = int(round(r * N))

@@ -141,7 +141,9 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
     sat = np.nonzero(load & (np.abs(tm) >= (1 - 1e-9) * tau_max))[0]
     i_s = int(sat[0]) if sat.size else i_deep + 1
     unload = (idx > i_deep) & (idx < i1) & (vin < 0)
-    unl_fit = unload & (np.abs(tm) < (1 - 1e-9) * tau_max)
+    # the prediction's own condition: brake off (its commanded limit 0; a command from before the
+    # reversal still acts for `delay` samples) and the motor unsaturated
+    unl_fit = unload & (np.abs(tm) < (1 - 1e-9) * tau_max) & (np.asarray(m["tau_b"], float) == 0.0)
     wall = np.abs(np.asarray(m["tau_h"], float))
     if delay:
         wall = np.concatenate([np.zeros(delay), wall[:-delay]])  # the reference the torques at k answer

@@ -21,10 +21,10 @@ def not_applicable_verdicts(spec: Spec) -> list[Verdict]:
     """One row per verdict group that ``validation_tasks`` skips for ``spec``."""
     dev = spec.device
     out: list[Verdict] = []
-    if spec.motor is None:
+    if spec.motor is None and spec.brake is not None:
         for name in ("linear response and stability limit of the sampled wall", "passivity of the sampled wall"):
-            out.append(not_applicable(name, "no [motor]: a passive-only device renders no sampled spring "
-                                      "(Colgate & Schenkel's loop needs an active actuator)"))
+            out.append(not_applicable(name, "a [brake] and no [motor]: a passive-only device renders no sampled "
+                                      "spring (Colgate & Schenkel's loop needs an active actuator)"))
         out.append(not_applicable("saturation limit cycle (describing function)", "no [motor]: nothing saturates"))
     elif dev.coulomb > 0:
         out.append(not_applicable("saturation limit cycle without friction (describing function)",

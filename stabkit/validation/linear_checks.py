@@ -18,6 +18,7 @@ velocity filter:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -122,7 +123,10 @@ def forced_response_verdict(device: Device, K: float, B: float = 0.0, delay: int
     omega0 = 1.0
     res = simulate(dev, mot, brk, None, NoOperator(0.0, omega0), SpringDamperWall(K=K, B=B),
                    MotorOnly(), duration=n * dev.T, events=False, velocity_filter_hz=velocity_filter_hz)
-    loop = _reference_loop(dev, mot.current_lag, brk.viscous if brk else 0.0, K, B, velocity_filter_hz)
+    # the reference integrates the fractional delay the simulator put on its sub-step grid
+    tf_sim = float(getattr(res, "fractional_delay", dev.fractional_delay))
+    ref_dev = dataclasses.replace(dev, fractional_delay=tf_sim) if tf_sim != dev.fractional_delay else dev
+    loop = _reference_loop(ref_dev, mot.current_lag, brk.viscous if brk else 0.0, K, B, velocity_filter_hz)
     x0 = np.zeros(loop.nstates)
     x0[:2] = [0.0, omega0]  # released at the wall's rest position, motor and H at rest
     t = np.arange(n + 1) * dev.T
@@ -138,7 +142,9 @@ def forced_response_verdict(device: Device, K: float, B: float = 0.0, delay: int
         agree=bool(err <= 1e-9),
         unit="",
         detail=f"{n} samples released with omega0 = {omega0:g} rad/s; python-control c2d('zoh') of the plant"
-               f"{' with its current loop' if mot.current_lag else ''} + feedback + initial_response",
+               f"{' with its current loop' if mot.current_lag else ''} + feedback + initial_response"
+               + (f"; the simulator's sub-steps put the fractional delay at {tf_sim:.6g} s"
+                  if tf_sim != dev.fractional_delay else ""),
     )
 
 

@@ -134,7 +134,9 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     hw = {"motor": spec.motor, "brake": spec.brake}
     K_stab = plant_stability_boundary(LinearPlant.of(dev, spec.motor, spec.brake)).K_max
     K_lin = 0.8 * K_stab if K_stab > 0 else b_ref / dev.T
-    if spec.motor is not None:  # a passive-only device renders no sampled spring (not_applicable_verdicts)
+    # a brake-only device renders no sampled spring (not_applicable_verdicts); a bare [device] is
+    # analysed with an ideal motor
+    if spec.motor is not None or spec.brake is None:
         tasks.append(("linear response", lambda runs: [forced_response_verdict(dev, K_lin, 0.2 * b_ref, d, **hw)]))
         for B, dd in ((0.0, d), (0.5 * b_ref, d), (-0.3 * b_ref, d), (0.5 * b_ref, d + 1)):
             tasks.append((f"stability limit B={B:g} d={dd}",
