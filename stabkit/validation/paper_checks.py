@@ -47,10 +47,14 @@ def one_sample_bound(tau_max: float, omega_hat: np.ndarray, T: float) -> float:
     return float(tau_max * np.max(np.abs(omega_hat)) * T)
 
 
-def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float) -> list[Verdict]:
+def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int = 0,
+                             fractional_delay: float = 0.0) -> list[Verdict]:
     """Fig. 8 verdicts from the energy-bounding run ``eb`` and its power-sharing twin ``ps``.
 
     ``eb`` and ``ps`` are scalar :class:`~stabkit.simulation.SimResult` runs with series.
+    With ``delay`` samples (and a ``fractional_delay``) the command that stops
+    the motor when the observer turns negative (eq. 11) reaches it that much
+    later, so the observer may fall by ``1 + delay (+ 1)`` samples' cost.
     """
     out: list[Verdict] = []
     seq = fig8_sequence(eb.member_events(0))
@@ -70,12 +74,15 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float) 
         agree=bool(in_order and brake_with_sat and brake_off_at_rev),
         detail="paper sec. 5.1: A contact, B saturation + brake, C reversal, D observer at zero, E brake dissipates",
     ))
-    bound = one_sample_bound(tau_max, eb.series["omega_hat"], T)
+    n_late = 1 + int(delay) + (1 if fractional_delay > 0 else 0)
+    bound = n_late * one_sample_bound(tau_max, eb.series["omega_hat"], T)
+    what = "one sample's cost" if n_late == 1 else f"{n_late} samples' cost (the command is {delay} samples" + (
+        " and a fraction" if fractional_delay > 0 else "") + " late)"
     out.append(Verdict(
-        name="energy-bounding observer never below one sample's cost",
+        name=f"energy-bounding observer never below {what}",
         predicted=-bound,
         measured=float(eb.min_observer),
-        tolerance=">= -tau_max max|omega_hat| T",
+        tolerance=f">= -{n_late} tau_max max|omega_hat| T" if n_late > 1 else ">= -tau_max max|omega_hat| T",
         agree=bool(eb.min_observer >= -bound * (1 + 1e-9)),
         unit="J",
         detail="eq. 11: with E < 0 the motor is off while the interface restores energy",
