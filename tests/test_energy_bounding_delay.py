@@ -28,3 +28,18 @@ def test_observer_floor_counts_the_delay():
     # the same run judged as if there were no delay disagrees
     bare = energy_bounding_verdicts(eb, None, spec.motor.tau_max, spec.device.T)
     assert not next(v for v in bare if v.name.startswith("energy-bounding observer never below")).agree
+
+
+def test_fig8_order_needs_the_motor_to_saturate_while_compressing():
+    from stabkit.spec import load_default
+
+    name = "Fig. 8 events in the paper's order (energy bounding, active spring)"
+    gimbal = load_spec(SPEC)  # k1 x_max = 0.31 N m < tau_max = 0.6 N m: saturates only at the reversal
+    eb = run_scenario(gimbal, gimbal.scenarios["energy-bounding"])
+    row = next(v for v in energy_bounding_verdicts(eb, None, gimbal.motor.tau_max, gimbal.device.T, 1, 1e-4)
+               if v.name == name)
+    assert row.status == "not_applicable" and "k1 x_max" in row.reason and "tau_max = 0.6" in row.reason
+    bench = load_default()  # k1 x_max = 0.49 N m > 0.302 N m: the paper's sequence applies and is checked
+    eb = run_scenario(bench, bench.scenarios["energy-bounding"])
+    row = next(v for v in energy_bounding_verdicts(eb, None, bench.motor.tau_max, bench.device.T) if v.name == name)
+    assert row.status == "agree"

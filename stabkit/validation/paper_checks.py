@@ -66,14 +66,33 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, 
     brake_with_sat = math.isfinite(ev["brake_on"]) and abs(ev["brake_on"] - ev["motor_saturated"]) <= 2 * T
     brake_off_at_rev = math.isfinite(ev["brake_off"]) and abs(ev["brake_off"] - ev["reversal"]) <= 2 * T
     measured = ", ".join(f"{n} {t:.3f} s" if math.isfinite(t) else f"{n} never" for n, t in seq)
-    out.append(Verdict(
+    k1 = float(np.ravel(eb.params["k1"])[0])
+    x_max = float(np.max(eb.max_penetration))
+    if k1 * x_max < tau_max:
+        # the paper's sequence needs the motor to saturate while compressing (its B before C)
+        out.append(not_applicable("Fig. 8 events in the paper's order (energy bounding, active spring)",
+                                  f"the motor does not saturate while compressing: k1 x_max = {k1:.4g} x "
+                                  f"{x_max:.4g} = {k1 * x_max:.4g} < tau_max = {tau_max:.4g} ({measured})"))
+    else:
+        out.append(_fig8_order_verdict(measured, in_order, brake_with_sat, brake_off_at_rev))
+    return out + _fig8_energy_verdicts(eb, ps, tau_max, T, delay, fractional_delay)
+
+
+def _fig8_order_verdict(measured: str, in_order: bool, brake_with_sat: bool, brake_off_at_rev: bool) -> Verdict:
+    return Verdict(
         name="Fig. 8 events in the paper's order (energy bounding, active spring)",
         predicted=" < ".join(FIG8_ORDER),
         measured=measured,
         tolerance="order; brake on with motor saturation and off at reversal within 2 samples",
         agree=bool(in_order and brake_with_sat and brake_off_at_rev),
         detail="paper sec. 5.1: A contact, B saturation + brake, C reversal, D observer at zero, E brake dissipates",
-    ))
+    )
+
+
+def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int,
+                          fractional_delay: float) -> list[Verdict]:
+    """The Fig. 8 group's energy rows: the observer's floor, the operator's passivity, power sharing alone."""
+    out: list[Verdict] = []
     n_late = 1 + int(delay) + (1 if fractional_delay > 0 else 0)
     bound = n_late * one_sample_bound(tau_max, eb.series["omega_hat"], T)
     what = "one sample's cost" if n_late == 1 else f"{n_late} samples' cost (the command is {delay} samples" + (
