@@ -28,7 +28,7 @@ def _tree_rss_sampler(stop: threading.Event, out: dict) -> None:
     import psutil
 
     me = psutil.Process(os.getpid())
-    peak = 0
+    peak, most = 0, 1
     while not stop.is_set():
         total = 0
         try:
@@ -40,9 +40,9 @@ def _tree_rss_sampler(stop: threading.Event, out: dict) -> None:
                 total += p.memory_info().rss
             except psutil.Error:
                 pass
-        peak = max(peak, total)
+        peak, most = max(peak, total), max(most, len(procs))
         stop.wait(0.1)
-    out["peak_tree_rss"] = peak
+    out["peak_tree_rss"], out["most_processes"] = peak, most
 
 
 def main() -> None:
@@ -77,6 +77,8 @@ def main() -> None:
         "scenario_steps_per_s": r.scenario_steps_per_s, "sim_wall_s": r.wall_time, "total_wall_s": total,
         "peak_rss_parent_MiB": ru_self / 2**20, "peak_rss_largest_worker_MiB": ru_child / 2**20,
         "peak_rss_tree_sum_MiB": out.get("peak_tree_rss", 0) / 2**20,
+        # processes seen at once by the sampler (RUSAGE_CHILDREN counts only workers already reaped)
+        "most_processes": out.get("most_processes", 1),
         "memory_estimate_MiB": r.memory_estimate / 2**20,
         "agreement": r.agreement,
     }

@@ -45,7 +45,7 @@ def test_bench_sweep_reports_memory_and_throughput():
     rep = json.loads(out)
     assert rep["points"] == 900 and rep["workers"] == 2 and rep["n_chunks"] >= 2
     assert rep["n_steps"] == 100 and rep["grid"] == "30 x 30"
-    # the workers were counted: their own peak (getrusage of the children) and the sampled tree sum; the
-    # tree sum is sampled while the parent's figure is its peak, so the two are not ordered
-    assert rep["peak_rss_largest_worker_MiB"] > 0 and rep["peak_rss_tree_sum_MiB"] > 0 and rep["peak_rss_parent_MiB"] > 0
+    # the workers were counted: the sampler saw them beside the parent (getrusage of the children counts
+    # only reaped workers, and the sampled tree sum is not ordered against the parent's peak)
+    assert rep["most_processes"] >= 2 and rep["peak_rss_tree_sum_MiB"] > 0 and rep["peak_rss_parent_MiB"] > 0
     assert rep["scenario_steps_per_s"] > 0 and 0 <= rep["agreement"]["stable"] <= 1
