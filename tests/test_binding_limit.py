@@ -133,3 +133,14 @@ def test_the_saturation_candidate_is_the_describing_function(K, theta0, tau):
     from stabkit.analysis.limits import _saturated
 
     assert _saturated(K, theta0, tau) == pytest.approx(K * float(np.real(saturation_df(K * theta0, tau))), rel=1e-12)
+
+
+def test_the_device_table_counts_the_brakes_always_on_drag(capsys, tmp_path):
+    # b = 0 with a brake whose drag is 0.004 N m s/rad: the device is damped, 2(b + drag)/(3T) at d = 1
+    spec = ("[device]\nJ = 1e-4\nb = 0.0\nT = 2e-4\ndelay = 1\n[motor]\ntau_max = 0.3\n"
+            "[brake]\ntau_max = 2.0\nviscous = 0.004\n")
+    out = json.loads(_bounds(capsys, spec, tmp_path, "--json"))
+    assert out["brake_viscous"] == 0.004 and out["b"] == pytest.approx(0.004)
+    assert out["passive_K_max"] == pytest.approx(2 * 0.004 / (3 * 2e-4), rel=1e-9)  # Colgate & Schenkel, d = 1
+    text = _bounds(capsys, spec, tmp_path)
+    assert "brake's always-on drag 0.004" in text and "no K > 0 is passive" not in text

@@ -60,6 +60,9 @@ class DeviceBounds(Result):
     configurations : tuple of ConfigurationLimits
         With a spec (:func:`spec_bounds`): what each configuration renders
         and which limit binds (left out of ``as_dict``; the CLI's JSON adds it).
+    brake_viscous : float
+        The brake's always-on viscous drag [N m s/rad] that :func:`spec_bounds`
+        adds to ``b`` (0 without a brake or from :func:`device_bounds`).
     passive_K_max : float or None
         Largest passive K for the given B and delay [N m/rad]; None if no
         K >= 0 is passive (e.g. |B| > b at d = 0).
@@ -99,6 +102,7 @@ class DeviceBounds(Result):
     k_lim_delay: float = math.nan
     k_lim_formula: str = "2b/T"
     configurations: tuple[ConfigurationLimits, ...] = ()
+    brake_viscous: float = 0.0
 
     _units = {
         "J": "kg m^2", "b": "N m s/rad", "T": "s", "delay": "samples", "K": "N m/rad",
@@ -133,7 +137,9 @@ class DeviceBounds(Result):
         u = units or Units()
         frac = f" + {self.fractional_delay:g} s" if self.fractional_delay else ""
         lines = [
-            f"device: J = {self.J:g} kg m^2, b = {self.b:g} N m s/rad, T = {self.T:g} s, "
+            f"device: J = {self.J:g} kg m^2, b = {self.b:g} N m s/rad"
+            + (f" (the mechanism's {self.b - self.brake_viscous:g} + the brake's always-on drag "
+               f"{self.brake_viscous:g})" if self.brake_viscous else "") + f", T = {self.T:g} s, "
             f"delay = {self.delay} samples{frac}, coulomb = {self.coulomb:g} N m",
             (f"wall:   K = {_num(self.K)} N m/rad, B = {self.B:g} N m s/rad" if self.K is not None else
              "wall:   none given (--K sets one, for b_min and the brake damping)"
@@ -293,8 +299,11 @@ def spec_bounds(spec: Any, K: float | None = None, B: float = 0.0) -> DeviceBoun
     DeviceBounds
         With ``configurations`` (:func:`.limits.configuration_limits`).
     """
-    r = device_bounds(spec.device, spec.encoder, K=K, B=B)
-    return dataclasses.replace(r, configurations=configuration_limits(spec, wall_K=K))
+    # the brake's viscous drag acts always, like b (paper sec. 2): the device's numbers include it
+    visc = spec.brake.viscous if spec.brake is not None else 0.0
+    dev = dataclasses.replace(spec.device, b=spec.device.b + visc) if visc else spec.device
+    r = device_bounds(dev, spec.encoder, K=K, B=B)
+    return dataclasses.replace(r, configurations=configuration_limits(spec, wall_K=K), brake_viscous=visc)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -542,7 +542,7 @@ def configuration_limits(spec: Any, wall_K: float | None = None, theta0: float =
             out.append(_limits(name, cands, facts, source, theta0))
         else:
             why = (source if "no wall" in source else
-                   "the device's own damping already makes the stiffest wall passive")
+                   "the device's damping (b plus the brake's always-on drag) already makes the stiffest wall passive")
             out.append(ConfigurationLimits(name, False, why))
     name = "with stiffness bounding"
     if motor is None or brake is None:
