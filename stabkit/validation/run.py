@@ -45,7 +45,7 @@ from .paper_checks import energy_bounding_verdicts, stiffness_bounding_verdicts
 from .passivity_checks import passivity_verdicts
 from .formatting import verdicts_text
 from .formatting_html import verdicts_html
-from .verdict import Verdict
+from .verdict import Verdict, not_applicable
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,13 +147,20 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     # the limit-cycle checks simulate the motor (with its current loop) without the brake
     K_max = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=d, fractional_delay=dev.fractional_delay,
                                current_lag=spec.motor.current_lag if spec.motor is not None else 0.0).K_max
-    if spec.motor is not None and dev.coulomb == 0:  # with friction: the Coulomb + saturation cycle below
+    if K_max <= 0:  # b = 0: no K > 0 is stable, so there is no stiffness near the boundary to test at
+        why = (f"the mechanism alone (b = {dev.b:g}, without the brake) renders no K > 0 stably: "
+               "no test stiffness relative to K_max")
+        names = (["saturation limit cycle"] if spec.motor is not None and dev.coulomb == 0 else []) + (
+            ["quantization limit cycles"] if spec.encoder is not None and dev.coulomb == 0 else []) + (
+            ["Coulomb threshold cycle"] if dev.coulomb > 0 else [])
+        tasks.append(("limit cycles", lambda runs: [not_applicable(n, why) for n in names]))
+    if K_max > 0 and spec.motor is not None and dev.coulomb == 0:  # with friction: the Coulomb + saturation cycle
         tasks.append(("saturation limit cycle",
                       lambda runs: saturation_limit_cycle_verdicts(dev, 1.6 * K_max, spec.motor)))
-    if spec.encoder is not None and dev.coulomb == 0:
+    if K_max > 0 and spec.encoder is not None and dev.coulomb == 0:
         tasks.append(("quantization limit cycles",
                       lambda runs: quantization_limit_cycle_verdicts(dev, spec.encoder, 0.94 * K_max, motor=spec.motor)))
-    if dev.coulomb > 0:
+    if K_max > 0 and dev.coulomb > 0:
         tasks.append(("Coulomb threshold",
                       lambda runs: coulomb_limit_cycle_verdicts(dev, 1.5 * K_max, dev.coulomb, motor=spec.motor)))
     fig8, fig9 = _paper_groups(spec)
