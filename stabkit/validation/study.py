@@ -99,10 +99,25 @@ def _wall_stiffness(spec: Spec) -> float | None:
     return max(Ks) if Ks else None
 
 
+def damped_device(spec: Spec) -> Any:
+    """The spec's device with the brake's always-on viscous drag in ``b``, as the simulator integrates it.
+
+    Parameters
+    ----------
+    spec : Spec
+
+    Returns
+    -------
+    Device
+    """
+    visc = spec.brake.viscous if spec.brake is not None else 0.0
+    return dataclasses.replace(spec.device, b=spec.device.b + visc) if visc else spec.device
+
+
 def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validation_progress: bool = False) -> Study:
     """Compute every analysis, simulation and verdict of the report for ``spec``."""
     say = progress or (lambda _msg: None)
-    dev = spec.device
+    dev = damped_device(spec)
     K_wall = _wall_stiffness(spec)
     say("analytic bounds")
     bounds = device_bounds(dev, spec.encoder, K=K_wall)
@@ -128,7 +143,7 @@ def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validat
         loop = wall_saturation_loop(dev.J, dev.b, dev.T, 1.6 * K_max, 0.0, dev.delay, spec.motor.tau_max)
         lc = predict_limit_cycles(loop)
     say("Z-width")
-    zw = zwidth(dev, spec.motor, spec.brake)
+    zw = zwidth(spec.device, spec.motor, spec.brake)  # it adds the brake's drag itself
     say("(K, B) plane")
     kb = _kb_map(spec, K_max)
     named = None
@@ -174,7 +189,7 @@ def paper_scenarios(spec: Spec) -> frozenset[str]:
 
 
 def _kb_map(spec: Spec, K_max: float) -> KBMap:
-    dev = spec.device
+    dev = damped_device(spec)
     B = np.linspace(-0.9 * dev.b, 3.0 * dev.b, 60)
     region = stability_region(dev.J, dev.b, dev.T, B, delay=dev.delay)
     Kp = np.array([passive_K_max(dev.b, x, dev.T, dev.delay) for x in B])
