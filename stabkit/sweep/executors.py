@@ -283,6 +283,15 @@ def _quiet_dask():
             g.setLevel(lv)
 
 
+def close_quietly(client) -> None:
+    """Close a dask client with dask's loggers muted (a lost scheduler's reconnect gives up while it closes)."""
+    with _quiet_dask():
+        try:
+            client.close()
+        except Exception:  # the scheduler is gone: nothing to close cleanly
+            pass
+
+
 #: default of ``--worker-timeout``: seconds a dask sweep waits with no worker before it gives up
 WORKER_TIMEOUT = 300.0
 #: seconds between two looks at the cluster while no chunk completes

@@ -350,7 +350,7 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
         if bar is not None:
             bar.close()
         if client is not None:
-            client.close()
+            X.close_quietly(client)
     wall = time.perf_counter() - t0
 
     for key in ("stable", "passive"):
