@@ -22,6 +22,7 @@ import pytest
 from stabkit.cli import main as cli_main
 from stabkit.errors import InputError
 from stabkit.models.actuators import Motor
+from stabkit.spec import load_spec
 from stabkit.sweep import (Axis, estimate_sweep_memory, make_grid, parse_param, run_sweep,
                            virtual_wall_scenario)
 from stabkit.sweep.run import _per_member_bytes, plan_chunks
@@ -261,13 +262,21 @@ def test_dask_local_cluster_same_as_local():
     import distributed  # in the [test] extra that CI installs: a missing one must fail, not skip
     params = ["K=1:150:6", "B=0:0.01:3"]
     local = run_sweep(SPEC, "virtual-wall", params, duration=0.2, n_workers=1, chunk_size=4)
+    # a general scenario over paths into the spec: a rebuilt axis (device.delay) and a batched one (k2)
+    paths = ["device.delay=0:1:2", "environment.k2=10:300:3"]
+    local_paths = run_sweep(load_spec(), "energy-bounding", paths, duration=0.8, n_workers=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None, silence_logs=50) as cluster:
         dist = run_sweep(SPEC, "virtual-wall", params, duration=0.2, chunk_size=4,
                          scheduler=cluster.scheduler_address)
+        dist_paths = run_sweep(load_spec(), "energy-bounding", paths, duration=0.8,
+                               scheduler=cluster.scheduler_address)
     assert dist.executor.startswith("tcp://127.0.0.1") and dist.n_workers == 2 and dist.n_chunks == 5
     for c in local.columns:
         np.testing.assert_array_equal(local.points[c], dist.points[c])
+    assert dist_paths.n_chunks == 2 and local_paths.columns == dist_paths.columns
+    for c in local_paths.columns:
+        assert local_paths.points[c].tolist() == dist_paths.points[c].tolist(), c
 
 
 def _free_port():

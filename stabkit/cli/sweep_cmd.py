@@ -23,7 +23,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "them: bounded from the exact linear boundary (and the motor's saturation cycle), at rest from the "
         "describing functions of the quantizer and saturation followed from the release (and Coulomb friction), "
         "passive from Colgate-Schenkel. 'stable' (= at_rest) and 'predicted_stable' (the linear boundary) are "
-        "kept for older callers. Local processes by default, or an existing "
+        "kept for older callers. Any other scenario of the spec (an operator, a controller, an environment) "
+        "is run as 'stabkit simulate' runs it and measured bounded, stable (no sustained oscillation), passive "
+        "and its energies, beside the predictions that apply (null elsewhere). A --param may also be a path "
+        "SECTION.FIELD into the spec (device.T, environment.k2, operator.stiffness, controller.k_lim, "
+        "scenario.velocity_filter_hz...). Local processes by default, or an existing "
         "dask.distributed cluster with --scheduler.",
         epilog="Flags (JSON/CSV column 'flags', one warning line per kind on stderr): 'short-release' - the "
         "release is under 2 encoder counts from the wall, rest and chatter look alike: release farther (theta0 "
@@ -37,8 +41,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="scenario name ([scenarios.NAME] in the spec); without such a table, virtual-wall is the "
                    "built-in released-device scenario (a note on stderr says so)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=START:STOP:NUM",
-                   help="swept parameter, NUM values from START to STOP inclusive; repeat for more axes "
-                   "(the first is the slowest grid index)")
+                   help="swept parameter, NUM values from START to STOP inclusive; NAME is a parameter of the "
+                   "scenario (K, B...) or a path SECTION.FIELD into the spec (device.T, environment.k2...); repeat "
+                   "for more axes (the first is the slowest grid index)")
     p.add_argument("--duration", type=number, help="simulated time per point [s] (default: the scenario's)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--workers", type=integer, help="local worker processes (default: all cores)")

@@ -20,16 +20,23 @@ import numpy as np
 from .document import Figure, fmt
 from .svg import STYLE, figure_to_svg, new_figure
 from ..models.units import Units
-from ..sweep.plot import (CATEGORIES, KINDS, _check_2d, axis_label, boundary_handles, draw_map,  # noqa: F401
-                          legend_handles)
+from ..sweep.plot import (CATEGORIES, KINDS, NO_PREDICTION, _check_2d, _patch, axis_label,  # noqa: F401
+                          boundary_handles, draw_map, legend_handles)
 
 __all__ = ["KINDS", "CATEGORIES", "axis_label", "draw_map", "maps_figure", "maps_svg", "maps_png", "maps_page"]
 
 
 def _kinds(result: Any) -> tuple:
     """The maps of this result: bounded, at_rest, passive (a scenario's own: stable, passive)."""
-    kinds = tuple(k for k in KINDS if k in result.agreement)
-    return kinds if "at_rest" in kinds else tuple(k for k in ("stable", "passive") if k in result.agreement)
+    have = result.kinds()
+    kinds = tuple(k for k in KINDS if k in have)
+    return kinds if "at_rest" in kinds else tuple(k for k in ("stable", "passive") if k in have)
+
+
+def _has_null(result: Any, kinds: tuple) -> bool:
+    """Does some point of these maps have no prediction (a null cell)?"""
+    return any(np.asarray(result.points[f"predicted_{k}"]).dtype == object
+               and any(x is None for x in np.asarray(result.points[f"predicted_{k}"]).tolist()) for k in kinds)
 
 
 def _figure(result: Any, units: Units) -> Any:
@@ -42,7 +49,8 @@ def _figure(result: Any, units: Units) -> Any:
         for ax, kind in zip(np.atleast_1d(axes), kinds):
             draw_map(ax, result, kind, units, legend=False)
         names = " / ".join(k.replace("_", " ") for k in kinds)
-        fig.legend(handles=legend_handles() + boundary_handles(), loc="outside lower center", ncols=2,
+        extra = [_patch(*NO_PREDICTION)] if _has_null(result, kinds) else []
+        fig.legend(handles=legend_handles() + extra + boundary_handles(result), loc="outside lower center", ncols=2,
                    fontsize=STYLE["legend.fontsize"], title=f"who calls the point {names} (left to right)",
                    title_fontsize=STYLE["legend.fontsize"])
     return fig
@@ -55,6 +63,16 @@ def caption(result: Any, units: Units = Units()) -> str:
     a = result.agreement
     kinds = _kinds(result)
     agree = ", ".join(f"{k.replace('_', ' ')} {100 * a[k]:.1f} %" for k in kinds)
+    if "at_rest" not in kinds:
+        return (f"Sweep of scenario '{result.scenario}': {result.n_points} points ({axes}), {result.duration:g} s "
+                f"simulated each, as the scenario runs (operator, controller, environment). Each cell shows whether "
+                f"the simulation, the analysis, both or neither call the point "
+                f"{' / '.join(k.replace('_', ' ') for k in kinds)} (left to right). Stable: bounded with no sustained "
+                f"oscillation in the last quarter (predicted: the exact linear boundary of the device's loop with "
+                f"the hand, where the motor alone renders a linear wall); passive: the operator never got energy "
+                f"back (predicted: Colgate–Schenkel for a motor-rendered wall, the controller's own bound for "
+                f"energy bounding, eq. 11–12, and stiffness bounding, eq. 13–14). White cells: no analysis applies "
+                f"there. Agreement, over the points with a prediction: {agree}.")
     return (f"Sweep of scenario '{result.scenario}': {result.n_points} points ({axes}), {result.duration:g} s "
             f"simulated each. Each cell shows whether the simulation, the analysis, both or neither call the point "
             f"{' / '.join(k.replace('_', ' ') for k in kinds)} (left to right). Bounded: no growth (predicted: the "

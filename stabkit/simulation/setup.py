@@ -31,7 +31,7 @@ from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator, che
 from . import linear as L
 from .result import LEDGER, SERIES
 
-__all__ = ["SimSetup", "build_setup", "estimate_memory", "BATCH_PARAMS", "MAX_SUBSTEPS", "WORK_BUDGET"]
+__all__ = ["SimSetup", "build_setup", "estimate_memory", "scenario_parameters", "BATCH_PARAMS", "MAX_SUBSTEPS", "WORK_BUDGET"]
 
 #: most sub-steps per sample (stiff or nearly massless devices beyond it are refused, not run for hours)
 MAX_SUBSTEPS = 10_000
@@ -342,6 +342,29 @@ def _environment_kind(env, prm):
     if isinstance(env, FunctionEnvironment):
         return EnvKind.FUNCTION, 1
     raise InputError("environment", f"unsupported environment {type(env).__name__}")
+
+
+def scenario_parameters(device, motor, brake, operator, environment, controller) -> dict:
+    """The batchable parameters (keys of :data:`BATCH_PARAMS`) a run of these models starts from.
+
+    What ``batch`` overrides member by member; a sweep compares two
+    scenarios' parameters to decide whether a changed spec field is one
+    batch parameter (:mod:`stabkit.sweep.plan`). ``None`` values take their
+    default from the hardware when the run is set up.
+
+    Parameters
+    ----------
+    device, motor, brake, operator, environment, controller
+        As :func:`stabkit.simulation.simulate` takes them (``operator`` not None).
+
+    Returns
+    -------
+    dict
+        name -> float or None.
+    """
+    prm = _model_parameters(device, motor, brake, operator, controller)
+    _environment_kind(environment, prm)
+    return prm
 
 
 def _batch_parameters(prm, batch, env, operator, device):

@@ -142,6 +142,23 @@ class Grid:
         return {a.name: a.values[i] for a, i in zip(self.axes, sub)}
 
 
+    def points_at(self, index: np.ndarray) -> dict:
+        """The parameter values of the points at the flat indices ``index`` (any order).
+
+        Parameters
+        ----------
+        index : numpy.ndarray
+            Flat grid indices.
+
+        Returns
+        -------
+        dict
+            name -> 1-D array of the values at those points.
+        """
+        sub = np.unravel_index(np.asarray(index, dtype=np.intp), self.shape) if self.axes else ()
+        return {a.name: a.values[i] for a, i in zip(self.axes, sub)}
+
+
 def make_grid(params: Sequence[str | Axis], allowed: Mapping[str, str] | Iterable[str] | None = None) -> Grid:
     """Grid from ``NAME=START:STOP:NUM`` texts (or :class:`Axis` objects); names must be distinct.
 

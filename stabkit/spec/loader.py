@@ -258,6 +258,40 @@ def _parse(text: str, source: str, name: str) -> Spec:
     except ValueError as exc:  # tomllib's int() refuses more than sys.get_int_max_str_digits() digits
         what = "an integer with too many digits" if "digits" in str(exc) else str(exc).split(";")[0]
         raise SpecError(source, "", f"unreadable value: {what}") from None
+    return spec_from_tables(data, source, name, hashlib.sha256(text.encode("utf-8")).hexdigest())
+
+
+def spec_from_tables(data: Mapping[str, Any], source: str = "<tables>", name: str = "spec",
+                     sha256: str | None = None) -> Spec:
+    """Validate parsed TOML tables (a dict as :mod:`tomllib` returns it) and build the model objects.
+
+    The same checks as :func:`parse_spec`, for tables that were edited in memory
+    (a sweep changes one field of a spec this way: :mod:`stabkit.spec.paths`).
+
+    Parameters
+    ----------
+    data : mapping
+        The top-level tables and keys of a spec.
+    source : str
+        Where it came from, named in error messages.
+    name : str
+        Name of the spec.
+    sha256 : str, optional
+        Hash of the text the tables came from (default: a hash of the tables' canonical JSON).
+
+    Returns
+    -------
+    Spec
+
+    Raises
+    ------
+    SpecError
+        Naming ``source``, the section and the field.
+    """
+    if sha256 is None:
+        import json
+
+        sha256 = hashlib.sha256(json.dumps(data, sort_keys=True, default=repr).encode("utf-8")).hexdigest()
     if _depth(data) > MAX_DEPTH:  # the same answer whatever the interpreter's recursion limit
         raise SpecError(source, "", f"nested too deeply (arrays or tables more than {MAX_DEPTH} levels inside "
                         "one another; a spec needs at most 4)")
@@ -287,7 +321,7 @@ def _parse(text: str, source: str, name: str) -> Spec:
     return Spec(
         name=name,
         source=source,
-        sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        sha256=sha256,
         title=data.get("title", name),
         description=data.get("description", "").strip(),
         **models,

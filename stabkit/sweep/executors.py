@@ -47,13 +47,21 @@ def progress_bar(total: int, progress: bool, desc: str):
                 leave=False, dynamic_ncols=True)
 
 
-def run_in_process(fn, setup, chunks, duration, bar, options):
-    """Chunks one after the other in this process (lazily: nothing runs before the first ``next``)."""
+def _size(pts: dict) -> int:
+    """Points of a chunk (the length of its first column)."""
+    return len(next(iter(pts.values())))
+
+
+def run_in_process(fn, tasks, duration, bar, options):
+    """Chunks one after the other in this process (lazily: nothing runs before the first ``next``).
+
+    ``tasks``: one ``(setup, points)`` per chunk, as for :func:`run_local`.
+    """
     def drain() -> Iterable[tuple[int, dict]]:
-        for i, pts in enumerate(chunks):
+        for i, (setup, pts) in enumerate(tasks):
             out = fn(setup, pts, duration, options)
             _raise_chunk_error(out)
-            bar.update(len(next(iter(pts.values()))))
+            bar.update(_size(pts))
             yield i, out
 
     return drain(), lambda abort=False: None
@@ -115,8 +123,12 @@ def _init_worker(threads: int) -> None:
         pass
 
 
-def run_local(fn, blob, chunks, duration, n_workers, bar, method, options):
-    """Submit every chunk to a process pool now; return (results in completion order, stop)."""
+def run_local(fn, tasks, duration, n_workers, bar, method, options):
+    """Submit every chunk to a process pool now; return (results in completion order, stop).
+
+    ``tasks``: one ``(setup blob, points)`` per chunk; ``fn(blob, points, duration, options)``
+    runs on a worker.
+    """
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -155,7 +167,7 @@ def run_local(fn, blob, chunks, duration, n_workers, bar, method, options):
                 _unblock_reader(writer, manager)
 
     try:
-        futs = {ex.submit(fn, blob, pts, duration, options): i for i, pts in enumerate(chunks)}
+        futs = {ex.submit(fn, blob, pts, duration, options): i for i, (blob, pts) in enumerate(tasks)}
     except BaseException:
         stop(abort=True)
         raise
@@ -170,7 +182,7 @@ def run_local(fn, blob, chunks, duration, n_workers, bar, method, options):
                 raise SimulationError("a sweep worker process died (out of memory, or killed); no result for its "
                                       "chunk") from None
             _raise_chunk_error(out)
-            bar.update(len(next(iter(chunks[futs[f]].values()))))
+            bar.update(_size(tasks[futs[f]][1]))
             yield futs[f], out
 
     return drain(), stop
@@ -298,8 +310,10 @@ WORKER_TIMEOUT = 300.0
 _POLL = 0.5
 
 
-def run_dask(fn, client, blob, chunks, duration, bar, options, worker_timeout: float = WORKER_TIMEOUT):
+def run_dask(fn, client, tasks, duration, bar, options, worker_timeout: float = WORKER_TIMEOUT):
     """Submit every chunk to the cluster now; return (results in completion order, stop).
+
+    ``tasks``: one ``(setup blob, points)`` per chunk, as for :func:`run_local`.
 
     The results are awaited in short polls, between which the cluster is
     looked at: no worker for ``worker_timeout`` seconds (they all died and
@@ -315,7 +329,7 @@ def run_dask(fn, client, blob, chunks, duration, bar, options, worker_timeout: f
 
     with _quiet_dask():  # the scheduler may go while the chunks are being submitted
         try:
-            futs = [client.submit(fn, blob, pts, duration, options, pure=False) for pts in chunks]
+            futs = [client.submit(fn, blob, pts, duration, options, pure=False) for blob, pts in tasks]
         except Exception as exc:
             raise lost(exc) from None
     index = {f.key: i for i, f in enumerate(futs)}
@@ -358,7 +372,7 @@ def run_dask(fn, client, blob, chunks, duration, bar, options, worker_timeout: f
                         raise lost(exc) from None
                     raise
                 _raise_chunk_error(out)
-                bar.update(len(next(iter(chunks[i].values()))))
+                bar.update(_size(tasks[i][1]))
                 yield i, out
             if done:
                 quiet_since = time.monotonic()

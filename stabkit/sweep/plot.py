@@ -34,11 +34,25 @@ CATEGORIES = (
 _LABELS = {"K": "virtual stiffness [N m/rad]", "B": "virtual damping [N m s/rad]"}
 
 
-def legend_handles() -> list:
-    """One patch per category, for a legend (the same four colours in every map)."""
+#: colour of the points where no analysis applies (a null prediction)
+NO_PREDICTION = ("#ffffff", "no prediction applies")
+
+
+def _patch(colour: str, label: str) -> Any:
     from matplotlib.patches import Patch
 
-    return [Patch(facecolor=c, edgecolor="0.3", label=lab) for c, lab in CATEGORIES]
+    return Patch(facecolor=colour, edgecolor="0.3", label=label)
+
+
+#: labels of spec fields that are no batch parameter, for axes of paths (``device.T``)
+_FIELD_LABELS = {"T": "sampling period [s]", "delay": "delay [samples]", "fractional_delay": "fractional delay [s]",
+                 "velocity_filter_hz": "velocity filter corner [Hz]", "counts_per_rev": "encoder counts per revolution",
+                 "resolution": "encoder step [rad]", "substeps": "sub-steps per sample"}
+
+
+def legend_handles() -> list:
+    """One patch per category, for a legend (the same four colours in every map)."""
+    return [_patch(c, lab) for c, lab in CATEGORIES]
 
 
 #: predicted boundaries drawn over the maps: column -> (line style, legend text)
@@ -47,11 +61,12 @@ BOUNDARIES = {"linear_stable": (":", "linear stability boundary (exact)"),
               "predicted_at_rest": ("-", "predicted boundary of at rest (describing functions, friction)")}
 
 
-def boundary_handles() -> list:
-    """Legend lines of the predicted boundaries."""
+def boundary_handles(result: Any = None) -> list:
+    """Legend lines of the predicted boundaries (of those ``result`` has, when given)."""
     from matplotlib.lines import Line2D
 
-    return [Line2D([], [], color="k", ls=ls, lw=1.4, label=lab) for ls, lab in BOUNDARIES.values()]
+    return [Line2D([], [], color="k", ls=ls, lw=1.4, label=lab) for col, (ls, lab) in BOUNDARIES.items()
+            if result is None or col in result.points]
 
 
 def draw_boundaries(ax: Any, result: Any) -> None:
@@ -72,6 +87,12 @@ def axis_label(name: str, units: Units = Units()) -> str:
     from ..simulation.simulate import BATCH_PARAMS
 
     desc = _LABELS.get(name) or BATCH_PARAMS.get(name, ("", ""))[1]
+    if "." in name:  # a path into the spec: its batch parameter's description, or the field's own
+        from .plan import BATCH_FIELDS
+
+        section, _, field = name.partition(".")
+        batch = BATCH_FIELDS.get((section, field), (None, None))[1]
+        desc = BATCH_PARAMS[batch][1] if batch else _FIELD_LABELS.get(field, "")
     m = re.fullmatch(r"(.*?)\s*\[(.*)\]", desc)
     if m:
         text = f"{m.group(1)} {name} [{m.group(2)}]"
@@ -122,12 +143,17 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
         have = [k for k in MAP_KINDS if k in result.points]
         raise InputError("kind", f"expected one of {have}, got {kind!r}")
     _check_2d(result)
+    import numpy as np
+
     sim = result.grid(kind).astype(int)
-    ana = result.grid(f"predicted_{kind}").astype(int)
-    code = 2 * sim + ana
+    raw = result.grid(f"predicted_{kind}")
+    known = (np.vectorize(lambda x: x is not None, otypes=[bool])(raw) if raw.dtype == object
+             else np.ones(raw.shape, bool))
+    ana = np.where(known, raw, False).astype(int)
+    code = np.where(known, 2 * sim + ana, len(CATEGORIES))  # null: no analysis applies there
     (n0, v0), (n1, v1) = result.axes.items()
-    cmap = ListedColormap([c for c, _ in CATEGORIES])
-    ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
+    cmap = ListedColormap([c for c, _ in CATEGORIES] + [NO_PREDICTION[0]])
+    ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=len(CATEGORIES) + 0.5, shading="nearest")
     if kind != "passive":
         draw_boundaries(ax, result)
     ax.set_xlabel(axis_label(n1, units))
@@ -135,7 +161,9 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
     agree = result.agreement.get(kind)
     ax.set_title(f"{kind.replace('_', ' ')}" + (f" ({100 * agree:.1f} % agree)" if agree is not None else ""))
     if legend:
-        ax.legend(handles=legend_handles() + (boundary_handles() if kind != "passive" else []), loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
+        extra = [] if known.all() else [_patch(*NO_PREDICTION)]
+        ax.legend(handles=legend_handles() + extra + (boundary_handles(result) if kind != "passive" else []),
+                  loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
                   fontsize=legend_fontsize, title=f"who calls the point {kind.replace('_', ' ')}", title_fontsize=legend_fontsize)
     return ax
 

@@ -157,8 +157,16 @@ class SweepResult(Result):
             yield buf.getvalue()
 
     def kinds(self) -> tuple:
-        """The measured properties that have a prediction beside them (``agreement``'s keys)."""
-        return tuple(k for k in ("bounded", "at_rest", "stable", "passive") if k in self.agreement)
+        """The measured properties that have a prediction beside them on some point (``agreement``'s keys)."""
+        return tuple(k for k in ("bounded", "at_rest", "stable", "passive") if self.agreement.get(k) is not None)
+
+    def _predicted_count(self, kind: str) -> int:
+        """Points the analysis calls ``kind`` (null predictions count as not)."""
+        return int(sum(1 for x in np.asarray(self.points[f"predicted_{kind}"]).tolist() if x))
+
+    def _predicted_text(self, kind: str) -> str:
+        m = self.agreement.get(f"{kind}_predicted_points")
+        return "" if m is None else f", of {m} points with a prediction"
 
     def as_text(self) -> str:
         """A short human summary."""
@@ -170,7 +178,7 @@ class SweepResult(Result):
             if k == "stable" and "at_rest" in a:
                 continue  # the same column as at_rest
             lines.append(f"  measured {k:<9} {int(np.sum(self.points[k]))}, predicted "
-                         f"{int(np.sum(self.points[f'predicted_{k}']))}, agreement {a[k]:.1%} (sim only "
+                         f"{self._predicted_count(k)}, agreement {a[k]:.1%}{self._predicted_text(k)} (sim only "
                          f"{a[f'{k}_sim_only']}, analysis only {a[f'{k}_analysis_only']})")
         lines.append(f"  {self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
                      f"worker(s) ({self.executor}), {self.n_chunks} chunk(s) of <= {self.chunk_size}")
@@ -185,7 +193,7 @@ class SweepResult(Result):
         a = self.agreement
         rows = "".join(
             f"<tr><th style='text-align:left'>{k}</th><td>{int(np.sum(self.points[k]))}</td>"
-            f"<td>{int(np.sum(self.points[f'predicted_{k}']))}</td><td>{100 * a[k]:.1f} %</td>"
+            f"<td>{self._predicted_count(k)}</td><td>{100 * a[k]:.1f} %{e(self._predicted_text(k))}</td>"
             f"<td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
             for k in self.kinds() if not (k == "stable" and "at_rest" in a))
         warn = "".join(f"<p>warning: {e(w)}</p>" for w in self.warnings)

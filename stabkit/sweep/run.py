@@ -33,6 +33,7 @@ from ..simulation.simulate import BATCH_PARAMS, estimate_memory, simulate
 from . import executors as X
 from ..spec.grid import Axis, Grid, make_grid
 from .result import SweepResult
+from .plan import make_groups, plan_axes
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
 __all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "WORKER_BUDGET", "KINDS",
@@ -264,20 +265,12 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
         Bad parameter text, unknown scenario or name, a grid too large for
         memory, an unreachable scheduler.
     """
-    setup = scenario if isinstance(scenario, ScenarioSetup) else get_scenario(spec, scenario, registry)
-    grid = make_grid(params, setup.sweepable)
-    _check_values(grid)
-    if duration is None:
-        duration = setup.duration
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError):
-        raise InputError("duration", f"expected a number of seconds, got {duration!r}") from None
-    if not (math.isfinite(duration) and duration > 0):
-        raise InputError("duration", f"must be a finite number of seconds > 0, got {duration!r}")
+    setup, grid, planned, groups = _prepare(spec, scenario, params, registry)
+    duration = _check_duration(setup if duration is None else None, duration)
     n_steps = _n_steps(setup, duration)
-    if n_steps < 1:
-        raise InputError("duration", f"must be at least one sample (T = {setup.device.T:g} s), got {duration:g}")
+    for g in groups:
+        if _n_steps(g.setup, duration) < 1:
+            raise InputError("duration", f"must be at least one sample (T = {g.setup.device.T:g} s), got {duration:g}")
     if n_workers is None:
         n_workers = os.cpu_count() or 1
     if not (isinstance(n_workers, (int, np.integer)) and n_workers >= 1):
@@ -287,61 +280,143 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     options = dict(simulate_options or {})
 
     n = grid.n_points
-    per_member = _per_member_bytes(setup, n_steps)
+    per_member = max(_per_member_bytes(g.setup, _n_steps(g.setup, duration)) for g in groups)
     chunk = plan_chunks(n, per_member, chunk_size)
-    n_chunks = math.ceil(n / chunk)
-    local = min(n_workers, n_chunks) if scheduler is None else 0
-    need = estimate_sweep_memory(n, per_member, chunk, local, n_columns=len(grid.axes) + 30)
+    slices = [(gi, g.index[lo:lo + chunk]) for gi, g in enumerate(groups) for lo in range(0, g.index.size, chunk)]
+    local = min(n_workers, len(slices)) if scheduler is None else 0
+    need = _check_memory(n, per_member, chunk, local, len(grid.axes), max_memory, scheduler)
+
+    import cloudpickle
+
+    blobs = [cloudpickle.dumps(g.setup) for g in groups]
+
+    points_of = _PointsOf(grid, planned, groups)
+    tasks = [(blobs[gi] if scheduler is not None or local > 1 else groups[gi].setup, points_of(gi, idx))
+             for gi, idx in slices]
+    cols, pred, wall, executor, used = _execute(tasks, slices, groups, points_of, duration, n, setup.name,
+                                                scheduler, local, progress, connect_timeout, worker_timeout, options)
+    for key in ("stable", "passive"):
+        if key not in cols:
+            raise SimulationError(f"scenario {setup.name!r}: measure() returned no {key!r}")
+        if f"predicted_{key}" not in pred:
+            raise SimulationError(f"scenario {setup.name!r}: predict() returned no 'predicted_{key}'")
+    points, kinds = _columns(grid.points(), cols, pred, n)
+    steps = sum(g.index.size * _n_steps(g.setup, duration) for g in groups)
+    return SweepResult(
+        scenario=setup.name, axes=grid.axis_values(), shape=grid.shape, duration=n_steps * setup.device.T,
+        n_steps=n_steps, n_points=n, points=points, columns=tuple(points), agreement=_agreement(points, kinds, n),
+        scenario_steps_per_s=float(steps / wall) if wall > 0 else math.inf, wall_time=float(wall),
+        executor=executor, n_workers=int(used), chunk_size=chunk, n_chunks=len(slices), memory_estimate=need,
+        warnings=flag_warnings(points.get("flags")),
+    )
+
+
+def _prepare(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | Axis],
+             registry: Optional[Mapping[str, ScenarioBuilder]]) -> tuple:
+    """The scenario, the grid, its planned axes (:mod:`stabkit.sweep.plan`) and the groups of points."""
+    setup = scenario if isinstance(scenario, ScenarioSetup) else get_scenario(spec, scenario, registry)
+    grid = make_grid(params)
+    if isinstance(scenario, ScenarioSetup):
+        paths = [a.name for a in grid.axes if "." in a.name]
+        if paths:
+            raise InputError("params", f"{paths[0]}: a ready ScenarioSetup is swept by its parameter names "
+                             f"{sorted(setup.sweepable)}; paths into a spec need the scenario's name")
+
+        def build(changed: Any) -> ScenarioSetup:  # pragma: no cover - no path axis reaches it
+            return setup
+    else:
+        def build(changed: Any) -> ScenarioSetup:
+            return get_scenario(changed, scenario, registry)
+    planned = plan_axes(spec, setup.name, setup, grid.axes, build)
+    short = [p.axis for p in planned if p.path is None]
+    if short:
+        _check_values(Grid(tuple(short)))
+    return setup, grid, planned, make_groups(spec, grid, planned, setup, build)
+
+
+def _check_duration(setup: Optional[ScenarioSetup], duration: Any) -> float:
+    """The duration per point [s]: the scenario's (``setup`` given) or ``duration``, checked."""
+    if setup is not None:
+        duration = setup.duration
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise InputError("duration", f"expected a number of seconds, got {duration!r}") from None
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError("duration", f"must be a finite number of seconds > 0, got {duration!r}")
+    return duration
+
+
+class _PointsOf:
+    """The batch of points ``index`` of group ``gi``: their batched axes under the batch parameters' names.
+
+    Points of a group differ only in batched axes; a group of rebuilt axes
+    alone is one point, run as a batch of one (its ``J``).
+    """
+
+    def __init__(self, grid: Grid, planned: Sequence[Any], groups: Sequence[Any]):
+        self.grid, self.groups = grid, groups
+        self.names = {p.axis.name: p.batch for p in planned if p.batch is not None}
+
+    def __call__(self, gi: int, index: np.ndarray) -> dict:
+        pts = {self.names[k]: v for k, v in self.grid.points_at(index).items() if k in self.names}
+        return pts or {"J": np.full(index.size, self.groups[gi].setup.device.J)}
+
+
+def _check_memory(n: int, per_member: int, chunk: int, local: int, n_axes: int, max_memory: Optional[float],
+                  scheduler: Optional[str]) -> int:
+    """The sweep's estimated peak memory [bytes]; refused (InputError) beyond the limit."""
+    need = estimate_sweep_memory(n, per_member, chunk, local, n_columns=n_axes + 30)
     limit = 0.8 * _available_memory() if max_memory is None else float(max_memory)
     if need > limit:
-        parent = estimate_sweep_memory(n, per_member, chunk, 0, n_columns=len(grid.axes) + 30)
+        parent = estimate_sweep_memory(n, per_member, chunk, 0, n_columns=n_axes + 30)
         if local > 1 and need - parent > parent:
             cure = f"use fewer workers (n_workers; each holds a chunk of {chunk} points) or fewer points"
         else:
             cure = "use fewer points" + (" or a shorter duration" if per_member > SIM_PER_MEMBER else "")
-        raise InputError("params", f"the grid of {n} points x {n_steps} samples on {max(local, 1)} local worker(s) "
-                         f"needs about {need / 2**30:.3g} GiB, more than the {limit / 2**30:.3g} GiB available; {cure}")
+        raise InputError("params", f"the grid of {n} points on {max(local, 1)} local worker(s) needs about "
+                         f"{need / 2**30:.3g} GiB, more than the {limit / 2**30:.3g} GiB available; {cure}")
     if scheduler is None and WORKER_BASE + per_member > limit:  # pragma: no cover - covered by the above
         raise InputError("duration", "a single point does not fit in memory")
+    return need
 
-    import cloudpickle
 
-    blob = cloudpickle.dumps(setup)
-    chunks = [grid.points(i * chunk, (i + 1) * chunk) for i in range(n_chunks)]
+def _execute(tasks, slices, groups, points_of, duration, n, name, scheduler, local, progress,
+             connect_timeout, worker_timeout, options) -> tuple:
+    """Run the chunks and, meanwhile, the predictions; (measured columns, predictions, wall time, executor, workers)."""
     cols: dict[str, np.ndarray] = {}
     keys: Optional[set] = None
     method = X.start_method()  # decided before any thread of ours (a dask client's) starts
-    pts = grid.points()
     it, stop = None, lambda abort=False: None
     client = bar = None
     aborted = True  # until the last chunk is in
     try:
         client = X.connect(scheduler, connect_timeout) if scheduler is not None else None
-        bar = X.progress_bar(n, progress, f"sweep {setup.name}")
+        bar = X.progress_bar(n, progress, f"sweep {name}")
         t0 = time.perf_counter()
         if client is not None:
             executor = scheduler
             used = len(client.scheduler_info().get("workers", {}))
-            it, stop = X.run_dask(run_chunk, client, blob, chunks, duration, bar, options, worker_timeout)
+            it, stop = X.run_dask(run_chunk, client, tasks, duration, bar, options, worker_timeout)
         elif local <= 1:
             executor, used = "in-process", 1
-            it, stop = X.run_in_process(run_chunk, setup, chunks, duration, bar, options)
+            it, stop = X.run_in_process(run_chunk, tasks, duration, bar, options)
         else:
             executor, used = "local", local
-            it, stop = X.run_local(run_chunk, blob, chunks, duration, local, bar, method, options)
+            it, stop = X.run_local(run_chunk, tasks, duration, local, bar, method, options)
         # the analysis runs here while the workers simulate (in-process: before the chunks)
-        pred = setup.predict(pts)
+        pred = _predictions(groups, points_of, n)
         for i, out in it:
             if keys is None:
                 keys = set(out)
             elif set(out) != keys:
-                raise SimulationError(f"scenario {setup.name!r}: measure() returned the columns {sorted(out)} for one "
+                raise SimulationError(f"scenario {name!r}: measure() returned the columns {sorted(out)} for one "
                                       f"chunk and {sorted(keys)} for another")
-            lo = i * chunk
+            index = slices[i][1]
             for k, v in out.items():
                 if k not in cols:
                     cols[k] = np.full(n, np.nan, dtype=v.dtype) if v.dtype.kind in "fc" else np.zeros(n, v.dtype)
-                cols[k][lo:lo + v.size] = v
+                cols[k][index] = v
         aborted = False
     finally:
         if it is not None:
@@ -351,27 +426,42 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
             bar.close()
         if client is not None:
             X.close_quietly(client)
-    wall = time.perf_counter() - t0
+    return cols, pred, time.perf_counter() - t0, executor, used
 
-    for key in ("stable", "passive"):
-        if key not in cols:
-            raise SimulationError(f"scenario {setup.name!r}: measure() returned no {key!r}")
-        if f"predicted_{key}" not in pred:
-            raise SimulationError(f"scenario {setup.name!r}: predict() returned no 'predicted_{key}'")
-    points, kinds = _columns(pts, cols, pred, n)
-    agreement = {}
+
+def _predictions(groups, points_of, n: int) -> dict:
+    """Each group's ``predict`` on its points (batch names), put together in grid order."""
+    out: dict[str, np.ndarray] = {}
+    for gi, g in enumerate(groups):
+        for k, v in g.setup.predict(points_of(gi, g.index)).items():
+            v = np.asarray(v)
+            v = np.broadcast_to(v, (g.index.size,)) if v.ndim == 0 else v.reshape(g.index.size)
+            if k not in out:
+                out[k] = np.full(n, None, dtype=object) if v.dtype == object else np.zeros(n, v.dtype)
+            elif v.dtype == object and out[k].dtype != object:
+                out[k] = out[k].astype(object)
+            out[k][g.index] = v
+    return out
+
+
+def _agreement(points: dict, kinds: tuple, n: int) -> dict:
+    """Per kind: the fraction of the predicted points where simulation and analysis agree, and the mismatches.
+
+    A prediction column may be null (None) where no analysis applies; those
+    points are not counted (``KIND_predicted_points`` says how many were).
+    """
+    agreement: dict = {}
     for key in kinds:
-        s, p = points[key], points[f"predicted_{key}"]
-        agreement[key] = float(np.mean(s == p)) if n else 1.0
-        agreement[f"{key}_sim_only"] = int(np.sum(s & ~p))
-        agreement[f"{key}_analysis_only"] = int(np.sum(~s & p))
-    return SweepResult(
-        scenario=setup.name, axes=grid.axis_values(), shape=grid.shape, duration=n_steps * setup.device.T,
-        n_steps=n_steps, n_points=n, points=points, columns=tuple(points), agreement=agreement,
-        scenario_steps_per_s=float(n * n_steps / wall) if wall > 0 else math.inf, wall_time=float(wall),
-        executor=executor, n_workers=int(used), chunk_size=chunk, n_chunks=n_chunks, memory_estimate=need,
-        warnings=flag_warnings(points.get("flags")),
-    )
+        s, p = np.asarray(points[key], bool), points[f"predicted_{key}"]
+        known = np.array([x is not None for x in p.tolist()], bool) if p.dtype == object else np.ones(n, bool)
+        pb = np.array([bool(x) if x is not None else False for x in p.tolist()], bool) if p.dtype == object else p
+        m = int(known.sum())
+        agreement[key] = float(np.mean(s[known] == pb[known])) if m else (1.0 if not n else None)
+        agreement[f"{key}_sim_only"] = int(np.sum(s & ~pb & known))
+        agreement[f"{key}_analysis_only"] = int(np.sum(~s & pb & known))
+        if m < n:
+            agreement[f"{key}_predicted_points"] = m
+    return agreement
 
 
 #: measured properties a scenario may report, in column order (each with its ``predicted_*``)
@@ -387,7 +477,8 @@ def _columns(pts: dict, cols: dict, pred: Mapping[str, Any], n: int) -> tuple[di
         for k in (k for k in block if k in kinds):
             points[k] = cols.pop(k).astype(bool)
         for k in (k for k in block if k in kinds):
-            points[f"predicted_{k}"] = np.asarray(pred[f"predicted_{k}"], bool).reshape(n)
+            p = np.asarray(pred[f"predicted_{k}"])
+            points[f"predicted_{k}"] = (p if p.dtype == object else p.astype(bool)).reshape(n)
     for k, v in pred.items():
         if k not in points:
             points[k] = np.asarray(v).reshape(n)

@@ -96,7 +96,7 @@ from .probe import probe_wall_work
 from .rest import chatter_threshold, predict_rest
 
 __all__ = ["ScenarioSetup", "ScenarioBuilder", "SCENARIOS", "get_scenario", "virtual_wall_scenario",
-           "measure_released"]
+           "measure_released", "is_released_wall"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -415,21 +415,29 @@ def _released_options(device: Device, motor: Motor, brake: Optional[Brake], extr
 SCENARIOS: dict[str, ScenarioBuilder] = {"virtual-wall": virtual_wall_scenario}
 
 
-def _from_spec(spec: Any, name: str) -> Optional[ScenarioSetup]:
-    """A ``[scenarios.NAME]`` of the spec that is a released device against a wall.
+def is_released_wall(sc: Any) -> bool:
+    """Is the spec's scenario ``sc`` a released device against a spring-damper wall rendered by the motor alone?"""
+    return (isinstance(sc.operator, NoOperator) and isinstance(sc.environment, SpringDamperWall)
+            and isinstance(sc.controller, MotorOnly))
 
-    The spec's release angle, duration and wall (K, B, theta_w) become the
-    base values; swept parameters override them point by point.
+
+def _from_spec(spec: Any, name: str) -> Optional[ScenarioSetup]:
+    """The setup of a ``[scenarios.NAME]`` of the spec.
+
+    A released device against a motor-rendered spring-damper wall
+    (:func:`is_released_wall`) is the ``virtual-wall`` sweep: the spec's
+    release angle, duration and wall (K, B, theta_w) become the base values;
+    swept parameters override them point by point. Any other scenario is
+    swept as it is simulated (:func:`stabkit.sweep.general.spec_scenario`).
     """
     scenarios = getattr(spec, "scenarios", {}) or {}
     sc = scenarios.get(name)
     if sc is None:
         return None
-    if not (isinstance(sc.operator, NoOperator) and isinstance(sc.environment, SpringDamperWall)
-            and isinstance(sc.controller, MotorOnly)):
-        raise InputError("scenario", f"{name!r} is not a released device against a spring-damper wall rendered by "
-                         "the motor alone; sweeps support that shape of scenario (operator type 'none', "
-                         "environment 'spring-damper', controller 'motor-only')")
+    if not is_released_wall(sc):
+        from .general import spec_scenario
+
+        return spec_scenario(spec, name)
     setup = virtual_wall_scenario(spec, name, theta0=sc.operator.theta0, duration=sc.duration)
     options = {k: v for k, v in setup.sim_options.items() if k not in ("keep_series", "wall_measures")}
     options.update(sc.options)

@@ -1,0 +1,262 @@
+"""Sweeps of any scenario over paths into the spec (stabkit.sweep.plan, stabkit.spec.paths).
+
+Every sweep point must be what a single run of the same spec, with the
+number written in the file, gives: the references here load the changed
+spec text independently (string edits of the TOML, not ``spec_with``) and
+run :func:`stabkit.simulation.simulate` once per point.
+"""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from stabkit.errors import InputError
+from stabkit.spec import load_spec, parse_spec
+from stabkit.sweep import run_sweep
+from stabkit.sweep.plan import plan_axes
+from stabkit.sweep.scenario import get_scenario
+from stabkit.spec.grid import make_grid
+from stabkit.validation.run import run_scenario
+
+#: the summaries a sweep point reports that a single run has too
+SUMMARIES = ("passive", "min_operator_work", "min_motor_energy", "tail_ptp")
+
+#: a device unlike the bench: 1 kHz, one sample of delay, a current loop, a coarse encoder, a hand on a wall
+AXIS = """
+[device]
+J = 2e-4
+b = 0.004
+T = 1e-3
+delay = 1
+[motor]
+tau_max = 0.5
+current_lag = 2e-4
+[encoder]
+counts_per_rev = 4096
+[operators.hand]
+type = "impedance"
+mass = 1e-4
+damping = 0.002
+stiffness = 2.0
+trajectory = "push-release"
+theta_end = 0.25
+t_start = 0.05
+t_in = 0.2
+t_hold = 0.2
+t_out = 0.2
+[environments.wall]
+type = "unilateral-wall"
+K = 3.0
+theta_w = 0.1
+[environments.spring]
+type = "active-spring"
+k1 = 0.5
+theta_w = 0.1
+[controllers.motor]
+type = "motor-only"
+[controllers.eb]
+type = "energy-bounding"
+[scenarios.touch]
+operator = "hand"
+environment = "wall"
+controller = "motor"
+duration = 0.8
+[scenarios.spring]
+operator = "hand"
+environment = "spring"
+controller = "eb"
+duration = 0.8
+"""
+
+
+def _edit(text: str, table: str, field: str, value) -> str:
+    """The spec text with ``field = value`` in ``[table]`` (replaced, or added after the header)."""
+    head = f"[{table}]\n"
+    start = text.index(head) + len(head)
+    end = text.find("\n[", start)
+    end = len(text) if end < 0 else end + 1
+    body = text[start:end]
+    line = f"{field} = {value!r}\n"
+    if re.search(rf"^{field} = .*$", body, flags=re.M):
+        body = re.sub(rf"^{field} = .*\n", line, body, flags=re.M)
+    else:
+        body = line + body
+    return text[:start] + body + text[end:]
+
+
+def _single(text: str, scenario: str):
+    spec = parse_spec(text)
+    return run_scenario(spec, spec.scenarios[scenario], keep_series=False, events=False)
+
+
+def _assert_point_equals(result, i: int, ref) -> None:
+    for k in SUMMARIES:
+        got, want = result.points[k][i], np.asarray(getattr(ref, k)).reshape(-1)[0]
+        assert got == want, f"point {i}: {k} = {got!r}, single run {want!r}"
+    assert result.points["bounded"][i] == bool(np.asarray(ref.stable).reshape(-1)[0])
+
+
+def test_energy_bounding_k2_is_batched_and_equals_single_runs():
+    """The bench's energy-bounding scenario over its active spring's k2 (a batch parameter), bit for bit."""
+    spec = load_spec()
+    base = get_scenario(spec, "energy-bounding")
+    planned = plan_axes(spec, "energy-bounding", base, make_grid(["environment.k2=10:400:3"]).axes,
+                        lambda s: get_scenario(s, "energy-bounding"))
+    assert planned[0].batch == "k2"
+    res = run_sweep(spec, "energy-bounding", ["environment.k2=10:400:3"], n_workers=1)
+    text = spec.tables  # the embedded bench: edit its text independently
+    from stabkit.spec import default_spec_text
+
+    src = default_spec_text()
+    env = spec.scenarios["energy-bounding"].environment_name
+    for i, k2 in enumerate(res.axes["environment.k2"]):
+        _assert_point_equals(res, i, _single(_edit(src, f"environments.{env}", "k2", float(k2)), "energy-bounding"))
+    assert text is spec.tables
+    # the paper's claim beside it: energy bounding is predicted passive whatever k2
+    assert all(p is True for p in res.points["predicted_passive"].tolist())
+    assert res.points["predicted_stable"].tolist() == [None] * 3
+
+
+def test_derived_default_is_rebuilt_not_batched():
+    """k1 of a spring whose k2 defaults to 10 k1: a batch of k1 alone would keep k2; the plan rebuilds it."""
+    spec = parse_spec(AXIS)
+    base = get_scenario(spec, "spring")
+    planned = plan_axes(spec, "spring", base, make_grid(["environment.k1=0.2:1.0:3"]).axes,
+                        lambda s: get_scenario(s, "spring"))
+    assert planned[0].batch is None
+    res = run_sweep(spec, "spring", ["environment.k1=0.2:1.0:3"], n_workers=1)
+    for i, k1 in enumerate(res.axes["environment.k1"]):
+        _assert_point_equals(res, i, _single(_edit(AXIS, "environments.spring", "k1", float(k1)), "spring"))
+    assert "min_observer" in res.points
+
+
+def test_three_parameter_grid_over_T_delay_and_K_equals_separate_runs():
+    """device.T and device.delay change the discretisation (rebuilt groups), environment.K is batched."""
+    spec = parse_spec(AXIS)
+    res = run_sweep(spec, "touch", ["device.T=5e-4:1e-3:2", "device.delay=0:1:2", "environment.K=1:20:3"],
+                    n_workers=2)
+    assert res.shape == (2, 2, 3) and res.n_points == 12
+    assert res.n_chunks == 4  # one group (one batched simulation) per (T, delay)
+    pts = res.points
+    for i in range(res.n_points):
+        text = _edit(_edit(_edit(AXIS, "device", "T", float(pts["device.T"][i])), "device", "delay",
+                           int(pts["device.delay"][i])), "environments.wall", "K", float(pts["environment.K"][i]))
+        _assert_point_equals(res, i, _single(text, "touch"))
+    # the linear boundary applies to a motor-rendered wall; the stiff, slow, delayed points are predicted unstable
+    pred = pts["predicted_stable"].astype(bool)
+    assert pred.any() and not pred.all()
+
+
+def test_predicted_stable_of_a_touched_wall_against_python_control():
+    """predicted_stable of the motor-rendered wall with a hand: python-control poles of the same loop."""
+    import control as ct
+
+    spec = parse_spec(AXIS)
+    res = run_sweep(spec, "touch", ["environment.K=1:60:12"], n_workers=1, duration=0.05)
+    dev, mot = spec.device, spec.motor
+    hand = spec.operators["hand"]
+    for K, pred in zip(res.axes["environment.K"], res.points["predicted_stable"].tolist()):
+        s = ct.tf("s")
+        G = 1 / ((dev.J + hand.m_h) * s ** 2 + (dev.b + hand.b_h) * s + hand.k_h) / (mot.current_lag * s + 1)
+        Gz = ct.c2d(ct.ss(G), dev.T, "zoh")
+        wall = ct.tf([K], [1] + [0] * dev.delay, dev.T)  # K z^-d
+        loop = ct.feedback(Gz, wall)
+        stable = bool(np.all(np.abs(ct.poles(loop)) < 1))
+        if abs(np.max(np.abs(ct.poles(loop))) - 1) > 1e-6:
+            assert pred is stable, f"K = {K:g}: predicted {pred}, python-control poles say {stable}"
+
+
+@pytest.mark.parametrize("param, message", [
+    ("motor.tau", "unknown field of [motor]"),
+    ("brakes.tau_max", "unknown section 'brakes'"),
+    ("device.T=0:1e-3:2", "T: must be > 0"),
+    ("device.delay=0:1:3", "delay = 0.5: the spec would be refused"),
+    ("environment.type", "is not a number"),
+    ("environment.bogus", "unknown field"),
+    ("scenario.duration", "the duration is the same for every point"),
+    ("brake.tau_max", "the spec has no [brake] table"),
+])
+def test_bad_paths_name_the_path(param, message):
+    spec = parse_spec(AXIS)
+    if "=" not in param:
+        param += "=1:2:2"
+    with pytest.raises(InputError, match=re.escape(message)) as exc:
+        run_sweep(spec, "touch", [param], n_workers=1, duration=0.01)
+    assert param.split("=")[0] in str(exc.value)
+
+
+def test_paths_of_the_builtin_scenario_and_duplicates_are_refused():
+    spec = parse_spec(AXIS)
+    with pytest.raises(InputError, match="not a \\[scenarios.NAME\\]"):
+        run_sweep(spec, "virtual-wall", ["environment.K=1:2:2"], n_workers=1, duration=0.01)
+    with pytest.raises(InputError, match="set the same parameter"):
+        run_sweep(load_spec(), "motor-only-wall", ["K=1:2:2", "environment.K=1:2:2"], n_workers=1, duration=0.01)
+
+
+def test_released_wall_T_sweep_equals_the_spec_written_with_that_T():
+    """A released-wall scenario of the spec (the virtual-wall sweep) over device.T: each group its own spec."""
+    text = AXIS + """
+[environments.sd]
+type = "spring-damper"
+K = 2.0
+[operators.released]
+type = "none"
+theta0 = 0.02
+[scenarios.release]
+operator = "released"
+environment = "sd"
+controller = "motor"
+duration = 0.3
+"""
+    spec = parse_spec(text)
+    res = run_sweep(spec, "release", ["device.T=2.5e-4:1e-3:2", "K=1:10:2"], n_workers=1)
+    for i in range(res.n_points):
+        T, K = float(res.points["device.T"][i]), float(res.points["K"][i])
+        one = run_sweep(parse_spec(_edit(text, "device", "T", T)), "release", [f"K={K!r}:{K!r}:1"], n_workers=1)
+        for k in ("bounded", "at_rest", "passive", "predicted_bounded", "predicted_at_rest"):
+            assert res.points[k][i] == one.points[k][0], (k, T, K)
+
+
+def test_cli_sweeps_a_general_scenario_and_refuses_a_bad_path(tmp_path):
+    spec = tmp_path / "axis.toml"
+    spec.write_text(AXIS)
+    out = subprocess.run([sys.executable, "-m", "stabkit", "sweep", str(spec), "--scenario", "touch",
+                          "--param", "environment.K=1:30:2", "--duration", "0.2", "--workers", "1", "--no-progress"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "measured stable" in out.stdout and "measured passive" in out.stdout
+    bad = subprocess.run([sys.executable, "-m", "stabkit", "sweep", str(spec), "--scenario", "touch",
+                          "--param", "operator.stifness=1:2:2", "--workers", "1"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert len(bad.stderr.strip().splitlines()) == 1 and "operator.stifness" in bad.stderr
+
+
+def test_stiffness_bound_predicts_passive_below_the_limit_and_nothing_above():
+    """predicted_passive of stiffness bounding: True for k_lim <= 2b/((2d+1)T) (eq. 13-14), null above."""
+    text = AXIS + """
+[controllers.sb]
+type = "stiffness-bounding"
+[scenarios.bound]
+operator = "hand"
+environment = "wall"
+controller = "sb"
+duration = 0.8
+"""
+    spec = parse_spec(text)
+    limit = 2 * spec.device.b / (3 * spec.device.T)  # d = 1, no current loop in this limit's check below
+    res = run_sweep(spec, "bound", [f"controller.k_lim={0.5 * limit!r}:{2 * limit!r}:4"], n_workers=1)
+    pred = res.points["predicted_passive"].tolist()
+    from stabkit.analysis.passivity import passive_K_max
+
+    exact = passive_K_max(spec.device.b, 0.0, spec.device.T, 1, current_lag=spec.motor.current_lag)
+    assert exact < limit  # the current loop lowers the limit (Diolaiti et al. 2006)
+    for k_lim, p in zip(res.axes["controller.k_lim"], pred):
+        assert p is (True if k_lim <= exact else None), (k_lim, p)
+    m = sum(p is not None for p in pred)
+    assert 0 < m < 4 and res.agreement.get("passive_predicted_points") == m
+    assert "of %d points with a prediction" % m in res.as_text()
