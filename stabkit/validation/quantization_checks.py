@@ -1,15 +1,22 @@
 """Quantization limit cycles of a linearly stable wall, reached from releases away from them.
 
-The mid-tread quantizer describing function (Gelb & Vander Velde 1968,
-sec. 2.3) on the wall loop ``L = H(z) G_d(z)`` predicts, for a gain margin
-``g = K_max/K`` between 1 and 4/pi, alternating unstable and stable cycles
-of about one, two... counts (Abbott & Okamura 2005; Diolaiti et al. 2006).
-The unstable ones bound the basins: a release at rest at amplitude ``a``
-ends on the stable cycle reached from ``a`` without crossing an unstable
-one, or at rest when ``a`` is below the smallest unstable cycle. The check
-releases the device away from the predicted orbits (never at one) and
-measures where each release ends, on the last quarter of the run, without
-the prediction: a wrong prediction disagrees.
+First approximation: the mid-tread quantizer describing function (Gelb &
+Vander Velde 1968, sec. 2.3) on the wall loop ``L = H(z) G_d(z)`` predicts,
+for a gain margin ``g = K_max/K`` between 1 and 4/pi, alternating unstable
+and stable cycles of about one, two... counts (Abbott & Okamura 2005;
+Diolaiti et al. 2006), at the loop's phase crossover. It places the releases
+(away from its orbits, in each predicted basin) and predicts the frequency.
+It misses cycles: the sampled loop has exact periodic orbits at nearly every
+amplitude from about half a count up, each Lyapunov stable
+(:mod:`stabkit.analysis.quantizer_orbits`), so a release can stop on a 3-4
+count cycle the describing function does not have. The amplitude and the
+existence of a cycle are therefore predicted exactly, per release, by the
+periodic-orbit search of the sampled loop
+(:func:`~stabkit.analysis.quantizer_orbits.release_orbit`: the sampled map
+iterated from the release, its periodic reading solved and checked for
+consistency; Tsypkin 1984), within its stated bounds. The check measures
+where each release ends, on the last quarter of the run, without the
+prediction: a wrong prediction disagrees.
 """
 from __future__ import annotations
 
@@ -20,9 +27,11 @@ import numpy as np
 
 from .._checks import as_float, positive, positive_int
 from ..analysis.limit_cycles import predict_limit_cycles, wall_quantization_loop
+from ..analysis.quantizer_orbits import QuantizerOrbit, release_orbit, sampled_wall
 from ..analysis.stability import spectral_radius, stability_boundary
 from ..errors import InputError
 from ..models.actuators import Device, Encoder, Motor
+from ..models.plant import LinearPlant
 from ..simulation.measure import sustained_oscillation
 from .cycle_measure import (actuator_terms, MAX_SAMPLES, REL_TOL, _UNSATURATED, _check_models, _fmt_list, _sim, _worst,
                             measure_oscillation)
@@ -76,18 +85,32 @@ def _releases(stable: Sequence[Any], cycles: Sequence[Any], q: float, far: tuple
     return sorted(set(out))
 
 
-def _cycle_rows(name: str, c: Any, rel: list[float], meas: list[Any], q: float, rel_tol: float, how: str,
-                pc: str) -> list[Verdict]:
-    """Amplitude and frequency of one predicted cycle against its releases (the worst release counts)."""
+def _exact_text(o: QuantizerOrbit, q: float) -> str:
+    return (f"{o.amplitude / q:.3g} q (period {o.period_samples} samples, {o.n_oscillations} swings, "
+            f"{o.margin / q:.2g} q from a count edge{', symmetric' if o.symmetric else ''})")
+
+
+def _cycle_rows(name: str, c: Any, rel: list[float], meas: list[Any], exact: list[QuantizerOrbit], q: float,
+                rel_tol: float, how: str, pc: str) -> list[Verdict]:
+    """Amplitude (exact orbit per release) and frequency (describing function) of releases that end on a cycle.
+
+    The worst release counts: the amplitude row shows the release farthest
+    (relatively) from its own exact orbit, the frequency row the one farthest
+    from the describing function's frequency.
+    """
     amps = [o.amplitude for o in meas]
     fs = [o.frequency_hz for o in meas]
-
+    err = [abs(m - e.amplitude) / e.amplitude if math.isfinite(m) else math.inf for m, e in zip(amps, exact)]
+    w = int(np.argmax(err))
     rels = ", ".join(f"{a / q:.3g} q" for a in rel)
     detail = (f"preconditions: a limit cycle is predicted, no release on it (released at rest at {rels}, "
               f"{', '.join(f'{abs(a - c.amplitude) / q:.2g}' for a in rel)} counts from it); {how}")
-    return [relative_verdict(f"{name} amplitude", c.amplitude, _worst(amps, c.amplitude), rel_tol, "rad",
-                             f"first harmonic of theta, farthest release; per release {_fmt_list(amps, q)} q; "
-                             + detail),
+    exact_txt = ("exact orbit of the sampled loop per release (quantizer_orbits.release_orbit): "
+                 + "; ".join(_exact_text(e, q) for e in exact)
+                 + f"; the describing function's cycle (first approximation) is {c.amplitude / q:.3g} q")
+    return [relative_verdict(f"{name} amplitude", exact[w].amplitude, amps[w], rel_tol, "rad",
+                             f"first harmonic of theta against the exact orbit, worst release; per release "
+                             f"{_fmt_list(amps, q)} q measured; " + exact_txt + "; " + detail),
             relative_verdict(f"{name} frequency", c.frequency_hz, _worst(fs, c.frequency_hz), rel_tol, "Hz",
                              f"zero crossings of theta, farthest release; per release {_fmt_list(fs)} Hz; "
                              + detail + ". " + pc)]
@@ -95,11 +118,40 @@ def _cycle_rows(name: str, c: Any, rel: list[float], meas: list[Any], q: float, 
 
 def _rest_row(base: str, a: float, u: float, theta: np.ndarray, T: float, q: float) -> Verdict:
     s = sustained_oscillation(theta, T, q, counts=0.5)
-    return Verdict(f"{base}: released at {a / q:.3g} q, below the smallest unstable cycle ({u / q:.3g} q), "
-                   "stays at rest", "at rest", f"{s.n_swings} swings of +-0.5 q, amplitude {s.amplitude / q:.3g} q",
+    return Verdict(f"{base}: released at {a / q:.3g} q, stays at rest", "at rest",
+                   f"{s.n_swings} swings of +-0.5 q, amplitude {s.amplitude / q:.3g} q",
                    "no swing across +-0.5 count in the last quarter", not s.sustained, "",
-                   "preconditions: a limit cycle is predicted and the release is below every basin; "
-                   "measured on the last quarter of the run (sustained_oscillation, 0.5-count band)")
+                   "preconditions: a limit cycle is predicted; the exact orbit search of the sampled loop "
+                   "(quantizer_orbits.release_orbit) reaches the rest orbit (count 0) from this release; the "
+                   f"describing function's smallest unstable cycle is {u / q:.3g} q; measured on the last quarter "
+                   "of the run (sustained_oscillation, 0.5-count band)")
+
+
+def _exact_rows(base: str, rel: Sequence[float], exact: Sequence[Any], ends: Sequence[Any], r: Any, q: float,
+                rel_tol: float, how: str, pc: Any, T: float, n: int, u: float) -> list[Verdict]:
+    """Rows per release from its exact orbit: at rest, on a cycle (grouped by the DF cycle of its basin), or none found."""
+    out: list[Verdict] = []
+    groups: dict[int, tuple[Any, list[int]]] = {}
+    for i, (a, e) in enumerate(zip(rel, exact)):
+        if e is None:
+            out.append(not_applicable(f"{base}: released at {a / q:.3g} q", (
+                f"the sampled loop's reading does not repeat within the search bounds ({n} samples, the last "
+                f"quarter holding at least 4 periods up to {n // 16} samples), so no exact orbit is predicted")))
+        elif e.amplitude == 0.0:
+            out.append(_rest_row(base, a, u, r.member(i)["theta"], T, q))
+        elif ends[i] is None:
+            m = measure_oscillation(r.t, r.member(i)["theta"], fraction=0.25)
+            out.append(relative_verdict(f"{base}: released at {a / q:.3g} q, exact cycle amplitude", e.amplitude,
+                                        m.amplitude, rel_tol, "rad",
+                                        f"first harmonic of theta against the exact orbit {_exact_text(e, q)}; "
+                                        f"the describing function predicts rest from here; {how}"))
+        else:
+            groups.setdefault(id(ends[i]), (ends[i], []))[1].append(i)
+    for c, idx in sorted(groups.values(), key=lambda g: g[0].amplitude):
+        meas = [measure_oscillation(r.t, r.member(i)["theta"], fraction=0.25) for i in idx]
+        out += _cycle_rows(f"{base}: cycle A = {c.amplitude / q:.3g} q", c, [rel[i] for i in idx], meas,
+                           [exact[i] for i in idx], q, rel_tol, how, _pc_summary(*pc, c.omega, T) if pc else "")
+    return out
 
 
 def quantization_limit_cycle_verdicts(device: Device, encoder: Encoder, K: float | None = None, B: float = 0.0,
@@ -109,17 +161,25 @@ def quantization_limit_cycle_verdicts(device: Device, encoder: Encoder, K: float
                                       python_control: bool = True) -> list[Verdict]:
     """Stable quantization cycles of a linearly stable wall, reached from releases away from them.
 
-    Prediction: :func:`~stabkit.analysis.limit_cycles.predict_limit_cycles`
+    First approximation: :func:`~stabkit.analysis.limit_cycles.predict_limit_cycles`
     on :func:`~stabkit.analysis.limit_cycles.wall_quantization_loop` (q the
-    encoder resolution). Releases at rest, rounding encoder, no Coulomb
+    encoder resolution) places the releases and predicts the frequency; the
+    amplitude each release ends on, or rest, is predicted exactly by
+    :func:`~stabkit.analysis.quantizer_orbits.release_orbit` on the sampled
+    loop (:func:`~stabkit.analysis.quantizer_orbits.sampled_wall` of the
+    device's :class:`~stabkit.models.plant.LinearPlant`: current loop,
+    fractional delay, delay, saturation), iterated as many samples as the
+    simulation runs; a release whose reading does not repeat within that
+    bound is listed not applicable. Releases at rest, rounding encoder, no Coulomb
     friction: ``far[0]`` times the smallest stable cycle (below every
     basin: predicted at rest), on both sides of each of the ``max_cycles``
     smallest stable cycles inside its predicted basin (geometric means with
     the neighbouring unstable cycles), and ``max(far[1] A, A + min_counts q)``
     above the largest stable cycle A (predicted to decay onto it). Each
     release's end (amplitude, frequency: :func:`measure_oscillation` on the
-    last quarter of the run) is compared with the cycle
-    :func:`attractor` predicts for it.
+    last quarter of the run) is compared with its exact orbit (amplitude)
+    and with the describing function's cycle :func:`attractor` gives for it
+    (frequency).
 
     Parameters
     ----------
@@ -187,14 +247,7 @@ def quantization_limit_cycle_verdicts(device: Device, encoder: Encoder, K: float
            + " q")
     pc = _pc_both(loop.system, _pc_quantizer(q), np.geomspace(0.51 * q, 5 * q, 200), T) if python_control else None
     ends = [attractor(a, res.cycles) for a in rel]
-    out: list[Verdict] = []
-    for i, a in enumerate(rel):
-        if ends[i] is None:
-            u = min(c.amplitude for c in res.cycles)
-            out.append(_rest_row(base, a, u, r.member(i)["theta"], T, q))
-    for n, c in enumerate(sorted({id(e): e for e in ends if e is not None}.values(), key=lambda c: c.amplitude)):
-        idx = [i for i, e in enumerate(ends) if e is c]
-        meas = [measure_oscillation(r.t, r.member(i)["theta"], fraction=0.25) for i in idx]
-        out += _cycle_rows(f"{base}: cycle A = {c.amplitude / q:.3g} q", c, [rel[i] for i in idx], meas, q, rel_tol,
-                           how, _pc_summary(*pc, c.omega, T) if pc else "")
-    return out
+    sw = sampled_wall(LinearPlant.of(device, motor), K, B, q, tm)
+    exact = release_orbit(sw, rel, r.t.size)
+    return _exact_rows(base, rel, exact, ends, r, q, rel_tol, how, pc, T, r.t.size,
+                       min(c.amplitude for c in res.cycles))
