@@ -205,7 +205,8 @@ def test_desktop_spec_quantization(desktop_spec):
     rows = quantization_limit_cycle_verdicts(dev, desktop_spec.encoder, motor=desktop_spec.motor, max_cycles=1)
     cycles = [v for v in rows if v.unit]
     check_rows(cycles, len(cycles))
-    assert np.isclose(cycles[0].predicted / 1e-5, 1.05, rtol=0.05)
+    # the describing function's one-count cycle names the basin; the amplitude is the exact orbit reached
+    assert "cycle A = 1.05 q" in cycles[0].name and 1.0 < cycles[0].predicted / 1e-5 < 1.5
 
 
 # ------------------------------------------------------------------ preconditions / bad input

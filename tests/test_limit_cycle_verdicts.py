@@ -160,15 +160,35 @@ def test_quantization_releases_are_away_from_the_orbits(honest):
 
 
 def test_quantization_wrong_amplitude_disagrees(monkeypatch):
-    _patched(monkeypatch, amp=2.0)
+    # the amplitude (and rest) is the exact orbit search's: scale every orbit it finds by 2
+    real = qc.release_orbit
+
+    def wrong(*args, **kwargs):
+        return [o if o is None else dataclasses.replace(o, amplitude=2.0 * o.amplitude) for o in real(*args, **kwargs)]
+
+    monkeypatch.setattr(qc, "release_orbit", wrong)
     rows = qc.quantization_limit_cycle_verdicts(BENCH, ENCODER, python_control=False)
     amps = [v for v in rows if v.unit == "rad"]
-    assert any(not v.agree for v in amps)
-    # the largest "cycle" (2 x 1.86 q): released 3 x above (11 q), the device decays below it
-    top = max(amps, key=lambda v: v.predicted)
-    assert "11.2 q" in top.detail and not top.agree and top.measured < top.predicted
-    # the release below every predicted basin (0.3 x 2.11 q) does not stay at rest: the real one-count cycle
-    assert rows[0].predicted == "at rest" and not rows[0].agree
+    assert amps and all(not v.agree for v in amps)
+    assert all(v.measured < v.predicted for v in amps)
+    assert all(v.agree for v in rows if v.unit == "Hz")  # the describing function's frequencies were right
+
+
+def test_quantization_wrong_existence_disagrees(monkeypatch):
+    # the exact search claims rest where it found a cycle (and a cycle where it found rest): both disagree
+    real = qc.release_orbit
+
+    def swapped(sw, theta0, n, **kwargs):
+        orbs = real(sw, theta0, n, **kwargs)
+        cyc = next(o for o in orbs if o is not None and o.amplitude > 0)
+        rest = next(o for o in orbs if o is not None and o.amplitude == 0)
+        return [cyc if o.amplitude == 0 else rest for o in orbs]
+
+    monkeypatch.setattr(qc, "release_orbit", swapped)
+    rows = qc.quantization_limit_cycle_verdicts(BENCH, ENCODER, python_control=False)
+    rest = [v for v in rows if v.predicted == "at rest"]
+    assert len(rest) >= 3 and all(not v.agree for v in rest)
+    assert all(not v.agree for v in rows if v.unit == "rad")
 
 
 def test_quantization_wrong_frequency_disagrees(monkeypatch):
