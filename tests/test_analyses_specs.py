@@ -112,14 +112,7 @@ def test_there_are_devices_unlike_the_bench():
 #: fails on any other disagreement AND on an entry that no longer disagrees (then remove it): the list
 #: can only shrink honestly.
 KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
-    "fracdelay2k": [
-        (r"^quantization limit cycle, .*: cycle A = 1\.86 q amplitude$",
-         "the quantizer's describing function misses stable 3-4 count cycles: a release in the 1.86 q "
-         "basin ends on a larger cycle (an exact periodic-orbit search is needed)"),
-    ],
     "knob4k": [
-        (r"^quantization limit cycle, .*: cycle A = 1\.05 q amplitude$", "as fracdelay2k (describing function)"),
-        (r"^quantization limit cycle, .*: cycle A = 1\.86 q amplitude$", "as fracdelay2k (describing function)"),
         (r"^power-flow sharing alone: the operator gains net energy$",
          "a real device limit the prediction lacks: the 0.1 N m motor can return at most tau_max x_max = 0.063 J, "
          "about what the grip puts in (0.059 J), so dissipation keeps the operator from gaining"),
@@ -130,7 +123,6 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
          "-5 mm) as the motor's outward growth"),
     ],
     "voicecoil10k": [
-        (r"^quantization limit cycle, .*: cycle A = 1\.86 q amplitude$", "as fracdelay2k (describing function)"),
         (r"^the motor alone is unstable on K=50000: .*: amplitude$",
          "first-harmonic accuracy: the saturation cycle with the current loop is predicted 16 % small "
          "(0.00103 vs 0.00123 m; tolerance 15 %)"),
