@@ -25,6 +25,13 @@ Semantics of the edge cases:
   the low-amplitude "active" mode at the quantization level);
 * ``|B| >= b``: no stiffness satisfies the sampling bound; ``k_lim`` is
   reported as ``0.0`` together with ``passive_possible = False``.
+
+Below the stability limit but without friction, the wall's quantization
+limit cycles (the "active" mode) are predicted to first approximation by the
+quantizer describing function
+(:func:`~stabkit.analysis.limit_cycles.wall_quantization_loop`) and exactly
+by the periodic-orbit search of the sampled loop in
+:mod:`stabkit.analysis.quantizer_orbits`.
 """
 from __future__ import annotations
 

@@ -47,7 +47,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .._checks import as_float, nonnegative, positive, positive_int
+from .._checks import as_float, positive, positive_int
 from ..errors import InputError
 from ..models.plant import LinearPlant
 from ._result import Result
@@ -84,7 +84,18 @@ class SampledWall:
     tau_max: float
 
     def torque(self, c: np.ndarray, c_prev: np.ndarray) -> np.ndarray:
-        """Held command ``u`` of readings ``c`` (counts) after ``c_prev`` (paper eq. 1, saturated)."""
+        """Held command ``u`` of readings ``c`` after ``c_prev`` (paper eq. 1, saturated).
+
+        Parameters
+        ----------
+        c, c_prev : ndarray
+            Encoder readings [counts] at this sample and the previous one.
+
+        Returns
+        -------
+        ndarray
+            ``clip(-(K q c + B q (c - c_prev)/T), -tau_max, tau_max)`` [N m].
+        """
         u = -(self.K * self.q * c + self.B * self.q * (c - c_prev) / self.T)
         return np.clip(u, -self.tau_max, self.tau_max)
 
@@ -264,7 +275,7 @@ def release_orbit(sw: SampledWall, theta0: Any, n_samples: int, *, max_period: i
     th0 = np.atleast_1d(np.asarray(theta0, dtype=float))
     n_samples = positive_int("n_samples", n_samples)
     max_period, repeats = positive_int("max_period", max_period), positive_int("repeats", repeats)
-    m, d = th0.size, sw.delay
+    m = th0.size
     window = max(n_samples // 4, 1)
     if window < repeats * max_period:
         max_period = window // repeats
