@@ -7,7 +7,7 @@ sustains 3-4 count cycles it does not predict). This module finds the cycles
 of the sampled loop itself, with no harmonic approximation, by the
 consistency method for sampled relay and quantizer feedback (Tsypkin 1984,
 *Relay Control Systems*, ch. 5-6, the periodic regimes of pulse relay
-systems; Gonçalves, Megretski & Dahleh 2001, IEEE TAC 46(11), exact periodic
+systems; Gonçalves, Megretski & Dahleh 2001, "Global stability of relay feedback systems", IEEE TAC, periodic
 orbits of relay feedback): assume the encoder's periodic reading, solve the
 linear periodic steady state exactly, keep the assumption when every sample's
 true position rounds to the assumed count.
