@@ -10,6 +10,8 @@ The main entry points, by question:
   brake as the controller commands it: :func:`commanded_brake_bound`);
 * where does the sampled loop go unstable? :func:`stability_boundary`;
 * what do quantization and friction allow? :func:`quantization_bound` (Abbott & Okamura 2005);
+  the exact quantizer limit cycles of the sampled wall: :func:`periodic_orbit`, :func:`release_orbit`,
+  :func:`symmetric_orbits` on :func:`sampled_wall`;
 * Nyquist regions (paper Fig. 3): :func:`nyquist_regions`;
 * limit cycles: :func:`describing_function`, :func:`predict_limit_cycles`;
 * Z-width (paper Fig. 1): :func:`stabkit.analysis.zwidth.zwidth` (the function shares its
@@ -49,6 +51,10 @@ _WHERE = {
     'torque_path_terms': 'passivity_lag',
     'velocity_tf': 'passivity_lag',
     'quantization_bound': 'quantization',
+    'sampled_wall': 'quantizer_orbits',
+    'periodic_orbit': 'quantizer_orbits',
+    'release_orbit': 'quantizer_orbits',
+    'symmetric_orbits': 'quantizer_orbits',
     'min_contact_stiffness': 'regions',
     'nyquist_regions': 'regions',
     'is_stable': 'stability',
@@ -69,6 +75,8 @@ _WHERE = {
     'LimitCycleResult': 'limit_cycles',
     'PassivityResult': 'passivity',
     'QuantizationResult': 'quantization',
+    'QuantizerOrbit': 'quantizer_orbits',
+    'SampledWall': 'quantizer_orbits',
     'RegionsResult': 'regions',
     'ContactStiffness': 'regions',
     'StabilityResult': 'stability',
