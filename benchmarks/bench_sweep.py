@@ -1,6 +1,14 @@
 """Peak memory and throughput of the README's reference sweep: virtual-wall, K x B = 100 x 100, 2 s at 5 kHz.
 
 ``python benchmarks/bench_sweep.py [--n 100] [--duration 2] [--workers N] [--engine auto|numpy|numba]``
+``python benchmarks/bench_sweep.py --stream 1000000 [--duration 0.002]``
+
+``--stream N``: instead, a 4-parameter grid of about N points (K x B x J x b
+of the embedded bench's virtual wall) run by the ``stabkit sweep --csv``
+command in a subprocess, which streams the rows to the file as the chunks
+come in; reports its peak summed RSS (target: under 2 GiB at 10^6 points),
+the rows written, and the same grid's held (``--json``-style) estimate
+``estimate_sweep_memory`` for comparison.
 
 Measures
 
@@ -45,13 +53,63 @@ def _tree_rss_sampler(stop: threading.Event, out: dict) -> None:
     out["peak_tree_rss"], out["most_processes"] = peak, most
 
 
+def stream(points: int, duration: float, workers: int | None) -> dict:
+    """Peak RSS of ``stabkit sweep --csv`` on a 4-parameter grid of about ``points`` points."""
+    import subprocess
+    import sys
+    import tempfile
+
+    import psutil
+
+    n = max(2, round(points ** 0.25))
+    params = [f"K=1:100:{n}", f"B=0:0.01:{n}", f"J=8e-5:1.2e-4:{n}", f"b=1e-3:4e-3:{n}"]
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = os.path.join(tmp, "grid.csv")
+        cmd = [sys.executable, "-m", "stabkit", "sweep", "--scenario", "virtual-wall", "--duration", str(duration),
+               "--no-progress", "--csv", csv] + [a for p in params for a in ("--param", p)]
+        if workers:
+            cmd += ["--workers", str(workers)]
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        peak = most = 0
+        ps = psutil.Process(proc.pid)
+        while proc.poll() is None:
+            try:
+                procs = [ps] + ps.children(recursive=True)
+                total = sum(p.memory_info().rss for p in procs)
+                peak, most = max(peak, total), max(most, len(procs))
+            except psutil.Error:
+                pass
+            time.sleep(0.1)
+        out, err = proc.communicate()
+        total = time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise SystemExit(f"stabkit sweep failed ({proc.returncode}): {err.strip()}")
+        with open(csv, "rb") as f:
+            rows = sum(1 for _ in f) - 1
+        size = os.path.getsize(csv)
+    from stabkit.sweep.run import estimate_sweep_memory, PARENT_PER_POINT
+
+    held = n ** 4 * PARENT_PER_POINT
+    return {"grid": " x ".join([str(n)] * 4), "points": n ** 4, "rows_written": rows, "csv_MiB": size / 2**20,
+            "duration_s": duration, "total_wall_s": total, "peak_rss_tree_sum_MiB": peak / 2**20,
+            "most_processes": most, "rows_held_by_run_sweep_MiB (estimate)": held / 2**20,
+            "ratio_peak_to_held_rows": peak / held if held else None, "summary": out.strip().splitlines()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=100, help="points per axis (default 100)")
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--engine", default=None, help="simulate engine (default: simulate's)")
+    ap.add_argument("--stream", type=int, default=None, metavar="N",
+                    help="measure the streamed CSV of a 4-parameter grid of about N points instead")
     args = ap.parse_args()
+    if args.stream:
+        print(json.dumps(stream(args.stream, args.duration if args.duration != 2.0 else 0.002, args.workers),
+                         indent=2))
+        return
 
     from stabkit.spec import load_spec
     from stabkit.sweep import run_sweep

@@ -260,3 +260,21 @@ duration = 0.8
     m = sum(p is not None for p in pred)
     assert 0 < m < 4 and res.agreement.get("passive_predicted_points") == m
     assert "of %d points with a prediction" % m in res.as_text()
+
+
+def test_streamed_csv_is_the_held_csv_and_keeps_no_rows(tmp_path):
+    """iter_sweep + stream_csv (what ``stabkit sweep --csv`` writes) against run_sweep's CSV of the same grid."""
+    from stabkit.sweep import iter_sweep
+    from stabkit.sweep.result import stream_csv
+
+    spec = load_spec()
+    params = ["K=1:120:5", "B=0:0.01:3", "J=8e-5:1.2e-4:2"]
+    held = run_sweep(spec, "virtual-wall", params, duration=0.1, n_workers=2, chunk_size=4)
+    run = iter_sweep(spec, "virtual-wall", params, duration=0.1, n_workers=2, chunk_size=4)
+    text = "".join(stream_csv(run, rows_per_chunk=3))
+    assert text == "".join(held.csv_chunks())
+    assert run.result.points == {} and run.result.agreement == held.agreement
+    assert run.result.as_text() == held.as_text().replace(f"{held.scenario_steps_per_s:.3g}",
+                                                          f"{run.result.scenario_steps_per_s:.3g}").replace(
+        f"{held.wall_time:.2f}", f"{run.result.wall_time:.2f}")
+    assert run.result.warnings == held.warnings

@@ -64,7 +64,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..output import check_target
-    from ..sweep import run_sweep
+    from ..sweep import iter_sweep, run_sweep
 
     spec = spec_with_overrides(args)
     if not args.param:
@@ -89,10 +89,19 @@ def run(args: argparse.Namespace) -> int:
 
         check_duration("--duration", args.duration, spec.device.T)
     builtin_note(spec, args.scenario, "sweeping")
+    kw = dict(duration=args.duration, scheduler=args.scheduler, n_workers=args.workers, chunk_size=args.chunk_size,
+              progress=args.progress, connect_timeout=args.connect_timeout, worker_timeout=args.worker_timeout)
+    streamed = csv_target is not None and not maps
     with located(spec, spec.scenarios.get(args.scenario), args):
-        result = run_sweep(spec, args.scenario, args.param, duration=args.duration, scheduler=args.scheduler,
-                           n_workers=args.workers, chunk_size=args.chunk_size, progress=args.progress,
-                           connect_timeout=args.connect_timeout, worker_timeout=args.worker_timeout)
+        if streamed:  # rows go to the file as the chunks come in: a grid of any size in bounded memory
+            from ..output import write_output
+            from ..sweep.result import stream_csv
+
+            run_ = iter_sweep(spec, args.scenario, args.param, **kw)
+            write_output(csv_target, stream_csv(run_))
+            result = run_.result
+        else:
+            result = run_sweep(spec, args.scenario, args.param, **kw)
     for line in result.warnings:
         sys.stderr.write(f"stabkit sweep: warning: {line}\n")
     if maps:
@@ -101,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
         # one row per grid point: compact, a 100 x 100 grid indented costs ~0.4 s to write
         sys.stdout.write(dump_json(result.to_json_dict(), compact=True) + "\n")
     elif csv_target is not None:
-        result.write_csv(csv_target)
+        if not streamed:
+            result.write_csv(csv_target)
         # with the rows on stdout, the summary goes to stderr so that stdout stays one CSV
         text_out = sys.stderr if csv_target.is_stdout else sys.stdout
         text_out.write(result.as_text() + f"\n  wrote {result.n_points} rows to {args.csv}\n")

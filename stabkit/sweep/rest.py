@@ -61,6 +61,8 @@ along A is written in this module (no analysis function follows a release).
 """
 from __future__ import annotations
 
+import functools
+
 import math
 from typing import Mapping, Optional
 
@@ -143,18 +145,29 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
     return gc, np.where(ok, Habs, np.nan), np.where(ok, om, np.nan)
 
 
+@functools.lru_cache(maxsize=8)
+def _quantizer_gain(A_bytes: bytes, q: float) -> np.ndarray:
+    """N_q on an amplitude grid (read-only; cached: a sweep asks again for every (J, b) of its grid)."""
+    from ..analysis.describing import quantizer_df
+
+    A = np.frombuffer(A_bytes, float)
+    Nq = np.ones_like(A)
+    if q > 0:  # beyond 1000 steps the staircase's ripple (~ (q/A)^2) is below 1e-6: N_q = 1
+        small = A <= 1000.0 * q
+        Nq[small] = quantizer_df(A[small], q).real
+    Nq.setflags(write=False)
+    return Nq
+
+
 def _equivalent_gain(A: np.ndarray, q: float, tau_max: np.ndarray, Habs: np.ndarray) -> np.ndarray:
     """N(A) = N_q(A) N_s(|H| N_q(A) A) on an amplitude grid (rows: points).
 
     The saturation DF depends on its input over the limit only: it is
     tabulated once on that ratio and interpolated (in log) per point.
     """
-    from ..analysis.describing import quantizer_df, saturation_df
+    from ..analysis.describing import saturation_df
 
-    Nq = np.ones_like(A)
-    if q > 0:  # beyond 1000 steps the staircase's ripple (~ (q/A)^2) is below 1e-6: N_q = 1
-        small = A <= 1000.0 * q
-        Nq[small] = quantizer_df(A[small], q).real
+    Nq = _quantizer_gain(np.ascontiguousarray(A, float).tobytes(), float(q))
     tau = np.abs(np.nan_to_num(Habs, nan=0.0))[:, None] * (Nq * A)[None, :]
     tm = np.asarray(tau_max, float)
     tm = np.where(np.isfinite(tm) & (tm > 0), tm, np.inf)[:, None]

@@ -9,7 +9,7 @@ import numpy as np
 from ..analysis._result import Result
 from ..errors import InputError
 
-__all__ = ["SweepResult"]
+__all__ = ["SweepResult", "stream_csv"]
 
 
 # ---------------------------------------------------------------------------
@@ -65,6 +65,10 @@ class SweepResult(Result):
     warnings : tuple of str
         One line per kind of flag raised on any point (what to change);
         ``stabkit sweep`` prints them on stderr.
+    counts : dict
+        Per measured kind: (points measured so, points predicted so); what
+        the summary shows when the rows were streamed (``points`` empty:
+        :func:`stabkit.sweep.iter_sweep`).
     """
 
     scenario: str
@@ -84,6 +88,7 @@ class SweepResult(Result):
     n_chunks: int
     memory_estimate: int
     warnings: tuple = ()
+    counts: dict = dataclasses.field(default_factory=dict)
 
     _units = {"duration": "s", "scenario_steps_per_s": "1/s", "wall_time": "s", "memory_estimate": "bytes"}
 
@@ -140,29 +145,21 @@ class SweepResult(Result):
 
     def csv_chunks(self, rows_per_chunk: int = 4096):
         """The CSV text (header, then one row per point), in chunks of ``rows_per_chunk`` rows."""
-        import csv
-        import io
-
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(self.columns)
+        yield _csv_text([self.columns])
         cols = [np.asarray(self.points[c]) for c in self.columns]
-        for i in range(self.n_points):
-            w.writerow([_csv_value(a[i]) for a in cols])
-            if (i + 1) % rows_per_chunk == 0:
-                yield buf.getvalue()
-                buf.seek(0)
-                buf.truncate()
-        if buf.tell():
-            yield buf.getvalue()
+        for lo in range(0, self.n_points, rows_per_chunk):
+            yield _csv_rows(cols, lo, min(lo + rows_per_chunk, self.n_points))
 
     def kinds(self) -> tuple:
         """The measured properties that have a prediction beside them on some point (``agreement``'s keys)."""
         return tuple(k for k in ("bounded", "at_rest", "stable", "passive") if self.agreement.get(k) is not None)
 
-    def _predicted_count(self, kind: str) -> int:
-        """Points the analysis calls ``kind`` (null predictions count as not)."""
-        return int(sum(1 for x in np.asarray(self.points[f"predicted_{kind}"]).tolist() if x))
+    def _count(self, kind: str) -> tuple:
+        """(points the simulation calls ``kind``, points the analysis calls it; null predictions count as not)."""
+        if kind in self.counts:
+            return tuple(self.counts[kind])
+        pred = sum(1 for x in np.asarray(self.points[f"predicted_{kind}"]).tolist() if x)
+        return int(np.sum(self.points[kind])), int(pred)
 
     def _predicted_text(self, kind: str) -> str:
         m = self.agreement.get(f"{kind}_predicted_points")
@@ -177,8 +174,8 @@ class SweepResult(Result):
         for k in self.kinds():
             if k == "stable" and "at_rest" in a:
                 continue  # the same column as at_rest
-            lines.append(f"  measured {k:<9} {int(np.sum(self.points[k]))}, predicted "
-                         f"{self._predicted_count(k)}, agreement {a[k]:.1%}{self._predicted_text(k)} (sim only "
+            lines.append(f"  measured {k:<9} {self._count(k)[0]}, predicted "
+                         f"{self._count(k)[1]}, agreement {a[k]:.1%}{self._predicted_text(k)} (sim only "
                          f"{a[f'{k}_sim_only']}, analysis only {a[f'{k}_analysis_only']})")
         lines.append(f"  {self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
                      f"worker(s) ({self.executor}), {self.n_chunks} chunk(s) of <= {self.chunk_size}")
@@ -192,8 +189,8 @@ class SweepResult(Result):
         axes = " &times; ".join(f"{e(k)}[{len(v)}] {v[0]:.4g}..{v[-1]:.4g}" for k, v in self.axes.items())
         a = self.agreement
         rows = "".join(
-            f"<tr><th style='text-align:left'>{k}</th><td>{int(np.sum(self.points[k]))}</td>"
-            f"<td>{self._predicted_count(k)}</td><td>{100 * a[k]:.1f} %{e(self._predicted_text(k))}</td>"
+            f"<tr><th style='text-align:left'>{k}</th><td>{self._count(k)[0]}</td>"
+            f"<td>{self._count(k)[1]}</td><td>{100 * a[k]:.1f} %{e(self._predicted_text(k))}</td>"
             f"<td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
             for k in self.kinds() if not (k == "stable" and "at_rest" in a))
         warn = "".join(f"<p>warning: {e(w)}</p>" for w in self.warnings)
@@ -220,6 +217,48 @@ class SweepResult(Result):
         if ax is None:
             _, ax = plt.subplots(figsize=(6, 5), layout="constrained")
         return draw_map(ax, self, kind, units or Units())
+
+
+def stream_csv(run, rows_per_chunk: int = 4096):
+    """The CSV text of a :class:`~stabkit.sweep.run.SweepRun` as its blocks arrive (header first).
+
+    The rows are written in the order the blocks come (grid order unless an
+    axis is rebuilt) and none is kept; ``run.result`` holds the summary once
+    the text is consumed.
+
+    Parameters
+    ----------
+    run : SweepRun
+        From :func:`stabkit.sweep.iter_sweep`.
+    rows_per_chunk : int
+        Rows per piece of text.
+
+    Yields
+    ------
+    str
+    """
+    header = False
+    for block in run:
+        if not header:
+            yield _csv_text([tuple(block.points)])
+            header = True
+        cols = [np.asarray(v) for v in block.points.values()]
+        n = block.index.size
+        for lo in range(0, n, rows_per_chunk):
+            yield _csv_rows(cols, lo, min(lo + rows_per_chunk, n))
+
+
+def _csv_text(rows) -> str:
+    import csv
+    import io
+
+    buf = io.StringIO()
+    csv.writer(buf).writerows(rows)
+    return buf.getvalue()
+
+
+def _csv_rows(cols, lo: int, hi: int) -> str:
+    return _csv_text([_csv_value(a[i]) for a in cols] for i in range(lo, hi))
 
 
 def _csv_value(v):

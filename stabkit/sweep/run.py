@@ -21,6 +21,7 @@ Before anything runs, the memory the sweep needs is estimated
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -36,7 +37,7 @@ from .result import SweepResult
 from .plan import make_groups, plan_axes
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
-__all__ = ["SweepResult", "run_sweep", "estimate_sweep_memory", "plan_chunks", "WORKER_BUDGET", "KINDS",
+__all__ = ["SweepResult", "SweepRun", "SweepBlock", "run_sweep", "iter_sweep", "estimate_sweep_memory", "plan_chunks", "WORKER_BUDGET", "KINDS",
            "flag_warnings"]
 
 #: memory one worker may use for a chunk's batched run [bytes] (sets the chunk size)
@@ -211,7 +212,7 @@ def run_chunk(setup: Any, points: Mapping[str, np.ndarray], duration: float,
 # ---------------------------------------------------------------------------
 # the engine
 # ---------------------------------------------------------------------------
-def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | Axis], *,
+def iter_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | Axis], *,
               duration: Optional[float] = None, scheduler: Optional[str] = None,
               n_workers: Optional[int] = None, chunk_size: Optional[int] = None,
               max_memory: Optional[float] = None, progress: bool = False,
@@ -293,22 +294,112 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
     points_of = _PointsOf(grid, planned, groups)
     tasks = [(blobs[gi] if scheduler is not None or local > 1 else groups[gi].setup, points_of(gi, idx))
              for gi, idx in slices]
-    cols, pred, wall, executor, used = _execute(tasks, slices, groups, points_of, duration, n, setup.name,
-                                                scheduler, local, progress, connect_timeout, worker_timeout, options)
-    for key in ("stable", "passive"):
-        if key not in cols:
-            raise SimulationError(f"scenario {setup.name!r}: measure() returned no {key!r}")
-        if f"predicted_{key}" not in pred:
-            raise SimulationError(f"scenario {setup.name!r}: predict() returned no 'predicted_{key}'")
-    points, kinds = _columns(grid.points(), cols, pred, n)
-    steps = sum(g.index.size * _n_steps(g.setup, duration) for g in groups)
-    return SweepResult(
-        scenario=setup.name, axes=grid.axis_values(), shape=grid.shape, duration=n_steps * setup.device.T,
-        n_steps=n_steps, n_points=n, points=points, columns=tuple(points), agreement=_agreement(points, kinds, n),
-        scenario_steps_per_s=float(steps / wall) if wall > 0 else math.inf, wall_time=float(wall),
-        executor=executor, n_workers=int(used), chunk_size=chunk, n_chunks=len(slices), memory_estimate=need,
-        warnings=flag_warnings(points.get("flags")),
-    )
+    plan = _Plan(tasks, slices, groups, points_of, grid, setup, duration, n_steps, chunk, need,
+                 (scheduler, local, progress, connect_timeout, worker_timeout, options))
+    return SweepRun(plan)
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepBlock:
+    """The rows of one chunk of a sweep: flat grid ``index`` and ``points`` (column -> array, result order)."""
+
+    index: np.ndarray
+    points: dict
+
+
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    tasks: list
+    slices: list
+    groups: list
+    points_of: Any
+    grid: Grid
+    setup: Any
+    duration: float
+    n_steps: int
+    chunk: int
+    need: int
+    how: tuple
+
+
+class SweepRun:
+    """A planned, checked sweep: iterate it for its rows, one :class:`SweepBlock` per chunk.
+
+    Blocks come in chunk order (grid order unless an axis is rebuilt, then
+    grouped by the rebuilt axes' values); nothing runs before the first
+    ``next``, and closing the iterator early stops the workers. After the
+    last block, :attr:`result` is the :class:`SweepResult` without rows
+    (``points`` empty; ``agreement``, ``counts`` and the throughput
+    complete), so the rows need never be held together.
+
+    Attributes
+    ----------
+    n_points : int
+    shape : tuple
+    axes : dict
+        name -> axis values.
+    result : SweepResult or None
+        Set once the iteration has finished.
+    """
+
+    def __init__(self, plan: _Plan):
+        self._plan = plan
+        self.n_points = plan.grid.n_points
+        self.shape = plan.grid.shape
+        self.axes = plan.grid.axis_values()
+        self.result: Optional[SweepResult] = None
+
+    def __iter__(self):
+        p = self._plan
+        tally = _Tally()
+        ex = _Execution(p.tasks, p.slices, p.groups, p.points_of, p.duration, self.n_points, p.setup.name)
+        for idx, out, pred in ex.run(*p.how):
+            block, kinds = _columns(p.grid.points_at(idx), out, pred, idx.size)
+            tally.add(block, kinds)
+            yield SweepBlock(idx, block)
+        steps = sum(g.index.size * _n_steps(g.setup, p.duration) for g in p.groups)
+        self.result = SweepResult(
+            scenario=p.setup.name, axes=self.axes, shape=self.shape, duration=p.n_steps * p.setup.device.T,
+            n_steps=p.n_steps, n_points=self.n_points, points={}, columns=tally.columns, agreement=tally.agreement(),
+            scenario_steps_per_s=float(steps / ex.wall) if ex.wall > 0 else math.inf, wall_time=float(ex.wall),
+            executor=ex.executor, n_workers=int(ex.used), chunk_size=p.chunk, n_chunks=len(p.slices),
+            memory_estimate=p.need, warnings=flag_warnings(tally.flags), counts=tally.counts())
+
+
+def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | Axis], **options: Any) -> SweepResult:
+    """Run the grid of a scenario and put the analytic predictions beside it.
+
+    Takes the arguments of :func:`iter_sweep` and keeps every row: the
+    result's ``points`` hold each column in grid order. For grids too large
+    to hold, iterate :func:`iter_sweep` (``stabkit sweep --csv`` does).
+
+    Parameters
+    ----------
+    spec : Spec
+        Hardware and study tables (:func:`stabkit.spec.load_spec`).
+    scenario : str or ScenarioSetup
+        Name of a scenario (the spec's ``[scenarios.NAME]`` or a registered one), or a ready setup.
+    params : sequence of str or Axis
+        ``"NAME=START:STOP:NUM"`` each; first is the slowest grid axis.
+    **options
+        The keyword arguments of :func:`iter_sweep`.
+
+    Returns
+    -------
+    SweepResult
+    """
+    run = iter_sweep(spec, scenario, params, **options)
+    cols: dict[str, np.ndarray] = {}
+    for block in run:
+        for k, v in block.points.items():
+            if k not in cols:
+                cols[k] = (np.full(run.n_points, None, dtype=object) if v.dtype == object
+                           else np.zeros(run.n_points, v.dtype))
+            cols[k][block.index] = v
+    points = {k: cols[k] for k in run.result.columns} if cols else {}
+    for v in points.values():
+        v.setflags(write=False)
+    return dataclasses.replace(run.result, points=points)
 
 
 def _prepare(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | Axis],
@@ -381,52 +472,70 @@ def _check_memory(n: int, per_member: int, chunk: int, local: int, n_axes: int, 
     return need
 
 
-def _execute(tasks, slices, groups, points_of, duration, n, name, scheduler, local, progress,
-             connect_timeout, worker_timeout, options) -> tuple:
-    """Run the chunks and, meanwhile, the predictions; (measured columns, predictions, wall time, executor, workers)."""
-    cols: dict[str, np.ndarray] = {}
-    keys: Optional[set] = None
-    method = X.start_method()  # decided before any thread of ours (a dask client's) starts
-    it, stop = None, lambda abort=False: None
-    client = bar = None
-    aborted = True  # until the last chunk is in
-    try:
-        client = X.connect(scheduler, connect_timeout) if scheduler is not None else None
-        bar = X.progress_bar(n, progress, f"sweep {name}")
-        t0 = time.perf_counter()
-        if client is not None:
-            executor = scheduler
-            used = len(client.scheduler_info().get("workers", {}))
-            it, stop = X.run_dask(run_chunk, client, tasks, duration, bar, options, worker_timeout)
-        elif local <= 1:
-            executor, used = "in-process", 1
-            it, stop = X.run_in_process(run_chunk, tasks, duration, bar, options)
-        else:
-            executor, used = "local", local
-            it, stop = X.run_local(run_chunk, tasks, duration, local, bar, method, options)
-        # the analysis runs here while the workers simulate (in-process: before the chunks)
-        pred = _predictions(groups, points_of, n)
+class _Execution:
+    """Runs the chunks and, meanwhile, the predictions; yields each chunk's (index, measured, predicted) in order.
+
+    After the iteration: ``wall`` (seconds from the first submission to the
+    last result), ``executor`` and ``used`` (workers).
+    """
+
+    def __init__(self, tasks, slices, groups, points_of, duration: float, n: int, name: str):
+        self.tasks, self.slices, self.groups, self.points_of = tasks, slices, groups, points_of
+        self.duration, self.n, self.name = duration, n, name
+        self.wall, self.executor, self.used = 0.0, "in-process", 1
+
+    def run(self, scheduler, local, progress, connect_timeout, worker_timeout, options):
+        method = X.start_method()  # decided before any thread of ours (a dask client's) starts
+        it, stop = None, lambda abort=False: None
+        client = bar = None
+        aborted = True  # until the last chunk is in
+        try:
+            client = X.connect(scheduler, connect_timeout) if scheduler is not None else None
+            bar = X.progress_bar(self.n, progress, f"sweep {self.name}")
+            t0 = time.perf_counter()
+            if client is not None:
+                self.executor = scheduler
+                self.used = len(client.scheduler_info().get("workers", {}))
+                it, stop = X.run_dask(run_chunk, client, self.tasks, self.duration, bar, options, worker_timeout)
+            elif local <= 1:
+                it, stop = X.run_in_process(run_chunk, self.tasks, self.duration, bar, options)
+            else:
+                self.executor, self.used = "local", local
+                it, stop = X.run_local(run_chunk, self.tasks, self.duration, local, bar, method, options)
+            # the analysis runs here while the workers simulate (in-process: before the chunks)
+            pred = _predictions(self.groups, self.points_of, self.n)
+            for i, out in self._in_order(it):
+                idx = self.slices[i][1]
+                yield idx, out, {k: v[idx] for k, v in pred.items()}
+            self.wall = time.perf_counter() - t0
+            aborted = False
+        finally:
+            if it is not None:
+                it.close()
+            stop(abort=aborted)
+            if bar is not None:
+                bar.close()
+            if client is not None:
+                X.close_quietly(client)
+
+    def _in_order(self, it):
+        """The chunks' results in chunk order (those that finish early wait, a few at a time), checked."""
+        early: dict[int, dict] = {}
+        keys: Optional[set] = None
+        nxt = 0
         for i, out in it:
             if keys is None:
                 keys = set(out)
+                for key in ("stable", "passive"):
+                    if key not in keys:
+                        raise SimulationError(f"scenario {self.name!r}: measure() returned no {key!r}")
             elif set(out) != keys:
-                raise SimulationError(f"scenario {name!r}: measure() returned the columns {sorted(out)} for one "
+                raise SimulationError(f"scenario {self.name!r}: measure() returned the columns {sorted(out)} for one "
                                       f"chunk and {sorted(keys)} for another")
-            index = slices[i][1]
-            for k, v in out.items():
-                if k not in cols:
-                    cols[k] = np.full(n, np.nan, dtype=v.dtype) if v.dtype.kind in "fc" else np.zeros(n, v.dtype)
-                cols[k][index] = v
-        aborted = False
-    finally:
-        if it is not None:
-            it.close()
-        stop(abort=aborted)
-        if bar is not None:
-            bar.close()
-        if client is not None:
-            X.close_quietly(client)
-    return cols, pred, time.perf_counter() - t0, executor, used
+            early[i] = out
+            while nxt in early:
+                yield nxt, early.pop(nxt)
+                nxt += 1
 
 
 def _predictions(groups, points_of, n: int) -> dict:
@@ -441,27 +550,68 @@ def _predictions(groups, points_of, n: int) -> dict:
             elif v.dtype == object and out[k].dtype != object:
                 out[k] = out[k].astype(object)
             out[k][g.index] = v
+    for key in ("stable", "passive"):
+        if f"predicted_{key}" not in out:
+            raise SimulationError(f"predict() returned no 'predicted_{key}'")
     return out
 
 
-def _agreement(points: dict, kinds: tuple, n: int) -> dict:
-    """Per kind: the fraction of the predicted points where simulation and analysis agree, and the mismatches.
+class _Tally:
+    """Agreement of simulation and analysis, counted block by block (the rows need not be kept).
 
-    A prediction column may be null (None) where no analysis applies; those
-    points are not counted (``KIND_predicted_points`` says how many were).
+    A prediction may be null (None) where no analysis applies; those points
+    are not counted (``KIND_predicted_points`` says how many were, when not all).
     """
-    agreement: dict = {}
-    for key in kinds:
-        s, p = np.asarray(points[key], bool), points[f"predicted_{key}"]
-        known = np.array([x is not None for x in p.tolist()], bool) if p.dtype == object else np.ones(n, bool)
-        pb = np.array([bool(x) if x is not None else False for x in p.tolist()], bool) if p.dtype == object else p
-        m = int(known.sum())
-        agreement[key] = float(np.mean(s[known] == pb[known])) if m else (1.0 if not n else None)
-        agreement[f"{key}_sim_only"] = int(np.sum(s & ~pb & known))
-        agreement[f"{key}_analysis_only"] = int(np.sum(~s & pb & known))
-        if m < n:
-            agreement[f"{key}_predicted_points"] = m
-    return agreement
+
+    def __init__(self):
+        self.columns: tuple = ()
+        self.kinds: tuple = ()
+        self.n = 0
+        self._c: dict[str, dict[str, int]] = {}
+        self._flags: dict[str, None] = {}
+
+    def add(self, block: dict, kinds: tuple) -> None:
+        self.columns, self.kinds = tuple(block), kinds
+        m = len(next(iter(block.values()))) if block else 0
+        self.n += m
+        for key in kinds:
+            s, p = np.asarray(block[key], bool), block[f"predicted_{key}"]
+            known = np.array([x is not None for x in p.tolist()], bool) if p.dtype == object else np.ones(m, bool)
+            pb = (np.array([bool(x) for x in p.tolist()], bool) if p.dtype == object else np.asarray(p, bool))
+            c = self._c.setdefault(key, dict.fromkeys(("known", "agree", "sim_only", "analysis_only", "measured",
+                                                        "predicted"), 0))
+            c["known"] += int(known.sum())
+            c["agree"] += int(np.sum((s == pb) & known))
+            c["sim_only"] += int(np.sum(s & ~pb & known))
+            c["analysis_only"] += int(np.sum(~s & pb & known))
+            c["measured"] += int(s.sum())
+            c["predicted"] += int(np.sum(pb & known))
+        if "flags" in block:
+            for f in np.asarray(block["flags"]).tolist():
+                for kind in str(f).split("+"):
+                    if kind:
+                        self._flags[kind] = None
+                        self._c.setdefault("flags", {}).setdefault(kind, 0)
+                        self._c["flags"][kind] += 1
+
+    @property
+    def flags(self) -> Optional[dict]:
+        return {"counts": self._c.get("flags", {}), "n": self.n} if "flags" in self.columns else None
+
+    def agreement(self) -> dict:
+        out: dict = {}
+        for key in self.kinds:
+            c = self._c[key]
+            out[key] = c["agree"] / c["known"] if c["known"] else (1.0 if not self.n else None)
+            out[f"{key}_sim_only"] = c["sim_only"]
+            out[f"{key}_analysis_only"] = c["analysis_only"]
+            if c["known"] < self.n:
+                out[f"{key}_predicted_points"] = c["known"]
+        return out
+
+    def counts(self) -> dict:
+        """kind -> (points measured so, points predicted so)."""
+        return {k: (self._c[k]["measured"], self._c[k]["predicted"]) for k in self.kinds}
 
 
 #: measured properties a scenario may report, in column order (each with its ``predicted_*``)
@@ -497,13 +647,22 @@ FLAG_ADVICE = {
 }
 
 
-def flag_warnings(flags: Optional[np.ndarray]) -> tuple:
-    """One line per kind of flag raised on any point: how many points, and what to change."""
+def flag_warnings(flags: Any) -> tuple:
+    """One line per kind of flag raised on any point: how many points, and what to change.
+
+    ``flags``: the ``flags`` column (one ``"a+b"`` string per point), or
+    ``{"counts": {kind: points}, "n": points}`` as a sweep counts them block by block.
+    """
     if flags is None:
         return ()
+    if isinstance(flags, Mapping):
+        counts, n = flags["counts"], flags["n"]
+    else:
+        listed = [str(f).split("+") for f in np.asarray(flags).tolist()]
+        counts, n = {k: sum(k in f for f in listed) for k in FLAG_ADVICE}, len(listed)
     out = []
     for kind, advice in FLAG_ADVICE.items():
-        hit = int(sum(kind in str(f).split("+") for f in np.asarray(flags).tolist()))
+        hit = int(counts.get(kind, 0))
         if hit:
-            out.append(f"{hit} of {len(flags)} points flagged {kind}: {advice}")
+            out.append(f"{hit} of {n} points flagged {kind}: {advice}")
     return tuple(out)
