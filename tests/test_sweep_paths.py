@@ -278,3 +278,19 @@ def test_streamed_csv_is_the_held_csv_and_keeps_no_rows(tmp_path):
                                                           f"{run.result.scenario_steps_per_s:.3g}").replace(
         f"{held.wall_time:.2f}", f"{run.result.wall_time:.2f}")
     assert run.result.warnings == held.warnings
+
+
+def test_displayed_stiffness_of_a_touched_wall_is_the_wall_below_saturation():
+    """displayed_K of a motor-rendered unilateral wall with a hand: the wall's K while the motor does not
+    saturate (an independent least squares on the run's own series), lower once it saturates."""
+    spec = parse_spec(AXIS)
+    res = run_sweep(spec, "touch", ["environment.K=0.5:2:3"], n_workers=1)
+    for K, Kd in zip(res.axes["environment.K"], res.points["displayed_K"]):
+        sc = parse_spec(_edit(AXIS, "environments.wall", "K", float(K))).scenarios["touch"]
+        one = run_scenario(parse_spec(_edit(AXIS, "environments.wall", "K", float(K))), sc)
+        x = one.series["theta"] - 0.1
+        c = x > 0
+        A = np.stack([x[c], one.series["omega"][c]], axis=1)
+        k_fit = np.linalg.lstsq(A, -one.series["tau_m"][c], rcond=None)[0][0]
+        assert abs(Kd - k_fit) <= 0.02 * K, (K, Kd, k_fit)  # the sweep records every 0.25 ms, the run every sample
+        assert abs(Kd - K) <= 0.1 * K  # quantization of the 4096-count encoder, one sample of delay

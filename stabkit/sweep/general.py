@@ -19,8 +19,13 @@ more energy than it put in; not judged (``passive_known`` False) for a
 member that blew up before showing it, and meaningless without an operator.
 Also ``min_operator_work`` [J], ``min_motor_energy`` [J], ``min_observer``
 [J] (energy-bounding controllers: the observer's lowest value, eq. 11),
-``max_penetration`` [rad] (environments with a surface) and ``tail_ptp``
-[rad].
+``max_penetration`` [rad] (environments with a surface), ``tail_ptp``
+[rad] and, for a spring-damper or unilateral wall rendered by the motor
+alone, ``displayed_K``: the least-squares stiffness of the motor's torque
+on the penetration and velocity over the samples in contact (what the hand
+felt; nan if it never touched). With a brake in the loop the torque against
+position is a hysteresis loop (the brake holds on unloading, paper Fig. 9),
+which one stiffness does not describe: no ``displayed_K`` there.
 
 Predicted, where an analysis applies (else null, and no agreement)
 -------------------------------------------------------------------
@@ -96,7 +101,31 @@ def measure_scenario(result: Any, points: Mapping[str, np.ndarray], setup: Any) 
         out["min_observer"] = flat["min_observer"]
     if hasattr(setup.environment, "theta_w") and not isinstance(setup.environment, SpringDamperWall):
         out["max_penetration"] = flat["max_penetration"]
+    if isinstance(setup.environment, (SpringDamperWall, UnilateralWall)) and isinstance(setup.controller, MotorOnly):
+        out["displayed_K"] = _displayed_K(result, setup, n, flat["stable"].astype(bool))
     return out
+
+
+def _displayed_K(result: Any, setup: Any, n: int, alive: np.ndarray) -> np.ndarray:
+    """The stiffness the hand felt: least squares of the actuators' torque on the penetration and velocity.
+
+    ``-(tau_m + tau_b) = K_d x + B_d omega`` over the recorded samples in
+    contact (``x = side (theta - theta_w) > 0``; every sample for a
+    bilateral spring-damper wall); nan for a point that never touched or
+    blew up.
+    """
+    from .scenario import fit_stiffness, fit_sums
+
+    env = setup.environment
+    side = float(getattr(env, "side", 1))
+    th = np.asarray(result.series["theta"]).reshape(n, -1)
+    om = np.asarray(result.series["omega"]).reshape(n, -1) * side
+    tau = (np.asarray(result.series["tau_m"]) + np.asarray(result.series["tau_b"])).reshape(n, -1) * side
+    theta_w = np.broadcast_to(np.asarray(result.params.get("theta_w", env.theta_w), float), result.batch_shape)
+    x = side * (th - theta_w.reshape(n)[:, None])
+    if isinstance(env, UnilateralWall):
+        x = np.where(x > 0, x, np.nan)
+    return np.where(alive, fit_stiffness(*fit_sums(x, om, tau)), np.nan)
 
 
 def _point(points: Mapping[str, np.ndarray], name: str, default: float, i: int) -> float:

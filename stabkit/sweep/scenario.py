@@ -96,7 +96,7 @@ from .probe import probe_wall_work
 from .rest import chatter_threshold, predict_rest
 
 __all__ = ["ScenarioSetup", "ScenarioBuilder", "SCENARIOS", "get_scenario", "virtual_wall_scenario",
-           "measure_released", "is_released_wall"]
+           "measure_released", "is_released_wall", "fit_sums", "fit_stiffness"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,6 +167,35 @@ def _spring_potential(x: np.ndarray, K: np.ndarray, tau_max: np.ndarray) -> np.n
     return np.where(ax <= xs, 0.5 * K * x * x, lin)
 
 
+def fit_sums(x: np.ndarray, om: np.ndarray, tau: np.ndarray) -> tuple:
+    """Sums of the 2x2 normal equations of the least squares ``tau = -K_d x - B_d omega`` (rows: points).
+
+    Non-finite samples (and samples set to nan to leave them out) do not count.
+
+    Returns
+    -------
+    tuple
+        ``(sum x^2, sum x omega, sum omega^2, sum -x tau, sum -omega tau)``, one per row.
+    """
+    ok = np.isfinite(x) & np.isfinite(om) & np.isfinite(tau)
+    xx = np.where(ok, x, 0.0)
+    ww = np.where(ok, om, 0.0)
+    tt = np.where(ok, -tau, 0.0)
+    return (np.sum(xx * xx, axis=1), np.sum(xx * ww, axis=1), np.sum(ww * ww, axis=1), np.sum(xx * tt, axis=1),
+            np.sum(ww * tt, axis=1))
+
+
+def fit_stiffness(a11: np.ndarray, a12: np.ndarray, a22: np.ndarray, r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """The displayed stiffness K_d from the normal equations' sums (:func:`fit_sums`); nan without a motion.
+
+    A motion with no independent velocity (det ~ 0) is fit by stiffness alone.
+    """
+    det = a11 * a22 - a12 * a12
+    good = det > 1e-12 * np.maximum(a11 * a22, 1e-300)
+    return np.where(good, (r1 * a22 - r2 * a12) / np.where(good, det, 1.0),
+                    np.where(a11 > 0, r1 / np.where(a11 > 0, a11, 1.0), np.nan))
+
+
 def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSetup) -> dict:
     """Stable / passive / displayed stiffness of released-device runs (module docstring).
 
@@ -231,16 +260,7 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
         rise = np.where(finite, rise, np.inf)
         H0 = H[:, 0]
 
-        # least squares tau_m = -Kd x - Bd omega: sums of the 2x2 normal equations
-        ok = np.isfinite(x) & np.isfinite(om) & np.isfinite(tm)
-        xx = np.where(ok, x, 0.0)
-        ww = np.where(ok, om, 0.0)
-        tt = np.where(ok, -tm, 0.0)
-        a11 = np.sum(xx * xx, axis=1)
-        a12 = np.sum(xx * ww, axis=1)
-        a22 = np.sum(ww * ww, axis=1)
-        r1 = np.sum(xx * tt, axis=1)
-        r2 = np.sum(ww * tt, axis=1)
+        a11, a12, a22, r1, r2 = fit_sums(x, om, tm)
     Uq = _spring_potential(np.full(n, q), flat["K"], tmax[:, 0])
     tol = Uq + 1e-9 * np.abs(H0) + 1e-15
     passive_free = settled & (rise <= tol)
@@ -255,12 +275,7 @@ def measure_released(result, points: Mapping[str, np.ndarray], setup: ScenarioSe
                          amplitude_ref=x0)
     passive = passive_free & pr["probe_passive"]
 
-    # displayed stiffness: solve the normal equations
-    det = a11 * a22 - a12 * a12
-    good = det > 1e-12 * np.maximum(a11 * a22, 1e-300)
-    Kd = np.where(good, (r1 * a22 - r2 * a12) / np.where(good, det, 1.0),
-                  np.where(a11 > 0, r1 / np.where(a11 > 0, a11, 1.0), np.nan))
-    Kd = np.where(alive, Kd, np.nan)
+    Kd = np.where(alive, fit_stiffness(a11, a12, a22, r1, r2), np.nan)
     return {"bounded": alive, "at_rest": settled, "stable": settled, "passive": passive, "displayed_K": Kd, "tail_ptp": tail,
             "energy_rise": rise, "passive_free": passive_free, "probe_margin": pr["probe_margin"],
             "probe_period": pr["probe_period"], "probe_amplitude": pr["probe_amplitude"], "diverged": ~alive}
