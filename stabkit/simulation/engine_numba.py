@@ -23,12 +23,22 @@ from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator
 from . import kernel_numba as KN
 from . import kernel_wall as KW
 from . import linear as L
+from ._jit import parallel
 from .result import LEDGER, SERIES, make_result
 from .setup import _OP_ROWS
 
 __all__ = ["run"]
 
 f64 = np.float64
+
+#: runs of at least this many member-sub-steps (members x samples x sub-steps) use the kernels' parallel form;
+#: smaller ones the serial form, whose compilation costs about half (stabkit.simulation._jit); 0: always parallel
+_PARALLEL_WORK = 20_000_000
+
+
+def _use_threads(s):
+    """Whether the run ``s`` is large enough for the parallel kernels (and numba has threads)."""
+    return KN.numba.config.NUMBA_NUM_THREADS > 1 and s.nb * s.n_steps * s.substeps >= _PARALLEL_WORK
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,9 +220,10 @@ def run(s):
     runner = (_wall_runner(s, wallC, MC, s.max_events if events_on else 0) if wallC is not None
               else _general_runner(s, red))
     outs = []
-    for s0 in range(0, s.nb, chunk):
-        sl = slice(s0, min(s.nb, s0 + chunk))
-        outs.append(runner(sl, sl.start == 0 and sl.stop == s.nb))
+    with parallel(_use_threads(s)):
+        for s0 in range(0, s.nb, chunk):
+            sl = slice(s0, min(s.nb, s0 + chunk))
+            outs.append(runner(sl, sl.start == 0 and sl.stop == s.nb))
     return _unpack(s, outs, events_on, MC is not None)
 
 
