@@ -1,21 +1,59 @@
 """The report's formulas as sympy expressions (rendered to MathML).
 
 Closed forms come from the analysis modules' own sympy derivations; the
-relations around them are written with the same symbols.
+relations around them are written with the same symbols. The MathML is kept
+in the user's cache (:mod:`stabkit.report.disk_cache`, keyed by the versions
+and by the sources of the derivation), so that only the first report of a
+device shape imports sympy for it.
 """
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
 
-import sympy as sp
-
-from ..analysis.passivity import wall_passivity_expression
-from ..analysis.zoh import derive_zoh
+from .disk_cache import cached_json
 from .document import Formula
-from .mathml import to_mathml
+
+# the files whose code decides the formulas' text (part of the cache key)
+_HERE = Path(__file__).resolve().parent
+_SOURCES = (_HERE / "formulas.py", _HERE / "mathml.py", _HERE.parent / "analysis" / "passivity.py",
+            _HERE.parent / "analysis" / "zoh.py")
 
 
 def formulas(delay: int, has_brake: bool, has_encoder: bool) -> list[Formula]:
-    """Formulas of the bounds section for a device with ``delay`` samples of delay."""
+    """Formulas of the bounds section for a device with ``delay`` samples of delay.
+
+    Parameters
+    ----------
+    delay : int
+        Samples of delay of the device.
+    has_brake, has_encoder : bool
+        Whether the device has a brake and an encoder (each adds a formula).
+
+    Returns
+    -------
+    list of Formula
+    """
+    params = [int(delay), bool(has_brake), bool(has_encoder)]
+    rows = cached_json("formulas", params, _SOURCES,
+                       lambda: [[f.name, f.mathml, f.source] for f in _derive(*params)], validate=_is_rows)
+    return [Formula(*r) for r in rows]
+
+
+def _is_rows(value: Any) -> bool:
+    """Whether a cached value is a list of [name, mathml, source] strings."""
+    return isinstance(value, list) and all(
+        isinstance(r, list) and len(r) == 3 and all(isinstance(x, str) for x in r) for r in value)
+
+
+def _derive(delay: int, has_brake: bool, has_encoder: bool) -> list[Formula]:
+    """The formulas, derived and printed with sympy (what :func:`formulas` caches)."""
+    import sympy as sp
+
+    from ..analysis.passivity import wall_passivity_expression
+    from ..analysis.zoh import derive_zoh
+    from .mathml import to_mathml
+
     K, B, T, b, w, c, z, J, delta = sp.symbols("K B T b omega c z J delta", real=True)
     Bb, fc, Delta, d = sp.symbols("B_brake f_c Delta d", real=True)
     H, Re, maxc = sp.Function("H"), sp.Function("Re"), sp.Function("maxc")

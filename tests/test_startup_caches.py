@@ -1,0 +1,151 @@
+"""Start-up caches: the shipped describing-function closed forms and the report's formula cache.
+
+The closed forms of :mod:`stabkit.analysis.describing` are printed once from
+their sympy derivation into ``stabkit/analysis/_describing_forms.py``; here
+they are re-derived and compared with the shipped text, and checked against
+the defining first-harmonic integrals computed by quadrature. The report's
+formulas go through :mod:`stabkit.report.disk_cache`: a corrupt, foreign or
+unwritable cache must give the same formulas as a fresh derivation.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from stabkit.analysis import describing as D
+from stabkit.report import disk_cache, formulas as FM
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_shipped_closed_forms_are_the_sympy_derivation():
+    shipped = (ROOT / "stabkit" / "analysis" / "_describing_forms.py").read_text()
+    assert shipped == D.closed_forms_module_text(), "regenerate with python -m stabkit.analysis.describing"
+
+
+def _b1(y, kinks=()):
+    """(1/pi) int_0^2pi y(t) sin t dt, by quadrature (the definition, not the closed form)."""
+    return quad(lambda t: y(t) * math.sin(t), 0.0, 2 * math.pi, limit=200, points=kinks or None)[0] / math.pi
+
+
+@pytest.mark.parametrize("u", [-0.9, -0.3, 0.0, 0.4, 0.95])
+def test_step_forms_against_quadrature(u):
+    cf = D._closed_forms()
+    h = 0.7
+    step = lambda t: h if math.sin(t) > u else 0.0  # noqa: E731
+    assert cf["step_b1"](u, h) == pytest.approx(_b1(step), abs=1e-7)
+    mean = quad(step, 0, 2 * math.pi, points=[math.asin(u) % (2 * math.pi), math.pi - math.asin(u)], limit=200)[0]
+    assert cf["step_mean"](u, h) == pytest.approx(mean / (2 * math.pi), abs=1e-7)
+
+
+@pytest.mark.parametrize("x", [0.1, 0.5, 0.99])
+def test_saturation_and_hysteresis_forms_against_quadrature(x):
+    cf = D._closed_forms()
+    sat = lambda t: max(-x, min(x, math.sin(t)))  # noqa: E731 (A = 1, breakpoint x)
+    a = math.asin(x)
+    assert cf["sat"](x) == pytest.approx(_b1(sat, (a, math.pi - a, math.pi + a, 2 * math.pi - a)), abs=1e-7)
+    M, t1 = 1.3, math.asin(x)
+    relay = lambda t: M if t1 <= t % (2 * math.pi) < math.pi + t1 else -M  # noqa: E731
+    a1 = quad(lambda t: relay(t) * math.cos(t), t1, t1 + 2 * math.pi, points=[math.pi + t1], limit=200)[0] / math.pi
+    assert cf["hyst_a1"](M, x) == pytest.approx(a1, abs=1e-7)
+    assert cf["hyst_b1"](M, x) == pytest.approx(
+        quad(lambda t: relay(t) * math.sin(t), t1, t1 + 2 * math.pi, points=[math.pi + t1], limit=200)[0] / math.pi,
+        abs=1e-7)
+
+
+def test_describing_functions_do_not_import_sympy():
+    code = ("import sys; import stabkit.analysis.describing as d; d.saturation_df(2.0, 1.0); "
+            "d.brake_rendering_gain(1 + 1j); d.quantizer_df(3.0, 1.0); d.relay_df(2.0, 1.0, hysteresis=0.5); "
+            "print('sympy' in sys.modules)")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.strip() == "False"
+
+
+@pytest.fixture
+def fresh():
+    """The formulas derived without any cache (the reference)."""
+    return [(f.name, f.mathml, f.source) for f in FM._derive(1, True, True)]
+
+
+def _rows(fs):
+    return [(f.name, f.mathml, f.source) for f in fs]
+
+
+def test_cache_hit_serves_the_derivation_without_deriving(tmp_path, monkeypatch, fresh):
+    monkeypatch.setenv("STABKIT_CACHE_DIR", str(tmp_path))
+    assert _rows(FM.formulas(1, True, True)) == fresh
+    files = list(tmp_path.glob("formulas-*.json"))
+    assert len(files) == 1 and not list(tmp_path.glob("*.tmp"))
+    monkeypatch.setattr(FM, "_derive", lambda *a: pytest.fail("derived again despite a valid cache entry"))
+    assert _rows(FM.formulas(1, True, True)) == fresh
+
+
+@pytest.mark.parametrize("content", ["", "{not json", json.dumps({"key": "other", "value": []}),
+                                     json.dumps({"key": None}), json.dumps([1, 2]), "\udcff"])
+def test_corrupt_cache_file_falls_back_and_is_repaired(tmp_path, monkeypatch, fresh, content):
+    monkeypatch.setenv("STABKIT_CACHE_DIR", str(tmp_path))
+    FM.formulas(1, True, True)
+    (path,) = tmp_path.glob("formulas-*.json")
+    path.write_bytes(content.encode("utf-8", "surrogateescape"))
+    assert _rows(FM.formulas(1, True, True)) == fresh
+    assert json.loads(path.read_text())["value"] == [list(r) for r in fresh]  # rewritten
+
+
+def test_wrong_shape_in_a_matching_entry_is_recomputed(tmp_path, monkeypatch, fresh):
+    monkeypatch.setenv("STABKIT_CACHE_DIR", str(tmp_path))
+    FM.formulas(1, True, True)
+    (path,) = tmp_path.glob("formulas-*.json")
+    doc = json.loads(path.read_text())
+    path.write_text(json.dumps({"key": doc["key"], "value": [["only", "two"]]}))
+    assert _rows(FM.formulas(1, True, True)) == fresh
+
+
+def test_unwritable_cache_dir_still_gives_the_formulas(tmp_path, monkeypatch, fresh):
+    monkeypatch.setenv("STABKIT_CACHE_DIR", str(tmp_path / "stabkit"))
+
+    def denied(*a, **k):  # what a read-only directory gives (chmod does not stop root, who runs CI here)
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(disk_cache.tempfile, "mkstemp", denied)
+    assert _rows(FM.formulas(1, True, True)) == fresh
+    assert list((tmp_path / "stabkit").iterdir()) == []
+
+
+def test_cache_dir_that_is_a_file_still_gives_the_formulas(tmp_path, monkeypatch, fresh):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("STABKIT_CACHE_DIR", str(blocker))  # mkdir and writes fail, as on a read-only disk
+    assert _rows(FM.formulas(1, True, True)) == fresh
+    assert blocker.read_text() == "not a directory"
+
+
+def test_failed_write_leaves_no_temporary_file(tmp_path, monkeypatch, fresh):
+    monkeypatch.setenv("STABKIT_CACHE_DIR", str(tmp_path))
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(disk_cache.os, "replace", boom)
+    assert _rows(FM.formulas(1, True, True)) == fresh
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cache_off_and_key_follows_sources(tmp_path, monkeypatch, fresh):
+    monkeypatch.setenv("STABKIT_CACHE_DIR", "")
+    assert disk_cache.cache_dir() is None
+    assert _rows(FM.formulas(1, True, True)) == fresh
+    a = tmp_path / "a.py"
+    a.write_text("x = 1")
+    k1 = disk_cache.cache_key("f", [1], [a])
+    a.write_text("x = 2")
+    assert disk_cache.cache_key("f", [1], [a]) != k1
+    assert disk_cache.cache_key("f", [2], [a]) != disk_cache.cache_key("f", [1], [a])
