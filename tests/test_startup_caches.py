@@ -149,3 +149,35 @@ def test_cache_off_and_key_follows_sources(tmp_path, monkeypatch, fresh):
     a.write_text("x = 2")
     assert disk_cache.cache_key("f", [1], [a]) != k1
     assert disk_cache.cache_key("f", [2], [a]) != disk_cache.cache_key("f", [1], [a])
+
+
+# --------------------------------------------------------------------------- the kernel warm-up child
+def test_warmup_sees_an_empty_numba_cache_and_can_be_turned_off(tmp_path):
+    code = ("import os; from stabkit.validation import warmup; print(warmup._general_cached()); "
+            "os.environ['STABKIT_NO_WARMUP'] = '1'; print(warmup.start())")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(tmp_path))
+    env.pop("STABKIT_NO_WARMUP", None)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.split() == ["False", "None"]
+    assert list(tmp_path.rglob("*.nb[ic]")) == []  # looking did not compile anything
+
+
+def test_warmup_finish_stops_a_child_that_takes_too_long(monkeypatch):
+    from stabkit.validation import warmup
+
+    warmup.finish(None)
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    monkeypatch.setattr(warmup, "WAIT", 0.2)
+    warmup.finish(child)
+    assert child.returncode is not None and child.returncode != 0
+
+
+def test_warmup_child_failing_leaves_the_report_to_compile(monkeypatch):
+    from stabkit.validation import warmup
+
+    monkeypatch.setattr(warmup, "_general_cached", lambda: False)
+    monkeypatch.setattr(warmup, "_CHILD", "raise SystemExit(3)")
+    child = warmup.start()
+    assert child is not None
+    warmup.finish(child)
+    assert child.returncode == 3  # finish returned; the validation then compiles in this process

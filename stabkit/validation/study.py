@@ -116,7 +116,20 @@ def damped_device(spec: Spec) -> Any:
 
 def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validation_progress: bool = False) -> Study:
     """Compute every analysis, simulation and verdict of the report for ``spec``."""
+    from . import warmup
+
     say = progress or (lambda _msg: None)
+    child = warmup.start()  # the general kernel compiles beside the analyses on a fresh install
+    try:
+        return _study(spec, say, validation_progress, child)
+    finally:
+        warmup.finish(child)
+
+
+def _study(spec: Spec, say: Callable[[str], None], validation_progress: bool, child: Any) -> Study:
+    """:func:`run_study`'s computation; ``child`` is :func:`warmup.start`'s (awaited before the validation)."""
+    from . import warmup
+
     dev = damped_device(spec)
     K_wall = _wall_stiffness(spec)
     say("analytic bounds")
@@ -152,6 +165,7 @@ def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validat
         rs = spec.report_sweep
         named = _sweep(spec, rs.scenario, rs.params, rs.duration)
     say("validation")
+    warmup.finish(child)
     val = validate(spec, progress=validation_progress)
     head = headline(spec, bounds.quantization_K_max, brake_B, K_wall, zw, val.verdicts)
     return Study(spec, K_wall, bounds, tuple(rows), brake_B, regions_active, regions_passive, lc, zw, kb, val,

@@ -1,0 +1,82 @@
+"""Compile the general simulation kernel in a second process while the report computes its analyses.
+
+On a fresh install numba compiles two kernels before the first report: the
+linear-wall kernel (for the (K, B) map) and the general one (for the
+validation), most of the cold report's time and all in one thread. When the
+general kernel is not in numba's cache yet, :func:`start` launches a child
+``python`` that compiles it (one tiny run) into the same cache; the report goes
+on with the analyses and the wall kernel, and :func:`finish` waits for the
+child just before the validation, whose first run then loads the kernel from
+the cache. Anything unusual (numba missing, the cache already warm, the child
+failing or too slow) just leaves the compilation to this process, as before.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["start", "finish"]
+
+#: seconds the report waits for the child before it compiles the kernel itself
+WAIT = 600.0
+
+_CHILD = "from stabkit.validation.warmup import _compile_general; _compile_general()"
+
+
+def _general_cached() -> bool:
+    """Whether numba's cache holds the general kernel's serial form (True when that cannot be told)."""
+    try:
+        from ..simulation import kernel_numba as KN
+
+        if not KN.HAVE_NUMBA or KN.numba.config.DISABLE_JIT:
+            return True
+        return bool(KN._kernel.dispatcher(False)._cache._cache_file._load_index())
+    except Exception:  # noqa: BLE001 - numba internals moved: no child, compile here as before
+        return True
+
+
+def start() -> Any:
+    """Launch the child compiling the general kernel if it is not cached yet.
+
+    Returns
+    -------
+    subprocess.Popen or None
+        The child, to pass to :func:`finish`; None when there is nothing to do.
+    """
+    if os.environ.get("STABKIT_NO_WARMUP") or _general_cached():
+        return None
+    root = str(Path(__file__).resolve().parents[2])  # the directory holding this stabkit package
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    try:
+        return subprocess.Popen([sys.executable, "-c", _CHILD], env=env, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
+
+
+def finish(child: Any) -> None:
+    """Wait (at most :data:`WAIT` s) for the child of :func:`start`, or stop it.
+
+    Parameters
+    ----------
+    child : subprocess.Popen or None
+    """
+    if child is None:
+        return
+    try:
+        child.wait(timeout=WAIT)
+    except subprocess.TimeoutExpired:
+        child.kill()  # numba writes its cache files by rename: a killed child leaves none half-written
+        child.wait()
+
+
+def _compile_general() -> None:
+    """One tiny run on the general kernel (a brake makes it so), compiling it into numba's cache."""
+    from ..models.actuators import Brake, Device, Motor
+    from ..simulation import simulate
+
+    simulate(Device(J=1e-4, b=1e-3, T=1e-3), Motor(tau_max=1.0), Brake(tau_max=1.0), duration=0.005,
+             engine="numba")
