@@ -11,9 +11,11 @@ first on ``PYTHONPATH``):
   ``STABKIT_CACHE_DIR`` pointing to new empty directories (numba compiles
   every kernel the report runs, the formulas are derived with sympy);
 * warm report: the same command again, caches filled (the median of ``--repeat``);
+* a cold report without the warm-up child (``STABKIT_NO_WARMUP=1``: the
+  general kernel compiles in the report's own process, after the wall kernel);
 * the pre-change path, in the same run (unless ``--no-old``): the kernels'
-  parallel form for every run (``engine_numba._PARALLEL_WORK = 0``) and no
-  formula cache (``STABKIT_CACHE_DIR=""``), cold and warm.
+  parallel form for every run (``engine_numba._PARALLEL_WORK = 0``), no
+  warm-up child and no formula cache (``STABKIT_CACHE_DIR=""``), cold and warm.
 
 Each line prints the seconds and the ratio to the baseline; the old path's
 lines also the ratio new / old. The machine is shared: run it when it is idle
@@ -45,22 +47,26 @@ def _timed(code: str, env: dict) -> float:
     return time.perf_counter() - t0
 
 
-def _env(numba_dir: str, cache_dir: str) -> dict:
+def _env(numba_dir: str, cache_dir: str, warmup: bool = True) -> dict:
     env = dict(os.environ, NUMBA_CACHE_DIR=numba_dir, STABKIT_CACHE_DIR=cache_dir)
+    env.pop("STABKIT_NO_WARMUP", None)
+    if not warmup:
+        env["STABKIT_NO_WARMUP"] = "1"
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p])
     return env
 
 
-def _report_times(tmp: Path, tag: str, spec: str | None, repeat: int, old: bool) -> tuple[float, float]:
+def _report_times(tmp: Path, tag: str, spec: str | None, repeat: int, old: bool,
+                  warmup: bool = True) -> tuple[float, float]:
     """(cold, warm median) seconds of ``stabkit report`` with caches in new directories under ``tmp``."""
     nb = tmp / f"numba-{tag}"
     sc = tmp / f"cache-{tag}"
     nb.mkdir()
     sc.mkdir()
-    env = _env(str(nb), "" if old else str(sc))
+    env = _env(str(nb), "" if old else str(sc), warmup=warmup and not old)
     code = _REPORT.format(pre=_OLD if old else "", spec=f", {spec!r}" if spec else "", out=str(tmp / f"{tag}.html"))
     cold = _timed(code, env)
-    warm = statistics.median(_timed(code, env) for _ in range(repeat))
+    warm = statistics.median(_timed(code, env) for _ in range(repeat)) if repeat else float("nan")
     return cold, warm
 
 
@@ -82,6 +88,8 @@ def main() -> None:
             _timed("import stabkit.cli.main, stabkit.validation.study, stabkit.report", env) for _ in range(3))
         rows["stabkit report, cold (empty numba and stabkit caches)"], rows["stabkit report, warm"] = \
             _report_times(tmp, "new", spec, args.repeat, old=False)
+        rows["stabkit report, cold, no warm-up child"] = _report_times(tmp, "nochild", spec, 0, old=False,
+                                                                        warmup=False)[0]
         if not args.no_old:
             rows["pre-change path, cold"], rows["pre-change path, warm"] = \
                 _report_times(tmp, "old", spec, args.repeat, old=True)
