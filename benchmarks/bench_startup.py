@@ -10,7 +10,8 @@ first on ``PYTHONPATH``):
 * cold report: ``stabkit report`` with ``NUMBA_CACHE_DIR`` and
   ``STABKIT_CACHE_DIR`` pointing to new empty directories (numba compiles
   every kernel the report runs, the formulas are derived with sympy);
-* warm report: the same command again, caches filled (the median of ``--repeat``);
+* warm report: the same command again, caches filled (the median of ``--repeat``,
+  alternated with the pre-change path's warm runs);
 * a cold report without the warm-up child (``STABKIT_NO_WARMUP=1``: the
   general kernel compiles in the report's own process, after the wall kernel);
 * the pre-change path, in the same run (unless ``--no-old``): the kernels'
@@ -56,18 +57,19 @@ def _env(numba_dir: str, cache_dir: str, warmup: bool = True) -> dict:
     return env
 
 
-def _report_times(tmp: Path, tag: str, spec: str | None, repeat: int, old: bool,
-                  warmup: bool = True) -> tuple[float, float]:
-    """(cold, warm median) seconds of ``stabkit report`` with caches in new directories under ``tmp``."""
-    nb = tmp / f"numba-{tag}"
-    sc = tmp / f"cache-{tag}"
-    nb.mkdir()
-    sc.mkdir()
-    env = _env(str(nb), "" if old else str(sc), warmup=warmup and not old)
-    code = _REPORT.format(pre=_OLD if old else "", spec=f", {spec!r}" if spec else "", out=str(tmp / f"{tag}.html"))
-    cold = _timed(code, env)
-    warm = statistics.median(_timed(code, env) for _ in range(repeat)) if repeat else float("nan")
-    return cold, warm
+class _Path:
+    """One way of running ``stabkit report``, with its own new, empty caches under ``tmp``."""
+
+    def __init__(self, tmp: Path, tag: str, spec: str | None, old: bool = False, warmup: bool = True) -> None:
+        nb, sc = tmp / f"numba-{tag}", tmp / f"cache-{tag}"
+        nb.mkdir()
+        sc.mkdir()
+        self.env = _env(str(nb), "" if old else str(sc), warmup=warmup and not old)
+        self.code = _REPORT.format(pre=_OLD if old else "", spec=f", {spec!r}" if spec else "",
+                                   out=str(tmp / f"{tag}.html"))
+
+    def run(self) -> float:
+        return _timed(self.code, self.env)
 
 
 def main() -> None:
@@ -77,6 +79,7 @@ def main() -> None:
     ap.add_argument("--no-old", action="store_true", help="skip the pre-change path")
     ap.add_argument("--json", action="store_true", help="also print the figures as one JSON object")
     args = ap.parse_args()
+    args.repeat = max(1, args.repeat)
     spec = str(Path(args.spec).resolve()) if args.spec else None
     rows: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix="stabkit-bench-startup-") as d:
@@ -86,22 +89,29 @@ def main() -> None:
             _timed("import numpy, scipy", env) for _ in range(3))
         rows["import stabkit (cli, validation.study, report)"] = statistics.median(
             _timed("import stabkit.cli.main, stabkit.validation.study, stabkit.report", env) for _ in range(3))
-        rows["stabkit report, cold (empty numba and stabkit caches)"], rows["stabkit report, warm"] = \
-            _report_times(tmp, "new", spec, args.repeat, old=False)
-        rows["stabkit report, cold, no warm-up child"] = _report_times(tmp, "nochild", spec, 0, old=False,
-                                                                        warmup=False)[0]
-        if not args.no_old:
-            rows["pre-change path, cold"], rows["pre-change path, warm"] = \
-                _report_times(tmp, "old", spec, args.repeat, old=True)
+        new = _Path(tmp, "new", spec)
+        rows["stabkit report, cold (empty numba and stabkit caches)"] = new.run()
+        rows["stabkit report, cold, no warm-up child"] = _Path(tmp, "nochild", spec, warmup=False).run()
+        old = None if args.no_old else _Path(tmp, "old", spec, old=True)
+        if old is not None:
+            rows["pre-change path, cold"] = old.run()
+        warm: dict[str, list[float]] = {"new": [], "old": []}
+        for _ in range(args.repeat):  # alternated, so that a change of the machine's load hits both
+            warm["new"].append(new.run())
+            if old is not None:
+                warm["old"].append(old.run())
+        rows["stabkit report, warm"] = statistics.median(warm["new"])
+        if old is not None:
+            rows["pre-change path, warm"] = statistics.median(warm["old"])
     base = rows["baseline: python -c 'import numpy, scipy'"]
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"{'figure':58s} {'seconds':>8s} {'x baseline':>10s}")
     for name, t in rows.items():
         extra = ""
         if name.startswith("pre-change"):
-            new = rows["stabkit report, cold (empty numba and stabkit caches)" if "cold" in name
+            ref = rows["stabkit report, cold (empty numba and stabkit caches)" if "cold" in name
                        else "stabkit report, warm"]
-            extra = f"   new / old = {new / t:.2f}"
+            extra = f"   new / old = {ref / t:.2f}"
         print(f"{name:58s} {t:8.2f} {t / base:10.1f}{extra}")
     if args.json:
         print(json.dumps(rows))
