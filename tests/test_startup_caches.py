@@ -162,6 +162,21 @@ def test_warmup_sees_an_empty_numba_cache_and_can_be_turned_off(tmp_path):
     assert list(tmp_path.rglob("*.nb[ic]")) == []  # looking did not compile anything
 
 
+def test_warmup_waits_for_an_idle_cpu(monkeypatch):
+    from stabkit.validation import warmup
+
+    monkeypatch.setattr(warmup, "_general_cached", lambda: False)
+    monkeypatch.setattr(warmup.os, "getloadavg", lambda: (64.0, 64.0, 64.0))
+    assert warmup.start() is None
+    monkeypatch.setattr(warmup.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(warmup.os, "cpu_count", lambda: 4)
+    monkeypatch.setattr(warmup, "_CHILD", "pass")
+    child = warmup.start()
+    assert child is not None
+    warmup.finish(child)
+    assert child.returncode == 0
+
+
 def test_warmup_finish_stops_a_child_that_takes_too_long(monkeypatch):
     from stabkit.validation import warmup
 
@@ -176,6 +191,7 @@ def test_warmup_child_failing_leaves_the_report_to_compile(monkeypatch):
     from stabkit.validation import warmup
 
     monkeypatch.setattr(warmup, "_general_cached", lambda: False)
+    monkeypatch.setattr(warmup, "_spare_cpu", lambda: True)
     monkeypatch.setattr(warmup, "_CHILD", "raise SystemExit(3)")
     child = warmup.start()
     assert child is not None

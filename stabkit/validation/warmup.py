@@ -7,8 +7,9 @@ general kernel is not in numba's cache yet, :func:`start` launches a child
 ``python`` that compiles it (one tiny run) into the same cache; the report goes
 on with the analyses and the wall kernel, and :func:`finish` waits for the
 child just before the validation, whose first run then loads the kernel from
-the cache. Anything unusual (numba missing, the cache already warm, the child
-failing or too slow) just leaves the compilation to this process, as before.
+the cache. Anything unusual (numba missing, the cache already warm, no idle
+CPU, the child failing or too slow) just leaves the compilation to this
+process, as before.
 """
 from __future__ import annotations
 
@@ -38,6 +39,15 @@ def _general_cached() -> bool:
         return True
 
 
+def _spare_cpu() -> bool:
+    """Whether a CPU is free for the child: load average below the CPUs minus one (measured: on a
+    2-core machine at load 7 the child made the cold report 17 % slower, competing with this process)."""
+    try:
+        return os.getloadavg()[0] < (os.cpu_count() or 1) - 1
+    except OSError:  # no load average on this platform
+        return (os.cpu_count() or 1) > 1
+
+
 def start() -> Any:
     """Launch the child compiling the general kernel if it is not cached yet.
 
@@ -46,7 +56,7 @@ def start() -> Any:
     subprocess.Popen or None
         The child, to pass to :func:`finish`; None when there is nothing to do.
     """
-    if os.environ.get("STABKIT_NO_WARMUP") or _general_cached():
+    if os.environ.get("STABKIT_NO_WARMUP") or not _spare_cpu() or _general_cached():
         return None
     root = str(Path(__file__).resolve().parents[2])  # the directory holding this stabkit package
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
