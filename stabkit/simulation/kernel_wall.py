@@ -392,6 +392,15 @@ def _kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
         _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm)
 
 
+@njit(parallel=True, **_JIT)
+def _kernel_summaries(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
+    """:func:`_kernel` without series and events (a sweep's run): the flags are constants here, so the
+    compiler drops the recording and the event calls from the sample loop."""
+    nb = C.shape[0]
+    for i in prange(nb):
+        _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, False, False, MC, wm)
+
+
 def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_limit, omega_limit, m, n_rec,
              unilateral=False, side=1, MC=None, fractional=0.0):
     """Allocate the outputs (the general kernel's layout) and run the wall kernel.
@@ -434,5 +443,6 @@ def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_l
     C = np.ascontiguousarray(C, dtype=np.float64)
     MCa = np.ascontiguousarray(MC, dtype=np.float64) if meas else np.zeros((0, N_MC))
     wm = np.empty((N_M, nb)) if meas else np.empty((N_M, 0))
-    _kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MCa, wm)
+    kernel = _kernel if (keep or maxev > 0) else _kernel_summaries
+    kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MCa, wm)
     return summ, fled, rec, ev_t, ev_c, ev_n, (wm if meas else None)
