@@ -32,7 +32,11 @@ Product path: ``stabkit sweep --scenario virtual-wall --param K=0:100:100
 (a fresh process: interpreter start, imports, spec, worker pool, numba cache
 load in each worker, the in-kernel measurements, the analytic predictions,
 the JSON on stdout); the wall sweep's target of 5e7 scenario-steps/s applies
-to this number.
+to this number, and it is printed as a ratio to the one-core hand-written
+compiled loop (``sweep end-to-end / one-core compiled loop``, target 1.6 on
+2 cores). The fresh-process child also times the virtual-wall scenario's
+analytic predictions of the same grid (``predict``, imports included), which
+the command computes in its parent while the workers simulate.
 
 In-process timings are the best of ``REPEAT`` = 3 runs; the two fresh-process
 sweeps run once.
@@ -211,7 +215,15 @@ t_e2e = time.perf_counter() - t_proc
 t0 = time.perf_counter()
 rh = run(Brake(2.0), EnergyStiffnessBounding(), duration)
 t_hyb = time.perf_counter() - t0
-print(json.dumps(dict(t_import=t_import, t_jit=t_jit, t_lin=t_lin, t_e2e=t_e2e, t_hyb=t_hyb,
+# the analytic predictions the sweep command computes beside its workers (imports of what they need included)
+from stabkit.spec import load_default
+from stabkit.spec.grid import make_grid
+from stabkit.sweep.scenario import get_scenario
+t0 = time.perf_counter()
+sc = get_scenario(load_default(), "virtual-wall", None)
+sc.predict(make_grid([f"K=0:100:{n}", f"B=-0.01:0.05:{n}"], sc.sweepable).points())
+t_pred = time.perf_counter() - t0
+print(json.dumps(dict(t_import=t_import, t_jit=t_jit, t_lin=t_lin, t_e2e=t_e2e, t_hyb=t_hyb, t_pred=t_pred,
                       steps=int(round(duration / 2e-4)) * n * n, substeps=rh.substeps,
                       n_stable=int(r.stable.sum()), n_stable_h=int(rh.stable.sum()),
                       n_passive=int(r.passive.sum()), n_passive_h=int(rh.passive.sum()))))
@@ -265,10 +277,12 @@ def main(argv=None):
           f"{cli_wall:.2f} s = {cli_sps:.3g} steps/s (target 5e7 on 100x100 x 5 s; pool phase alone {cli_pool:.3g}) "
           f"= {cli_sps / (2 * compiled):.3g} x two cores of the hand-written compiled loop, "
           f"{cli_sps / ref:.3g} x python-control, {cli_sps / rows[3][1]:.3g} x the plain Python loop")
+    print(f"  sweep end-to-end / one-core compiled loop = {cli_sps / compiled:.2f} (target >= 1.6 on this 2-core "
+          f"machine; the CLI's predictions alone take {sw['t_pred']:.2f} s in a fresh process, beside the workers)")
     print(f"  hybrid loop (energy+stiffness bounding, brake stick-slip, {sw['substeps']} sub-steps): "
           f"{sw['t_hyb']:.2f} s = {steps / sw['t_hyb']:.3g} steps/s = {steps / sw['t_hyb'] / ref:.3g} x python-control; "
-          f"hybrid / linear = "
-          f"{sw['t_hyb'] / sw['t_lin']:.2f}; {sw['n_stable_h']} of {n * n} did not diverge")
+          f"full hybrid loop / linear wall = {sw['t_hyb'] / sw['t_lin']:.2f} x the time per scenario-step "
+          f"(hybrid / linear; limit 3); {sw['n_stable_h']} of {n * n} did not diverge")
 
 
 if __name__ == "__main__":
