@@ -36,7 +36,12 @@ Speed: the state and coefficients of a member are scalars held in registers
 (no per-sample array traffic), one member per ``prange`` iteration
 (:func:`_one`). Advancing two members per loop through tuples of their
 states was slower (the tuples spill to the stack, which costs more than the
-overlap of the two dependency chains gains).
+overlap of the two dependency chains gains). A run without series and
+events (a sweep's) enters through :func:`_kernel_summaries`, where those
+two flags are constants: their code, never taken, otherwise stays in the
+sample loop and costs it registers. (Blocks of members advanced together
+in one loop, their state in small arrays, were not faster either: the
+loop is bound by its work per sample, not by the chain of one member.)
 
 The kernel can also take, every ``record_every`` samples, the measurements
 of a released device that the sweep's ``measure_released`` would otherwise
