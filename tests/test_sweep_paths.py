@@ -294,3 +294,27 @@ def test_displayed_stiffness_of_a_touched_wall_is_the_wall_below_saturation():
         k_fit = np.linalg.lstsq(A, -one.series["tau_m"][c], rcond=None)[0][0]
         assert abs(Kd - k_fit) <= 0.02 * K, (K, Kd, k_fit)  # the sweep records every 0.25 ms, the run every sample
         assert abs(Kd - K) <= 0.1 * K  # quantization of the 4096-count encoder, one sample of delay
+
+
+def test_maps_of_a_sweep_with_null_predictions(tmp_path):
+    """The --html page of a general sweep: counts over the predicted points, null cells in the legend."""
+    from stabkit.report.sweep_maps import maps_page
+
+    text = AXIS + """
+[controllers.sb]
+type = "stiffness-bounding"
+[scenarios.bound]
+operator = "hand"
+environment = "wall"
+controller = "sb"
+duration = 0.3
+"""
+    spec = parse_spec(text)
+    res = run_sweep(spec, "bound", ["controller.k_lim=1:10:3", "environment.K=3:12:2"], n_workers=1)
+    assert res.kinds() == ("passive",)
+    page = maps_page(res)
+    measured, predicted = res.count("passive")
+    m = res.agreement["passive_predicted_points"]
+    assert 0 < m < res.n_points and predicted <= m
+    assert f"<td>{measured}</td><td>{predicted}</td>" in page and f"of {m} points with a prediction" in page
+    assert "no prediction (simulation says yes)" in page or "no prediction (simulation says no)" in page

@@ -49,7 +49,7 @@ def _figure(result: Any, units: Units) -> Any:
         for ax, kind in zip(np.atleast_1d(axes), kinds):
             draw_map(ax, result, kind, units, legend=False)
         names = " / ".join(k.replace("_", " ") for k in kinds)
-        extra = [_patch(*NO_PREDICTION)] if _has_null(result, kinds) else []
+        extra = [_patch(*c) for c in NO_PREDICTION] if _has_null(result, kinds) else []
         fig.legend(handles=legend_handles() + extra + boundary_handles(result), loc="outside lower center", ncols=2,
                    fontsize=STYLE["legend.fontsize"], title=f"who calls the point {names} (left to right)",
                    title_fontsize=STYLE["legend.fontsize"])
@@ -71,8 +71,9 @@ def caption(result: Any, units: Units = Units()) -> str:
                 f"oscillation in the last quarter (predicted: the exact linear boundary of the device's loop with "
                 f"the hand, where the motor alone renders a linear wall); passive: the operator never got energy "
                 f"back (predicted: Colgate–Schenkel for a motor-rendered wall, the controller's own bound for "
-                f"energy bounding, eq. 11–12, and stiffness bounding, eq. 13–14). White cells: no analysis applies "
-                f"there. Agreement, over the points with a prediction: {agree}.")
+                f"energy bounding, eq. 11–12, and stiffness bounding, eq. 13–14). White and pale blue cells: no "
+                f"analysis applies "
+                f"there (the simulation says no, yes). Agreement, over the points with a prediction: {agree}.")
     return (f"Sweep of scenario '{result.scenario}': {result.n_points} points ({axes}), {result.duration:g} s "
             f"simulated each. Each cell shows whether the simulation, the analysis, both or neither call the point "
             f"{' / '.join(k.replace('_', ' ') for k in kinds)} (left to right). Bounded: no growth (predicted: the "
@@ -116,8 +117,8 @@ def maps_page(result: Any, units: Units = Units(), command: str = "stabkit sweep
     e = html.escape
     a = result.agreement
     rows = "".join(
-        f"<tr><th>{k}</th><td>{int(np.sum(result.points[k]))}</td><td>{int(np.sum(result.points[f'predicted_{k}']))}</td>"
-        f"<td>{100 * a[k]:.1f} %</td><td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
+        f"<tr><th>{k}</th><td>{result.count(k)[0]}</td><td>{result.count(k)[1]}</td>"
+        f"<td>{100 * a[k]:.1f} %{e(result.predicted_text(k))}</td><td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
         for k in _kinds(result))
     warn = "".join(f"<p>warning: {e(w)}</p>" for w in getattr(result, "warnings", ()))
     return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"

@@ -43,9 +43,10 @@ unilateral wall: K at most the passive limit of the wall (Colgate & Schenkel
 1997, paper eq. 1, with the current loop, fractional delay and filter:
 :func:`stabkit.analysis.passivity.passive_K_max`). Energy bounding and its
 stiffness-bounded form: passive (the observer bounds the motor's energy,
-paper eq. 11-12). Stiffness bounding: passive when its ``k_lim`` is at most
-the passive limit of a pure spring (eq. 13-14), else no prediction (the
-bound does not say the wall is not passive). Brake only: passive. Others:
+paper eq. 11-12). Stiffness bounding: passive when the stiffness it can
+render, ``k_lim`` or a pure spring wall's own K if lower, is at most the
+passive limit of a pure spring (eq. 13-14), else no prediction (the bound
+does not say the wall is not passive). Brake only: passive. Others:
 nothing.
 """
 from __future__ import annotations
@@ -179,6 +180,8 @@ class ScenarioPredictor:
             b = _point(points, "b", self.device.b, i) + _point(points, "viscous", self._viscous(), i)
             default = 2 * _point(points, "b", self.device.b, i) / ((2 * self.device.delay + 1) * self.device.T)
             k_lim = _point(points, "k_lim", default if own is None else own, i)
+            if isinstance(env, (SpringDamperWall, UnilateralWall)) and _point(points, "B", env.B, i) == 0:
+                k_lim = min(k_lim, _point(points, "K", env.K, i))  # a pure spring below the bound is rendered as is
             limit = self._passive_limit(b, 0.0, _point(points, "current_lag", self._lag(), i), None, cache)
             return None, (True if k_lim <= limit else None)
         return None, None

@@ -34,8 +34,9 @@ CATEGORIES = (
 _LABELS = {"K": "virtual stiffness [N m/rad]", "B": "virtual damping [N m s/rad]"}
 
 
-#: colour of the points where no analysis applies (a null prediction)
-NO_PREDICTION = ("#ffffff", "no prediction applies")
+#: colours of the points where no analysis applies (a null prediction): simulation says no, yes
+NO_PREDICTION = (("#ffffff", "no prediction (simulation says no)"),
+                 ("#bcd6ee", "no prediction (simulation says yes)"))
 
 
 def _patch(colour: str, label: str) -> Any:
@@ -150,10 +151,10 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
     known = (np.vectorize(lambda x: x is not None, otypes=[bool])(raw) if raw.dtype == object
              else np.ones(raw.shape, bool))
     ana = np.where(known, raw, False).astype(int)
-    code = np.where(known, 2 * sim + ana, len(CATEGORIES))  # null: no analysis applies there
+    code = np.where(known, 2 * sim + ana, len(CATEGORIES) + sim)  # null: no analysis applies there
     (n0, v0), (n1, v1) = result.axes.items()
-    cmap = ListedColormap([c for c, _ in CATEGORIES] + [NO_PREDICTION[0]])
-    ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=len(CATEGORIES) + 0.5, shading="nearest")
+    cmap = ListedColormap([c for c, _ in CATEGORIES] + [c for c, _ in NO_PREDICTION])
+    ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=len(CATEGORIES) + 1.5, shading="nearest")
     if kind != "passive":
         draw_boundaries(ax, result)
     ax.set_xlabel(axis_label(n1, units))
@@ -161,7 +162,7 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
     agree = result.agreement.get(kind)
     ax.set_title(f"{kind.replace('_', ' ')}" + (f" ({100 * agree:.1f} % agree)" if agree is not None else ""))
     if legend:
-        extra = [] if known.all() else [_patch(*NO_PREDICTION)]
+        extra = [] if known.all() else [_patch(*c) for c in NO_PREDICTION]
         ax.legend(handles=legend_handles() + extra + (boundary_handles(result) if kind != "passive" else []),
                   loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
                   fontsize=legend_fontsize, title=f"who calls the point {kind.replace('_', ' ')}", title_fontsize=legend_fontsize)

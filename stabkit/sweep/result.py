@@ -154,14 +154,25 @@ class SweepResult(Result):
         """The measured properties that have a prediction beside them on some point (``agreement``'s keys)."""
         return tuple(k for k in ("bounded", "at_rest", "stable", "passive") if self.agreement.get(k) is not None)
 
-    def _count(self, kind: str) -> tuple:
-        """(points the simulation calls ``kind``, points the analysis calls it; null predictions count as not)."""
+    def count(self, kind: str) -> tuple:
+        """(points the simulation calls ``kind``, points the analysis calls it; null predictions count as not).
+
+        Parameters
+        ----------
+        kind : str
+            One of :meth:`kinds`.
+
+        Returns
+        -------
+        tuple of int
+        """
         if kind in self.counts:
             return tuple(self.counts[kind])
         pred = sum(1 for x in np.asarray(self.points[f"predicted_{kind}"]).tolist() if x)
         return int(np.sum(self.points[kind])), int(pred)
 
-    def _predicted_text(self, kind: str) -> str:
+    def predicted_text(self, kind: str) -> str:
+        """``", of M points with a prediction"`` when some points of ``kind`` have none, else ``""``."""
         m = self.agreement.get(f"{kind}_predicted_points")
         return "" if m is None else f", of {m} points with a prediction"
 
@@ -174,8 +185,8 @@ class SweepResult(Result):
         for k in self.kinds():
             if k == "stable" and "at_rest" in a:
                 continue  # the same column as at_rest
-            lines.append(f"  measured {k:<9} {self._count(k)[0]}, predicted "
-                         f"{self._count(k)[1]}, agreement {a[k]:.1%}{self._predicted_text(k)} (sim only "
+            lines.append(f"  measured {k:<9} {self.count(k)[0]}, predicted "
+                         f"{self.count(k)[1]}, agreement {a[k]:.1%}{self.predicted_text(k)} (sim only "
                          f"{a[f'{k}_sim_only']}, analysis only {a[f'{k}_analysis_only']})")
         lines.append(f"  {self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
                      f"worker(s) ({self.executor}), {self.n_chunks} chunk(s) of <= {self.chunk_size}")
@@ -189,8 +200,8 @@ class SweepResult(Result):
         axes = " &times; ".join(f"{e(k)}[{len(v)}] {v[0]:.4g}..{v[-1]:.4g}" for k, v in self.axes.items())
         a = self.agreement
         rows = "".join(
-            f"<tr><th style='text-align:left'>{k}</th><td>{self._count(k)[0]}</td>"
-            f"<td>{self._count(k)[1]}</td><td>{100 * a[k]:.1f} %{e(self._predicted_text(k))}</td>"
+            f"<tr><th style='text-align:left'>{k}</th><td>{self.count(k)[0]}</td>"
+            f"<td>{self.count(k)[1]}</td><td>{100 * a[k]:.1f} %{e(self.predicted_text(k))}</td>"
             f"<td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
             for k in self.kinds() if not (k == "stable" and "at_rest" in a))
         warn = "".join(f"<p>warning: {e(w)}</p>" for w in self.warnings)
