@@ -73,6 +73,18 @@ duration = 0.8
 """
 
 
+#: AXIS with a stiffness-bounding controller on the hand's wall
+BOUND = AXIS + """
+[controllers.sb]
+type = "stiffness-bounding"
+[scenarios.bound]
+operator = "hand"
+environment = "wall"
+controller = "sb"
+duration = 0.5
+"""
+
+
 def _edit(text: str, table: str, field: str, value) -> str:
     """The spec text with ``field = value`` in ``[table]`` (replaced, or added after the header)."""
     head = f"[{table}]\n"
@@ -238,16 +250,7 @@ def test_cli_sweeps_a_general_scenario_and_refuses_a_bad_path(tmp_path):
 
 def test_stiffness_bound_predicts_passive_below_the_limit_and_nothing_above():
     """predicted_passive of stiffness bounding: True for k_lim <= 2b/((2d+1)T) (eq. 13-14), null above."""
-    text = AXIS + """
-[controllers.sb]
-type = "stiffness-bounding"
-[scenarios.bound]
-operator = "hand"
-environment = "wall"
-controller = "sb"
-duration = 0.8
-"""
-    spec = parse_spec(text)
+    spec = parse_spec(BOUND)
     limit = 2 * spec.device.b / (3 * spec.device.T)  # d = 1, no current loop in this limit's check below
     res = run_sweep(spec, "bound", [f"controller.k_lim={0.5 * limit!r}:{2 * limit!r}:4"], n_workers=1)
     pred = res.points["predicted_passive"].tolist()
@@ -300,16 +303,7 @@ def test_maps_of_a_sweep_with_null_predictions(tmp_path):
     """The --html page of a general sweep: counts over the predicted points, null cells in the legend."""
     from stabkit.report.sweep_maps import maps_page
 
-    text = AXIS + """
-[controllers.sb]
-type = "stiffness-bounding"
-[scenarios.bound]
-operator = "hand"
-environment = "wall"
-controller = "sb"
-duration = 0.3
-"""
-    spec = parse_spec(text)
+    spec = parse_spec(BOUND)
     res = run_sweep(spec, "bound", ["controller.k_lim=1:10:3", "environment.K=3:12:2"], n_workers=1)
     assert res.kinds() == ("passive",)
     page = maps_page(res)
