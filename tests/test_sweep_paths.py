@@ -171,6 +171,10 @@ def test_predicted_stable_of_a_touched_wall_against_python_control():
     res = run_sweep(spec, "touch", ["environment.K=1:60:12"], n_workers=1, duration=0.05)
     dev, mot = spec.device, spec.motor
     hand = spec.operators["hand"]
+    # passivity: only ever predicted True, never above Colgate & Schenkel's 2b/((2d+1)T) (the lag lowers it)
+    for K, pp in zip(res.axes["environment.K"], res.points["predicted_passive"].tolist()):
+        assert pp in (True, None) and (pp is None or K <= 2 * dev.b / (3 * dev.T))
+    assert res.points["predicted_passive"].tolist()[0] is True
     for K, pred in zip(res.axes["environment.K"], res.points["predicted_stable"].tolist()):
         s = ct.tf("s")
         G = 1 / ((dev.J + hand.m_h) * s ** 2 + (dev.b + hand.b_h) * s + hand.k_h) / (mot.current_lag * s + 1)

@@ -38,10 +38,14 @@ A unilateral wall is that loop only while in contact. A brake-only
 controller: stable (a brake only dissipates). Nothing for the other
 controllers (their loops switch; no linear boundary describes them).
 
-*predicted_passive* -- with an operator only. Motor-only spring-damper or
-unilateral wall: K at most the passive limit of the wall (Colgate & Schenkel
-1997, paper eq. 1, with the current loop, fractional delay and filter:
-:func:`stabkit.analysis.passivity.passive_K_max`). Energy bounding and its
+*predicted_passive* -- with an operator only, and only ever True: a bound
+says every motion is passive, while the run is one motion, which need not
+extract energy where the bound fails (the released wall's sweep adds
+imposed motions for that; here there is none). Motor-only spring-damper or
+unilateral wall: passive when K is at most the passive limit of the wall
+(Colgate & Schenkel 1997, paper eq. 1, with the current loop, fractional
+delay and filter: :func:`stabkit.analysis.passivity.passive_K_max`), else
+no prediction. Energy bounding and its
 stiffness-bounded form: passive (the observer bounds the motor's energy,
 paper eq. 11-12). Stiffness bounding: passive when the stiffness it can
 render, ``k_lim`` or a pure spring wall's own K if lower, is at most the
@@ -170,7 +174,8 @@ class ScenarioPredictor:
             K = _point(points, "K", env.K, i)
             B = _point(points, "B", env.B, i)
             k_max, k_pass = self._wall_limits(points, i, B, cache)
-            return bool(K < k_max), (bool(K <= k_pass) if has_operator else None)
+            # one motion can refute passivity, not prove its absence: above the limit, no prediction
+            return bool(K < k_max), (True if has_operator and K <= k_pass else None)
         if not has_operator:
             return None, None
         if isinstance(c, EnergyBounding) or type(c) is EnergyStiffnessBounding:
