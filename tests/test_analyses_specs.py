@@ -122,6 +122,13 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
          "the runaway rule (SimResult) reads the hand's overshoot past its start outside the wall (-6 mm after "
          "-5 mm) as the motor's outward growth"),
     ],
+    "linear3k_untuned": [
+        (r"^energy-bounding observer never below 3 samples' cost",
+         "a real finding on an untuned device: the observer goes to -0.025 J against the floor of 3 samples' "
+         "cost (-0.006 J) with Coulomb friction, brake residual and a fractional delay; the same observer lets "
+         "the bench's operator get energy back with a soft hand (a stick-slipping brake transmits less than its "
+         "command, and the observer credits the command)"),
+    ],
     "voicecoil10k": [
         (r"^the motor alone is unstable on K=50000: .*: amplitude$",
          "first-harmonic accuracy: the saturation cycle with the current loop is predicted 16 % small "

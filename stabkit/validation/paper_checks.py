@@ -195,8 +195,14 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
         detail="least squares of the applied motor torque against the penetration, contact to motor saturation"
                + (f"; current loop {lag:g} s" if lag else ""),
     ))
-    out.append(relative_verdict("Fig. 9: brake supplies the difference K - k_lim", K - k_lim, fit.brake, 0.05,
-                                unit="N m/rad", detail="applied brake torque, same range; the paper reports about 60"))
+    if K > k_lim:
+        out.append(relative_verdict("Fig. 9: brake supplies the difference K - k_lim", K - k_lim, fit.brake, 0.05,
+                                    unit="N m/rad",
+                                    detail="applied brake torque, same range; the paper reports about 60"))
+    else:  # the bound never engages: nothing is left for the brake to supply (the paper's wall is above k_lim)
+        out.append(not_applicable("Fig. 9: brake supplies the difference K - k_lim",
+                                  f"the wall K = {K:.4g} is not above k_lim = {k_lim:.4g}: the bound never engages and "
+                                  "the motor renders the whole wall (the displayed-stiffness rows test it)"))
     out.append(relative_verdict("Fig. 9: displayed stiffness while loading", K, fit.loading, 0.05, unit="N m/rad",
                                 detail="motor + brake as applied, contact to the deepest point"))
     events = sb.member_events(0)
