@@ -120,14 +120,14 @@ def test_energy_bounding_k2_is_batched_and_equals_single_runs():
                         lambda s: get_scenario(s, "energy-bounding"))
     assert planned[0].batch == "k2"
     res = run_sweep(spec, "energy-bounding", ["environment.k2=10:400:3"], n_workers=1)
-    text = spec.tables  # the embedded bench: edit its text independently
     from stabkit.spec import default_spec_text
 
-    src = default_spec_text()
+    src = default_spec_text()  # the embedded bench: its text is edited independently of spec_with
     env = spec.scenarios["energy-bounding"].environment_name
     for i, k2 in enumerate(res.axes["environment.k2"]):
-        _assert_point_equals(res, i, _single(_edit(src, f"environments.{env}", "k2", float(k2)), "energy-bounding"))
-    assert text is spec.tables
+        one = _single(_edit(src, f"environments.{env}", "k2", float(k2)), "energy-bounding")
+        _assert_point_equals(res, i, one)
+        assert res.points["min_observer"][i] == np.asarray(one.min_observer).reshape(-1)[0]
     # the paper's claim beside it: energy bounding is predicted passive whatever k2
     assert all(p is True for p in res.points["predicted_passive"].tolist())
     assert res.points["predicted_stable"].tolist() == [None] * 3
@@ -316,3 +316,10 @@ def test_maps_of_a_sweep_with_null_predictions(tmp_path):
     assert 0 < m < res.n_points and predicted <= m
     assert f"<td>{measured}</td><td>{predicted}</td>" in page and f"of {m} points with a prediction" in page
     assert "no prediction (simulation says yes)" in page or "no prediction (simulation says no)" in page
+
+
+def test_energy_stiffness_bounding_reports_its_observer():
+    """The bench's stiffness-bounding scenario (energy + stiffness bounding) has an observer: min_observer is there."""
+    spec = load_spec()
+    res = run_sweep(spec, "stiffness-bounding", ["environment.K=40:120:2"], n_workers=1, duration=0.5)
+    assert "min_observer" in res.points and np.all(np.isfinite(res.points["min_observer"]))

@@ -18,7 +18,7 @@ the rule of ``stabkit validate``'s scenario verdicts). *passive* --
 more energy than it put in; not judged (``passive_known`` False) for a
 member that blew up before showing it, and meaningless without an operator.
 Also ``min_operator_work`` [J], ``min_motor_energy`` [J], ``min_observer``
-[J] (energy-bounding controllers: the observer's lowest value, eq. 11),
+[J] (energy bounding and its stiffness-bounded form: the observer's lowest value, eq. 11),
 ``max_penetration`` [rad] (environments with a surface), ``tail_ptp``
 [rad] and, for a spring-damper or unilateral wall rendered by the motor
 alone, ``displayed_K``: the least-squares stiffness of the motor's torque
@@ -102,7 +102,7 @@ def measure_scenario(result: Any, points: Mapping[str, np.ndarray], setup: Any) 
            "passive": flat["passive"].astype(bool), "passive_known": known.astype(bool),
            "min_operator_work": flat["min_operator_work"], "min_motor_energy": flat["min_motor_energy"],
            "tail_ptp": flat["tail_ptp"]}
-    if isinstance(setup.controller, EnergyBounding):
+    if isinstance(setup.controller, (EnergyBounding, EnergyStiffnessBounding)):
         out["min_observer"] = flat["min_observer"]
     if hasattr(setup.environment, "theta_w") and not isinstance(setup.environment, SpringDamperWall):
         out["max_penetration"] = flat["max_penetration"]
