@@ -65,6 +65,15 @@ operator = "hand"
 environment = "wall"
 controller = "motor"
 duration = 0.8
+[environments.bilateral]
+type = "spring-damper"
+K = 3.0
+theta_w = 0.1
+[scenarios.hold]
+operator = "hand"
+environment = "bilateral"
+controller = "motor"
+duration = 0.8
 [scenarios.spring]
 operator = "hand"
 environment = "spring"
@@ -149,32 +158,37 @@ def test_derived_default_is_rebuilt_not_batched():
 def test_three_parameter_grid_over_T_delay_and_K_equals_separate_runs():
     """device.T and device.delay change the discretisation (rebuilt groups), environment.K is batched."""
     spec = parse_spec(AXIS)
-    res = run_sweep(spec, "touch", ["device.T=5e-4:1e-3:2", "device.delay=0:1:2", "environment.K=1:20:3"],
+    res = run_sweep(spec, "hold", ["device.T=5e-4:1e-3:2", "device.delay=0:1:2", "environment.K=1:20:3"],
                     n_workers=2)
     assert res.shape == (2, 2, 3) and res.n_points == 12
     assert res.n_chunks == 4  # one group (one batched simulation) per (T, delay)
     pts = res.points
     for i in range(res.n_points):
         text = _edit(_edit(_edit(AXIS, "device", "T", float(pts["device.T"][i])), "device", "delay",
-                           int(pts["device.delay"][i])), "environments.wall", "K", float(pts["environment.K"][i]))
-        _assert_point_equals(res, i, _single(text, "touch"))
+                           int(pts["device.delay"][i])), "environments.bilateral", "K", float(pts["environment.K"][i]))
+        _assert_point_equals(res, i, _single(text, "hold"))
     # the linear boundary applies to a motor-rendered wall; the stiff, slow, delayed points are predicted unstable
     pred = pts["predicted_stable"].astype(bool)
     assert pred.any() and not pred.all()
 
 
-def test_predicted_stable_of_a_touched_wall_against_python_control():
-    """predicted_stable of the motor-rendered wall with a hand: python-control poles of the same loop."""
+def test_predicted_stable_of_a_held_wall_against_python_control():
+    """predicted_stable of the motor-rendered bilateral wall with a hand: python-control poles of the same loop;
+    none for a unilateral wall (linear only in contact, which the run's last quarter may not see)."""
+    touch = run_sweep(parse_spec(AXIS), "touch", ["environment.K=1:60:12"], n_workers=1, duration=0.05)
+    assert set(touch.points["predicted_stable"].tolist()) == {None}
     import control as ct
 
     spec = parse_spec(AXIS)
-    res = run_sweep(spec, "touch", ["environment.K=1:60:12"], n_workers=1, duration=0.05)
+    res = run_sweep(spec, "hold", ["environment.K=1:60:12"], n_workers=1, duration=0.05)
     dev, mot = spec.device, spec.motor
     hand = spec.operators["hand"]
     # passivity: only ever predicted True, never above Colgate & Schenkel's 2b/((2d+1)T) (the lag lowers it)
-    for K, pp in zip(res.axes["environment.K"], res.points["predicted_passive"].tolist()):
+    for K, pp in zip(touch.axes["environment.K"], touch.points["predicted_passive"].tolist()):
         assert pp in (True, None) and (pp is None or K <= 2 * dev.b / (3 * dev.T))
-    assert res.points["predicted_passive"].tolist()[0] is True
+    assert touch.points["predicted_passive"].tolist()[0] is True
+    # the held wall starts compressed (hand at 0, wall at 0.1): its spring energy goes to the hand, no prediction
+    assert set(res.points["predicted_passive"].tolist()) == {None}
     for K, pred in zip(res.axes["environment.K"], res.points["predicted_stable"].tolist()):
         s = ct.tf("s")
         G = 1 / ((dev.J + hand.m_h) * s ** 2 + (dev.b + hand.b_h) * s + hand.k_h) / (mot.current_lag * s + 1)
@@ -240,11 +254,11 @@ duration = 0.3
 def test_cli_sweeps_a_general_scenario_and_refuses_a_bad_path(tmp_path):
     spec = tmp_path / "axis.toml"
     spec.write_text(AXIS)
-    out = subprocess.run([sys.executable, "-m", "stabkit", "sweep", str(spec), "--scenario", "touch",
+    out = subprocess.run([sys.executable, "-m", "stabkit", "sweep", str(spec), "--scenario", "hold",
                           "--param", "environment.K=1:30:2", "--duration", "0.2", "--workers", "1", "--no-progress"],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert "measured stable" in out.stdout and "measured passive" in out.stdout
+    assert "measured stable" in out.stdout
     bad = subprocess.run([sys.executable, "-m", "stabkit", "sweep", str(spec), "--scenario", "touch",
                           "--param", "operator.stifness=1:2:2", "--workers", "1"],
                          capture_output=True, text=True, timeout=120)

@@ -29,12 +29,15 @@ which one stiffness does not describe: no ``displayed_K`` there.
 
 Predicted, where an analysis applies (else null, and no agreement)
 -------------------------------------------------------------------
-*predicted_stable* -- a motor-only controller rendering a spring-damper or
-unilateral wall: K below the exact stability limit of the device's linear
-loop (:class:`~stabkit.models.plant.LinearPlant` with the hand's mass,
-damping and stiffness, the current loop, the brake's drag, the delay and the
-velocity filter a unilateral wall uses; :func:`stabkit.analysis.stability.plant_stability_boundary`).
-A unilateral wall is that loop only while in contact. A brake-only
+*predicted_stable* -- a motor-only controller rendering a (bilateral)
+spring-damper wall: K below the exact stability limit of the device's
+linear loop (:class:`~stabkit.models.plant.LinearPlant` with the hand's
+mass, damping and stiffness, the current loop, the brake's drag and the
+delay; :func:`stabkit.analysis.stability.plant_stability_boundary`). Not for
+a unilateral wall: it is that loop only while in contact, and *stable*
+reads the last quarter of the run, which a push-release spends off the wall
+(an untuned 3 kHz axis pushed into walls up to 20 times its limit read
+stable there). A brake-only
 controller: stable (a brake only dissipates). Nothing for the other
 controllers (their loops switch; no linear boundary describes them).
 
@@ -44,8 +47,9 @@ extract energy where the bound fails (the released wall's sweep adds
 imposed motions for that; here there is none). Motor-only spring-damper or
 unilateral wall: passive when K is at most the passive limit of the wall
 (Colgate & Schenkel 1997, paper eq. 1, with the current loop, fractional
-delay and filter: :func:`stabkit.analysis.passivity.passive_K_max`), else
-no prediction. Energy bounding and its
+delay and filter: :func:`stabkit.analysis.passivity.passive_K_max`) and
+the run starts with the wall unloaded (a wall that starts compressed gives
+its stored energy to the operator whatever K), else no prediction. Energy bounding and its
 stiffness-bounded form: passive (the observer bounds the motor's energy,
 paper eq. 11-12). Stiffness bounding: passive when the stiffness it can
 render, ``k_lim`` or a pure spring wall's own K if lower, is at most the
@@ -174,8 +178,11 @@ class ScenarioPredictor:
             K = _point(points, "K", env.K, i)
             B = _point(points, "B", env.B, i)
             k_max, k_pass = self._wall_limits(points, i, B, cache)
-            # one motion can refute passivity, not prove its absence: above the limit, no prediction
-            return bool(K < k_max), (True if has_operator and K <= k_pass else None)
+            # one motion can refute passivity, not prove its absence: above the limit, no prediction.
+            # A unilateral wall is the linear loop only in contact, and the measured 'stable' reads the last
+            # quarter of the run, which the operator may spend off the wall: no stability prediction there.
+            stable = bool(K < k_max) if isinstance(env, SpringDamperWall) else None
+            return stable, (True if has_operator and K <= k_pass and self._starts_unloaded(points, i) else None)
         if not has_operator:
             return None, None
         if isinstance(c, EnergyBounding) or type(c) is EnergyStiffnessBounding:
@@ -190,6 +197,17 @@ class ScenarioPredictor:
             limit = self._passive_limit(b, 0.0, _point(points, "current_lag", self._lag(), i), None, cache)
             return None, (True if k_lim <= limit else None)
         return None, None
+
+    def _starts_unloaded(self, points: Mapping[str, np.ndarray], i: int) -> bool:
+        """Does the wall hold no energy at t = 0? Passivity counts the operator's work from zero storage
+        (:class:`~stabkit.simulation.SimResult` ``passive``: only the initial kinetic energy is allowed), so a
+        wall that starts compressed gives its spring energy to the operator whatever its stiffness."""
+        env = self.environment
+        start = (self.operator.initial_state()[0] if hasattr(self.operator, "initial_state")
+                 else getattr(self.operator, "theta0", 0.0))
+        x0 = float(getattr(env, "side", 1)) * (_point(points, "theta0", start, i) - _point(points, "theta_w",
+                                                                                            env.theta_w, i))
+        return x0 == 0.0 if isinstance(env, SpringDamperWall) else x0 <= 0.0
 
     def _viscous(self) -> float:
         return self.brake.viscous if self.brake is not None else 0.0
