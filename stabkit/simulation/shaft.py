@@ -87,9 +87,57 @@ def _slope(x: np.ndarray, y: np.ndarray, sel: np.ndarray) -> float:
     return float(np.polyfit(x[sel], y[sel], 1)[0])
 
 
+def answered_angle(theta_q: np.ndarray, T: float, delay: int = 0, current_lag: float = 0.0,
+                   fractional_delay: float = 0.0) -> np.ndarray:
+    """The angle a linear motor law's applied torque answers, sample by sample [rad].
+
+    A command ``u(k) = c theta_q(k - delay)`` reaches the shaft ``fractional_delay``
+    after ``kT`` (the previous command holds until then) and through the current
+    loop ``1 / (current_lag s + 1)``; the applied torque sampled at ``kT`` is then
+    ``c y(k)``, with ``y`` this function's output: the exact sampled response of
+    that hold and lag to ``theta_q(k - delay)`` (zero-order hold, Franklin,
+    Powell & Workman, Digital Control, sec. 4.3.4), started at rest on the
+    first sample. Without a lag or a fractional delay it is ``theta_q(k - delay)``.
+
+    Parameters
+    ----------
+    theta_q : ndarray
+        The encoder's angle at each sample [rad].
+    T : float
+        Sampling period [s].
+    delay : int
+        Samples of computational delay.
+    current_lag, fractional_delay : float
+        The current loop's time constant and the fractional delay [s] (0: none).
+
+    Returns
+    -------
+    ndarray
+        Same shape as ``theta_q``.
+    """
+    th = np.asarray(theta_q, float)
+    u = np.concatenate([np.full(delay, th[0]), th[:th.size - delay]]) if delay else th.copy()
+    if current_lag <= 0.0:
+        if fractional_delay <= 0.0:
+            return u
+        # a pure fractional delay: the torque at kT is still the previous command's
+        return np.concatenate([u[:1], u[:-1]])
+    a = 1.0 / current_lag
+    e = math.exp(-a * T)
+    g_new = 1.0 - math.exp(-a * (T - fractional_delay))  # the part of the sample under u(k)
+    g_old = 1.0 - e - g_new                                 # the first t_f under u(k - 1)
+    y = np.empty_like(u)
+    y[0] = u[0]
+    prev = u[0]
+    for k in range(u.size - 1):
+        y[k + 1] = e * y[k] + g_old * prev + g_new * u[k]
+        prev = u[k]
+    return y
+
+
 def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, tau_max: float,
                     brake_tau_max: float | None = None, delay: int = 0, viscous: float = 0.0,
-                    coulomb: float = 0.0) -> ShaftFit | None:
+                    coulomb: float = 0.0, motor_reference: np.ndarray | None = None) -> ShaftFit | None:
     """Fit the displayed torque of the first contact against the measured penetration.
 
     Parameters
@@ -109,6 +157,10 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
         read at k - delay, and are fitted against it.
     viscous, coulomb : float
         As :func:`brake_torque`.
+    motor_reference : ndarray, optional
+        The angle the motor's applied torque is fitted against
+        (:func:`answered_angle`); default the delayed encoder angle, as the
+        other fits. The ranges are the penetration's in either case.
 
     Returns
     -------
@@ -149,7 +201,8 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
         wall = np.concatenate([np.zeros(delay), wall[:-delay]])  # the reference the torques at k answer
     return ShaftFit(
         loading=_slope(x, y, load),
-        motor=_slope(x, -side * tm, load & (idx < i_s)),
+        motor=_slope(x if motor_reference is None else side * (np.asarray(motor_reference, float) - theta_w),
+                     -side * tm, load & (idx < i_s)),
         brake=_slope(x, yb, load & (idx < i_s)),
         brake_after_saturation=_slope(x, yb, load & (idx >= i_s)),
         unloading=_slope(x, y, unl_fit),

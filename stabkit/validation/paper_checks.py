@@ -24,7 +24,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..simulation.measure import contact_oscillation, first_after
-from ..simulation.shaft import shaft_stiffness
+from ..simulation.shaft import answered_angle, shaft_stiffness
 from .verdict import Verdict, not_applicable, relative_verdict
 
 FIG8_ORDER = ("contact", "motor_saturated", "brake_on", "reversal", "brake_off", "observer_negative", "observer_nonnegative")
@@ -177,23 +177,36 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
     """
     out: list[Verdict] = []
     p = sb.params
-    fit = shaft_stiffness(sb.member(0), side, theta_w, float(p["tau_max"]), brake_tau_max, delay,
-                          float(p["viscous"]), float(p["coulomb"]))
+    m0 = sb.member(0)
+    lag = float(np.ravel(p.get("current_lag", 0.0))[0])
+    t_f = float(getattr(sb, "fractional_delay", 0.0) or 0.0)
+    T = float(sb.t[1] - sb.t[0])
+    # the law's slope is exact against the angle its applied torque answers (encoder, delay, hold with the
+    # fractional delay, current loop); against the penetration itself a lag reads steeper while the shaft
+    # slows down (an untuned 2 kHz wheel, d = 1 + 100 us, 250 us loop: 27.0 for k_lim = 26.67)
+    ref = answered_angle(m0["theta_q"], T, delay, lag, t_f)
+    fit = shaft_stiffness(m0, side, theta_w, float(p["tau_max"]), brake_tau_max, delay,
+                          float(p["viscous"]), float(p["coulomb"]), motor_reference=ref)
     if fit is None:
         return [Verdict("Fig. 9 wall contact", "contact", "no contact", "contact", False)]
     # the label of the default k_lim: never 2b/T on a delayed device (Colgate & Schenkel 1997)
     which = "2b/T for no delay" if delay == 0 else f"the controller's, or 2b/({2 * delay + 1}T) with d = {delay}"
     k_unl = k_lim if unloading_stiffness is None else unloading_stiffness
-    # with a current loop the applied torque lags the command: its slope against the penetration is not
-    # the commanded k_lim to rounding (1 % allowed, the lag's effect at contact frequencies is ~0.2 %)
-    lag = float(np.ravel(p.get("current_lag", 0.0))[0])
-    rel = 1e-6 if lag == 0 else 1e-2
+    rel = 1e-6 if lag == 0 and t_f == 0 else 1e-4  # the lag's recursion against the simulator's sub-steps
+    answered = "the encoder angle" + (f" {delay} samples before" if delay else "") + (
+        f", through the {lag:g} s current loop" if lag else "") + (f" and the {t_f:g} s fractional delay" if t_f else "")
+    # with the bound engaged (K > k_lim) the law renders k_lim itself, not less (eq. 13-14); 1 % below for
+    # the samples where the energy bound (eq. 11) or the first contact sample take the motor off its slope
+    engaged = K > k_lim
+    low = 1e-2
+    ok = fit.motor <= k_lim * (1 + rel) and (not engaged or fit.motor >= k_lim * (1 - low))
     out.append(Verdict(
-        name=f"Fig. 9: motor's displayed stiffness <= k_lim ({which}) = {k_lim:.4g} N m/rad",
-        predicted=k_lim, measured=fit.motor, tolerance=f"<= k_lim (1 + {rel:g})",
-        agree=bool(fit.motor <= k_lim * (1 + rel)), unit="N m/rad",
-        detail="least squares of the applied motor torque against the penetration, contact to motor saturation"
-               + (f"; current loop {lag:g} s" if lag else ""),
+        name=f"Fig. 9: motor's stiffness {'=' if engaged else '<='} k_lim ({which}) = {k_lim:.4g} N m/rad",
+        predicted=k_lim, measured=fit.motor,
+        tolerance=(f"k_lim (1 - {low:g}) ... k_lim (1 + {rel:g})" if engaged else f"<= k_lim (1 + {rel:g})"),
+        agree=bool(ok), unit="N m/rad",
+        detail=f"least squares of the applied motor torque against the angle it answers ({answered}), "
+               "contact to motor saturation",
     ))
     if K > k_lim:
         out.append(relative_verdict("Fig. 9: brake supplies the difference K - k_lim", K - k_lim, fit.brake, 0.05,
