@@ -4,9 +4,11 @@ The applied motor torque of a linear law answers the encoder angle through the d
 with its fractional delay and the current loop (:func:`stabkit.simulation.shaft.answered_angle`).
 (a) answered_angle against python-control: the lag discretised on a fine grid (ZOH, c2d) driven by
     the held, fractionally delayed command;
-(b) on an untuned 2 kHz hybrid wheel (d = 1 + 100 us, 250 us current loop) the stiffness-bounding
-    law renders k_lim against that angle to 1e-4, while against the bare penetration it reads
-    more than 1 % steep (what the row used to measure);
+(b) on an untuned 2 kHz hybrid wheel (d = 1 + 100 us, 250 us current loop) the simulated
+    stiffness-bounding law renders, against that angle and to 1e-4, the k_lim that `stabkit bounds`
+    reports for it (the exact passive limit of a spring with the fractional delay, 23.21 N m/rad, not
+    2b/(3T) = 26.67), while against the bare penetration it reads more than 1 % steep (what the row
+    used to measure);
 (c) the row can fail: a k_lim 2 % off either way disagrees.
 """
 from pathlib import Path
@@ -58,8 +60,12 @@ def wheel_run():
 
 
 def _k_lim():
-    dev = WHEEL.device
-    return 2 * dev.b / ((2 * dev.delay + 1) * dev.T)  # Colgate & Schenkel's bound, the controller's default
+    """What `stabkit bounds` says stiffness bounding renders on the wheel (its default k_lim)."""
+    from stabkit.analysis.limits import configuration_limits
+
+    rows = configuration_limits(WHEEL)
+    sb = next(c for c in rows if c.name == "with stiffness bounding")
+    return sb.facts["k_lim"]
 
 
 def test_wheel_law_renders_k_lim_against_the_answered_angle(wheel_run):

@@ -239,6 +239,42 @@ def spring_limit(b: float, T: float, delay: int = 0, fractional_delay: float = 0
     return value, "sampling and delay", f"2b/({2 * delay + 1}T)"
 
 
+@functools.lru_cache(maxsize=256)
+def _spring_limit_per_b(T: float, delay: int, fractional_delay: float) -> float:
+    return passive_K_max(1.0, 0.0, T, delay, fractional_delay=fractional_delay)
+
+
+def default_k_lim(b: Any, T: float, delay: int = 0, fractional_delay: float = 0.0) -> Any:
+    """The stiffness bound stiffness bounding applies when its ``k_lim`` is not given [N m/rad].
+
+    The passive limit of a pure sampled spring with the device's delay
+    (:func:`spring_limit`): ``2b/T`` (paper sec. 4.2), ``2b/((2d+1)T)`` with
+    ``d`` samples (Colgate & Schenkel 1997), and with a fractional delay the
+    exact Colgate-Schenkel limit (near Diolaiti et al. 2006's
+    ``2b/(T + 2 t_d)``), which is linear in ``b``. The simulator, the
+    validation and :func:`configuration_limits` all take it from here.
+
+    Parameters
+    ----------
+    b : float or ndarray
+        Physical damping [N m s/rad] (an array for a batch).
+    T : float
+        Sampling period [s].
+    delay : int
+        Whole samples of delay.
+    fractional_delay : float
+        Delay below one sample [s].
+
+    Returns
+    -------
+    float or ndarray
+        Shaped as ``b``.
+    """
+    if fractional_delay > 0:
+        return b * _spring_limit_per_b(float(T), int(delay), float(fractional_delay))
+    return 2.0 * b / ((2 * delay + 1) * T)
+
+
 @dataclasses.dataclass(frozen=True)
 class ConfigurationLimits(Result):
     """What one configuration renders (:func:`configuration_limits`).
@@ -413,9 +449,10 @@ def _stiffness_bounding(spec: Any) -> tuple[float, str, float]:
             if getattr(c, "tau_sat", None) is not None:
                 tau_m = float(c.tau_sat)
                 break
-    if k_lim is None:
+    if k_lim is None:  # the simulator's default (default_k_lim), labelled as spring_limit labels it
         dev = spec.device
-        k_lim, _, source = spring_limit(dev.b, dev.T, dev.delay, dev.fractional_delay)
+        _, _, source = spring_limit(dev.b, dev.T, dev.delay, dev.fractional_delay)
+        k_lim = float(default_k_lim(dev.b, dev.T, dev.delay, dev.fractional_delay))
     return k_lim, source, tau_m
 
 

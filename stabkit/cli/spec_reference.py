@@ -21,6 +21,7 @@ import inspect
 import sys
 from typing import Any, Callable, Iterator, Mapping
 
+from ..analysis.limits import default_k_lim
 from ..models import actuators as A
 from ..models import controllers as C
 from ..models import operator as O
@@ -184,7 +185,7 @@ ANNOUNCED = {
 #: Defaults the models leave as None and resolve from the hardware.
 _DERIVED = {
     "tau_sat": "the motor's `tau_max`",
-    "k_lim": "2b/((2d+1)T) of the device",
+    "k_lim": "2b/((2d+1)T) of the device (with a fractional delay, the exact passive limit of a spring so delayed)",
     "b_eff": "the device's `b`",
     "k2": "10 k1",
     "theta0": "the trajectory's at t = 0",
@@ -457,7 +458,9 @@ def default_notes(spec: Any, scenario: str) -> list[str]:
     ctl_kind = f"controllers:{ctl_table.get('type', '')}"
     if ctl_kind in MEANINGS:
         d = spec.device
-        values = {"k_lim": f"2b/((2d+1)T) = {2 * d.b / ((2 * d.delay + 1) * d.T):.4g} N m/rad",
+        k_lim = float(default_k_lim(d.b, d.T, d.delay, d.fractional_delay))
+        values = {"k_lim": (f"the passive limit of a spring delayed {d.delay}T + {d.fractional_delay:g} s = "
+                            f"{k_lim:.4g} N m/rad" if d.fractional_delay > 0 else f"2b/((2d+1)T) = {k_lim:.4g} N m/rad"),
                   "b_eff": f"the device's b = {d.b:g} N m s/rad"}
         if spec.motor is not None:
             values["tau_sat"] = f"the motor's tau_max = {spec.motor.tau_max:g} N m"

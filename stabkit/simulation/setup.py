@@ -383,9 +383,11 @@ def _batch_parameters(prm, batch, env, operator, device):
     if prm["b_eff"] is None:
         prm["b_eff"] = prm["b"]
     if prm["k_lim"] is None:
-        # The stiffest passive spring with d samples of delay, 2b/((2d+1)T)
-        # (Colgate & Schenkel 1997; k_lim = 2b/T of paper sec. 4.2 for d = 0).
-        prm["k_lim"] = 2.0 * np.asarray(prm["b"], float) / ((2 * device.delay + 1) * device.T)
+        # The stiffest passive spring with the device's delay (Colgate & Schenkel 1997; k_lim = 2b/T of
+        # paper sec. 4.2 for d = 0); imported here: the analysis is needed only for this default
+        from ..analysis.limits import default_k_lim
+
+        prm["k_lim"] = default_k_lim(np.asarray(prm["b"], float), device.T, device.delay, device.fractional_delay)
     try:
         arrs = np.broadcast_arrays(*[np.asarray(v, dtype=float) for v in prm.values()])
     except ValueError:

@@ -190,7 +190,12 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
     if fit is None:
         return [Verdict("Fig. 9 wall contact", "contact", "no contact", "contact", False)]
     # the label of the default k_lim: never 2b/T on a delayed device (Colgate & Schenkel 1997)
-    which = "2b/T for no delay" if delay == 0 else f"the controller's, or 2b/({2 * delay + 1}T) with d = {delay}"
+    if t_f > 0:
+        which = f"the controller's, or the passive limit of a spring delayed dT + t_f = {delay}T + {t_f:.3g} s"
+    elif delay == 0:
+        which = "2b/T for no delay"
+    else:
+        which = f"the controller's, or 2b/({2 * delay + 1}T) with d = {delay}"
     k_unl = k_lim if unloading_stiffness is None else unloading_stiffness
     rel = 1e-6 if lag == 0 and t_f == 0 else 1e-4  # the lag's recursion against the simulator's sub-steps
     answered = "the encoder angle" + (f" {delay} samples before" if delay else "") + (

@@ -213,12 +213,13 @@ def _commanded_brake_gain(spec: Spec) -> float | None:
 
 
 def _controller_k_lim(controller: Any, dev: Any) -> float:
-    """The stiffness bound the controller applies: its own, or the passive limit of a
-    pure spring with the device's delay (Colgate & Schenkel 1997), 2b/T for d = 0."""
-    from ..analysis.passivity import passive_K_max
+    """The stiffness bound the controller applies: its own, or the simulator's default
+    (:func:`stabkit.analysis.limits.default_k_lim`, the passive limit of a pure spring with the
+    device's delay; 2b/T for d = 0)."""
+    from ..analysis.limits import default_k_lim
 
     own = getattr(controller, "k_lim", None)
-    return float(own) if own is not None else passive_K_max(dev.b, 0.0, dev.T, dev.delay)
+    return float(own) if own is not None else float(default_k_lim(dev.b, dev.T, dev.delay, dev.fractional_delay))
 
 
 def _linear_limit(spec: Spec, sc: Scenario) -> float | None:
