@@ -8,9 +8,11 @@ Gathers, for the device's own b, T and delay d:
   delay (Diolaiti et al. 2006; :func:`.limits.spring_limit`): the text never
   labels a delayed device's limit ``2b/T``;
 * ``passive_K_max``: Colgate-Schenkel passivity of the wall K + B(1 - z^-1)/T
-  with delay (paper eq. 1 for d = 0), :func:`.passivity.passive_K_max`;
+  with delay (paper eq. 1 for d = 0), :func:`.passivity.passive_K_max`, exact
+  with the motor's current loop and a fractional delay (:mod:`.passivity_lag`);
 * ``stable_K_max``: the exact discrete-time stability boundary of the isolated
-  device (no operator), :func:`.stability.stability_boundary`;
+  device (no operator), :func:`.stability.stability_boundary`, with the same
+  current loop and delays (the loop the simulator integrates);
 * for a given K: ``b_min`` (least physical damping making K passive) and
   ``brake_damping_min`` (brake damping with b + B_brake = TK/2, paper sec. 2);
 * ``quantization_K_max = 2 f_c / Delta`` (Abbott & Okamura 2005), when the
@@ -63,6 +65,10 @@ class DeviceBounds(Result):
     brake_viscous : float
         The brake's always-on viscous drag [N m s/rad] that :func:`spec_bounds`
         adds to ``b`` (0 without a brake or from :func:`device_bounds`).
+    current_lag : float
+        The motor's current-loop time constant [s] that ``passive_K_max``,
+        ``stable_K_max`` and ``b_min`` include (0: the held command is the
+        shaft torque, Colgate & Schenkel's assumption).
     passive_K_max : float or None
         Largest passive K for the given B and delay [N m/rad]; None if no
         K >= 0 is passive (e.g. |B| > b at d = 0).
@@ -103,13 +109,14 @@ class DeviceBounds(Result):
     k_lim_formula: str = "2b/T"
     configurations: tuple[ConfigurationLimits, ...] = ()
     brake_viscous: float = 0.0
+    current_lag: float = 0.0
 
     _units = {
         "J": "kg m^2", "b": "N m s/rad", "T": "s", "delay": "samples", "K": "N m/rad",
         "B": "N m s/rad", "coulomb": "N m", "resolution": "rad", "k_lim": "N m/rad",
         "passive_K_max": "N m/rad", "stable_K_max": "N m/rad", "stable_K_min": "N m/rad",
         "stable_omega": "rad/s", "b_min": "N m s/rad", "brake_damping_min": "N m s/rad",
-        "quantization_K_max": "N m/rad", "fractional_delay": "s", "k_lim_delay": "N m/rad",
+        "quantization_K_max": "N m/rad", "fractional_delay": "s", "k_lim_delay": "N m/rad", "current_lag": "s",
     }
     _labels = {
         "k_lim_delay": "k_lim",
@@ -140,7 +147,9 @@ class DeviceBounds(Result):
             f"device: J = {self.J:g} kg m^2, b = {self.b:g} N m s/rad"
             + (f" (the mechanism's {self.b - self.brake_viscous:g} + the brake's always-on drag "
                f"{self.brake_viscous:g})" if self.brake_viscous else "") + f", T = {self.T:g} s, "
-            f"delay = {self.delay} samples{frac}, coulomb = {self.coulomb:g} N m",
+            f"delay = {self.delay} samples{frac}, coulomb = {self.coulomb:g} N m"
+            + (f", current loop {self.current_lag:g} s (in the passive and stable K_max and b_min)"
+               if self.current_lag else ""),
             (f"wall:   K = {_num(self.K)} N m/rad, B = {self.B:g} N m s/rad" if self.K is not None else
              "wall:   none given (--K sets one, for b_min and the brake damping)"
              + (f"; B = {self.B:g} N m s/rad" if self.B else "")),
@@ -222,7 +231,8 @@ def _num(x: Any) -> str:
 WALL_RANGES = {"K": (0.0, 1e9, "N m/rad"), "B": (-1e6, 1e6, "N m s/rad")}
 
 
-def device_bounds(device: Device, encoder: Encoder | None = None, K: float | None = None, B: float = 0.0) -> DeviceBounds:
+def device_bounds(device: Device, encoder: Encoder | None = None, K: float | None = None, B: float = 0.0,
+                  current_lag: float = 0.0) -> DeviceBounds:
     """Every analytic limit of ``device`` for the wall (K, B) (see module docstring).
 
     Parameters
@@ -233,6 +243,8 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
         Stiffness [N m/rad] for ``b_min`` and ``brake_damping_min``.
     B : float
         Virtual damping [N m s/rad], any sign.
+    current_lag : float
+        The motor's current-loop time constant [s] (``Motor.current_lag``; 0: none).
 
     Returns
     -------
@@ -254,7 +266,10 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
     if K is not None:
         K = within("K", nonnegative("K", K), *WALL_RANGES["K"])
     d = device.delay
+    current_lag = nonnegative("current_lag", as_float("current_lag", current_lag))
     tf_ = {"fractional_delay": device.fractional_delay} if device.fractional_delay else {}
+    if current_lag:
+        tf_["current_lag"] = current_lag
     if B == 0 and not tf_:  # the numbers the headline's candidates ask for too (cached)
         k_passive, stab = spring_K_max(device.b, device.T, d), isolated_stability(device.J, device.b, device.T, d)
     else:
@@ -277,7 +292,7 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
         stable_K_max=stab.K_max, stable_K_min=stab.K_min, stable_crossing=stab.crossing,
         stable_omega=stab.omega_cross, b_min=b_min, brake_damping_min=brake_min,
         quantization_K_max=q_max, fractional_delay=device.fractional_delay, k_lim_delay=k_spring,
-        k_lim_formula=k_formula,
+        k_lim_formula=k_formula, current_lag=current_lag,
     )
 
 
@@ -302,7 +317,7 @@ def spec_bounds(spec: Any, K: float | None = None, B: float = 0.0) -> DeviceBoun
     # the brake's viscous drag acts always, like b (paper sec. 2): the device's numbers include it
     visc = spec.brake.viscous if spec.brake is not None else 0.0
     dev = dataclasses.replace(spec.device, b=spec.device.b + visc) if visc else spec.device
-    r = device_bounds(dev, spec.encoder, K=K, B=B)
+    r = device_bounds(dev, spec.encoder, K=K, B=B, current_lag=spec.motor.current_lag if spec.motor else 0.0)
     return dataclasses.replace(r, configurations=configuration_limits(spec, wall_K=K), brake_viscous=visc)
 
 

@@ -780,6 +780,10 @@ def passive_K_range(b: float, B: float, T: float, delay: int = 0, *, current_lag
     if iv is None:
         return math.nan, math.nan
     lo, hi = max(iv[0], 0.0), iv[1]
+    # a limit that is 0 exactly (B = b: the damper uses all of b) comes out of the root search at rounding
+    # level (1.5e-30 N m/rad for b = B = 0.03, d = 1): report it as 0, not as a stiffness
+    scale = 1e-12 * 2.0 * (b + abs(B)) / T
+    lo, hi = (0.0 if abs(lo) < scale else lo), (0.0 if abs(hi) < scale else hi)
     if lo > hi:
         return math.nan, math.nan
     return lo, hi

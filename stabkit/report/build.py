@@ -139,6 +139,16 @@ def device_section(study: Study) -> Section:
     return Section("device", "Device, actuators and assumptions", u.text(s.description or ""), tables)
 
 
+def _loop_words(b: Any) -> str:
+    """What the bounds' loop includes, in words: the device's delay, and its fractional delay and current loop."""
+    parts = ["the device's delay"]
+    if b.fractional_delay:
+        parts.append(f"the fractional delay {fmt(b.fractional_delay, 's')}")
+    if b.current_lag:
+        parts.append(f"the current loop {fmt(b.current_lag, 's')}")
+    return ", ".join(parts[:-1]) + " and " + parts[-1] if len(parts) > 1 else parts[0]
+
+
 def bounds_section(study: Study) -> Section:
     b = study.bounds
     u = units_of(study.spec)
@@ -147,10 +157,10 @@ def bounds_section(study: Study) -> Section:
     rows = [
         [f"k_lim = {b.k_lim_formula}", fmt(b.k_lim_delay, K),
          "paper sec. 4.2" if d == 0 and not b.fractional_delay else "a pure spring with the device's delay"],
-        ["passive K_max (B = 0)", fmt(b.passive_K_max, K),
-         "Colgate–Schenkel, with the device's delay" + (" (whole samples only)" if b.fractional_delay else "")],
+        ["passive K_max (B = 0)", fmt(b.passive_K_max, K), "Colgate–Schenkel, with " + _loop_words(b)],
         ["stable K_max (B = 0, no operator)", fmt(b.stable_K_max, K),
-         f"exact; lost through a {b.stable_crossing} crossing at {fmt(b.stable_omega / (2 * math.pi), 'Hz')}"],
+         f"exact, with {_loop_words(b)}; lost through a {b.stable_crossing} crossing at "
+         f"{fmt(b.stable_omega / (2 * math.pi), 'Hz')}"],
     ]
     if b.K is not None:
         rows.append([f"b_min for K = {fmt(b.K, K)}", fmt(b.b_min, B), "least physical damping for passivity"])
@@ -166,7 +176,7 @@ def bounds_section(study: Study) -> Section:
                numeric=(1, 2, 3, 4),
                title="Passivity and stability side by side",
                note="Passivity holds against every passive operator; stability is the isolated device's. "
-                    "Roughly K < 2(b − |B|)/T against K < 2(b + B)/T.")
+                    f"Both with {_loop_words(b)}. Roughly K < 2(b − |B|)/T against K < 2(b + B)/T without delay.")
     s = study.spec
     return Section("bounds", "Analytic bounds", "", [t1, t2],
                    formulas(s.device.delay, s.brake is not None, s.encoder is not None))
@@ -184,6 +194,11 @@ def regions_section(study: Study) -> Section | None:
     cap = (f"{fig_ref}Left: the region R_H* of operator + device seen through the hold, and the locus −1/H of a "
            f"spring 20 % above the passive limit; first contact at gain {ra.contact_gain:.3g} of it, i.e. "
            f"{bound}.{right}")
+    b = study.bounds
+    if b.current_lag or b.fractional_delay:  # the regions are the paper's construction, of the ideal hold
+        cap += (" The regions are those of the held command (Colgate & Schenkel's hold, whole samples of delay): "
+                f"this device's {_loop_words(b).replace('the device' + chr(39) + 's delay and ', '')} are not in "
+                "them; the bounds above and the verdicts include them.")
     fig = F.regions_figure(ra, study.regions_passive, cap, u)
     return Section("regions", "Nyquist regions", "", figures=[fig])
 

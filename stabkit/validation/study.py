@@ -133,28 +133,31 @@ def _study(spec: Spec, say: Callable[[str], None], validation_progress: bool, ch
     dev = damped_device(spec)
     K_wall = _wall_stiffness(spec)
     say("analytic bounds")
-    bounds = device_bounds(dev, spec.encoder, K=K_wall)
+    # the loop the simulator integrates: the brake's drag in b, the current loop, the fractional delay
+    lag = spec.motor.current_lag if spec.motor is not None else 0.0
+    loop = {"current_lag": lag, "fractional_delay": dev.fractional_delay}
+    bounds = device_bounds(dev, spec.encoder, K=K_wall, current_lag=lag)
     brake_B = bounds.brake_damping_min if spec.brake is not None and K_wall is not None else None
     rows = []
     for B in (0.0, 0.5 * dev.b, dev.b, -0.5 * dev.b):
-        rows.append(BoundsRow("motor alone", dev.b, B, dev.delay, passive_K_max(dev.b, B, dev.T, dev.delay),
-                              stability_boundary(dev.J, dev.b, dev.T, B=B, delay=dev.delay).K_max))
+        rows.append(BoundsRow("motor alone", dev.b, B, dev.delay, passive_K_max(dev.b, B, dev.T, dev.delay, **loop),
+                              stability_boundary(dev.J, dev.b, dev.T, B=B, delay=dev.delay, **loop).K_max))
     if brake_B:
         b2 = dev.b + brake_B
         rows.append(BoundsRow(f"with the brake's damping B_brake = {brake_B:.3g} N m s/rad", b2, 0.0, dev.delay,
-                              passive_K_max(b2, 0.0, dev.T, dev.delay),
-                              stability_boundary(dev.J, b2, dev.T, B=0.0, delay=dev.delay).K_max))
+                              passive_K_max(b2, 0.0, dev.T, dev.delay, **loop),
+                              stability_boundary(dev.J, b2, dev.T, B=0.0, delay=dev.delay, **loop).K_max))
     say("Nyquist regions")
     K_demo = 1.2 * dev.k_lim / (2 * dev.delay + 1)
     H = wall_tf(K_demo, 0.0, dev.T)
     regions_active = nyquist_regions(dev.J, dev.b, dev.T, H=H, delay=dev.delay, mode="active") if spec.motor else None
     regions_passive = nyquist_regions(dev.J, dev.b, dev.T, H=H, delay=dev.delay, mode="passive") if spec.brake else None
     say("describing functions")
-    K_max = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=dev.delay).K_max
+    K_max = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=dev.delay, **loop).K_max
     lc = None
     if spec.motor is not None:
-        loop = wall_saturation_loop(dev.J, dev.b, dev.T, 1.6 * K_max, 0.0, dev.delay, spec.motor.tau_max)
-        lc = predict_limit_cycles(loop)
+        lc = predict_limit_cycles(wall_saturation_loop(dev.J, dev.b, dev.T, 1.6 * K_max, 0.0, dev.delay,
+                                                       spec.motor.tau_max, **loop))
     say("Z-width")
     zw = zwidth(spec.device, spec.motor, spec.brake)  # it adds the brake's drag itself
     say("(K, B) plane")
@@ -204,9 +207,13 @@ def paper_scenarios(spec: Spec) -> frozenset[str]:
 
 def _kb_map(spec: Spec, K_max: float) -> KBMap:
     dev = damped_device(spec)
+    loop = {"current_lag": spec.motor.current_lag if spec.motor is not None else 0.0,
+            "fractional_delay": dev.fractional_delay}
     B = np.linspace(-0.9 * dev.b, 3.0 * dev.b, 60)
-    region = stability_region(dev.J, dev.b, dev.T, B, delay=dev.delay)
-    Kp = np.array([passive_K_max(dev.b, x, dev.T, dev.delay) for x in B])
+    region = stability_region(dev.J, dev.b, dev.T, B, delay=dev.delay, **loop)
+    # the lagged passivity test costs ~75 ms per B: every other B of the grid draws the same curve
+    B_p = B if not any(loop.values()) else B[::2]
+    Kp = np.array([passive_K_max(dev.b, x, dev.T, dev.delay, **loop) for x in B_p])
     points = agreement = None
     if spec.motor is not None:
         k_hi = 1.6 * float(np.nanmax(region.K_max))
@@ -216,4 +223,4 @@ def _kb_map(spec: Spec, K_max: float) -> KBMap:
                   "predicted_stable": np.asarray(sw.points["predicted_stable"], bool),
                   "predicted_passive": np.asarray(sw.points["predicted_passive"], bool)}
         agreement = dict(sw.agreement)
-    return KBMap(region, B, Kp, points, agreement)
+    return KBMap(region, B_p, Kp, points, agreement)
