@@ -6,7 +6,8 @@ brake drag) the bare mechanism's numbers (stable 35.3 N m/rad) are 30 % above th
 (a) a simulation of the released device: the wall 3 % below the bounds' stable K_max decays, 3 %
     above it grows (the bare-mechanism number would call both stable);
 (b) the headline's motor-alone configuration, computed by another path (limits.configuration_limits);
-(c) a zero limit is 0, not a rounding residue (B = b with one sample of delay).
+(c) a zero limit is 0, not a rounding residue (B = b with one sample of delay);
+(d) the Z-width's motor edge is the same lagged passive spring.
 """
 import dataclasses
 from pathlib import Path
@@ -56,3 +57,10 @@ def test_bounds_equal_the_headline_motor_alone(bounds):
 def test_a_zero_passive_limit_is_zero():
     assert passive_K_max(0.03, 0.03, 5e-4, 1) == 0.0
     assert passive_K_max(0.03, 0.0299, 5e-4, 1) > 0.0
+
+
+def test_zwidth_motor_edge_is_the_lagged_passive_spring(bounds):
+    from stabkit.analysis.zwidth import zwidth
+
+    zw = zwidth(WHEEL.device, WHEEL.motor, WHEEL.brake)
+    assert zw.motor_K_passive == pytest.approx(bounds.passive_K_max, rel=1e-9)  # 27.1, not 2(b + b_v)/(3T) = 40

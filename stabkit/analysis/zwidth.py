@@ -29,14 +29,16 @@ torque the operator must apply is ``Z theta`` with
 * **motor** ``z_motor``: the stiffest *passive* sampled spring,
   ``K_p = passive_K_max(b + b_v + B_brake, 0, T, d) = 2 (b + b_v + B_brake) / ((2d + 1) T)``
   (Colgate & Schenkel 1997; paper eq. 1 for ``d = 0``, and ``b + B > TK/2``
-  with the brake as physical damping, paper sec. 2), limited by the motor's
+  with the brake as physical damping, paper sec. 2; with the motor's current
+  loop and a fractional delay the exact limit of :mod:`.passivity_lag`), limited by the motor's
   torque: the saturation describing function of the commanded torque of
   amplitude ``K_p theta0`` gives ``K_eff = K_p N_sat(K_p theta0; tau_m)``
   (Gelb & Vander Velde 1968, sec. 2.3). The torque reaches the shaft through
   the ZOH and ``d`` samples of delay: its fundamental is
   ``K_eff e^{-j w d T} (1 - e^{-j w T}) / (j w T)`` (the hold's first
-  harmonic, magnitude ``sinc(wT/2)``, phase ``-(d + 1/2) w T``), and through
-  the current loop ``1 / (1 + j w tau_c)`` when ``Motor.current_lag > 0``.
+  harmonic, magnitude ``sinc(wT/2)``, phase ``-(d + 1/2) w T``), the
+  fractional delay ``e^{-j w t_f}``, and the current loop ``1 / (1 + j w tau_c)``
+  when ``Motor.current_lag > 0``.
   When ``brake_damping`` is given the brake adds that damping as a saturated
   damper (torque amplitude ``B_brake w theta0`` limited to ``tau_b``).
 * **brake** ``z_brake``: a passive actuator has no sampling limit (paper sec.
@@ -275,13 +277,17 @@ def zwidth(
     k_pass = k_eff = k_brake = math.nan
     n_motor = None
     if motor is not None:
-        k_pass = passive_K_max(device.b + viscous + brake_damping, 0.0, device.T, device.delay)
+        # the passive spring of the loop the simulator integrates: current loop and fractional delay included
+        k_pass = passive_K_max(device.b + viscous + brake_damping, 0.0, device.T, device.delay,
+                               current_lag=motor.current_lag, fractional_delay=device.fractional_delay)
         if math.isfinite(k_pass) and k_pass > 0:
             with np.errstate(over="ignore"):  # limit/A -> inf for tiny A is clipped to 1
                 k_eff = k_pass * float(np.real(saturation_df(max(k_pass * theta0, _TINY), motor.tau_max)))
         else:
             k_pass = k_eff = 0.0
         n_motor = k_eff * hold_factor(w, device.T, device.delay)
+        if device.fractional_delay > 0:
+            n_motor = n_motor * np.exp(-jw * device.fractional_delay)
         if motor.current_lag > 0:
             n_motor = n_motor / (1.0 + jw * motor.current_lag)
         base = z_free

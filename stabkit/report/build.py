@@ -139,9 +139,9 @@ def device_section(study: Study) -> Section:
     return Section("device", "Device, actuators and assumptions", u.text(s.description or ""), tables)
 
 
-def _loop_words(b: Any) -> str:
+def _loop_words(b: Any, with_delay: bool = True) -> str:
     """What the bounds' loop includes, in words: the device's delay, and its fractional delay and current loop."""
-    parts = ["the device's delay"]
+    parts = ["the device's delay"] if with_delay else []
     if b.fractional_delay:
         parts.append(f"the fractional delay {fmt(b.fractional_delay, 's')}")
     if b.current_lag:
@@ -197,8 +197,8 @@ def regions_section(study: Study) -> Section | None:
     b = study.bounds
     if b.current_lag or b.fractional_delay:  # the regions are the paper's construction, of the ideal hold
         cap += (" The regions are those of the held command (Colgate & Schenkel's hold, whole samples of delay): "
-                f"this device's {_loop_words(b).replace('the device' + chr(39) + 's delay and ', '')} are not in "
-                "them; the bounds above and the verdicts include them.")
+                f"{_loop_words(b, with_delay=False)} of this device are not in them; the bounds above and the "
+                "verdicts include them.")
     fig = F.regions_figure(ra, study.regions_passive, cap, u)
     return Section("regions", "Nyquist regions", "", figures=[fig])
 
