@@ -137,8 +137,8 @@ def test_energy_bounding_k2_is_batched_and_equals_single_runs():
         one = _single(_edit(src, f"environments.{env}", "k2", float(k2)), "energy-bounding")
         _assert_point_equals(res, i, one)
         assert res.points["min_observer"][i] == np.asarray(one.min_observer).reshape(-1)[0]
-    # the paper's claim beside it: energy bounding is predicted passive whatever k2
-    assert all(p is True for p in res.points["predicted_passive"].tolist())
+    # the paper's observer need not measure the port energy (tests/test_energy_bounding_observer.py): no claim
+    assert res.points["predicted_passive"].tolist() == [None] * 3
     assert res.points["predicted_stable"].tolist() == [None] * 3
 
 

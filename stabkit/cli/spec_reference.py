@@ -28,6 +28,12 @@ from ..spec import report_table as R
 from ..spec import schema as S
 from ..spec import study as ST
 
+#: the sec. 4.1 observer's two forms (stabkit.models.controllers.EnergyBounding)
+_OBSERVER = ("The sec. 4.1 energy observer: `\"paper\"` pairs the torques held from kT with omega_hat(k) T, "
+             "the velocity before kT (it credits a brake that stops the shaft at the speed before it engaged); "
+             "`\"displacement\"` pairs each torque with the encoder displacement over the sample it was held "
+             "(Hannaford & Ryu 2002), so that a shaft the brake holds still credits no brake work.")
+
 # ----------------------------------------------------------------------------- meanings
 #: table kind -> field -> (unit, meaning). A kind is a section ("device"), or
 #: "collection:type" ("environments:spring-damper"), or "trajectory:TYPE".
@@ -133,7 +139,10 @@ MEANINGS: dict[str, dict[str, tuple[str, str]]] = {
         "B_brake": ("N m s/rad", "Damping the brake renders, B_brake |omega| (paper sec. 2: b + B_brake > TK/2)."),
     },
     "controllers:power-sharing": {"tau_sat": ("N m", "Motor saturation the controller assumes (eq. 8-10).")},
-    "controllers:energy-bounding": {"tau_sat": ("N m", "Motor saturation the controller assumes (eq. 11-12).")},
+    "controllers:energy-bounding": {
+        "tau_sat": ("N m", "Motor saturation the controller assumes (eq. 11-12)."),
+        "observer": ("", _OBSERVER),
+    },
     "controllers:stiffness-bounding": {
         "k_lim": ("N m/rad", "Largest incremental stiffness the motor renders (eq. 13-14)."),
         "tau_sat": ("N m", "Motor saturation the controller assumes."),
@@ -141,6 +150,7 @@ MEANINGS: dict[str, dict[str, tuple[str, str]]] = {
     "controllers:energy-stiffness-bounding": {
         "k_lim": ("N m/rad", "Largest incremental stiffness the motor renders (eq. 13-14, with eq. 11)."),
         "tau_sat": ("N m", "Motor saturation the controller assumes."),
+        "observer": ("", _OBSERVER),
     },
     "controllers:passivity-controller": {},
     "controllers:kim-ryu": {"b_eff": ("N m s/rad", "Damping whose dissipation bounds the hold's energy (Kim & Ryu 2004).")},

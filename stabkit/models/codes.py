@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["ControllerCode", "EnvKind", "OperatorKind", "EventKind", "EVENT_NAMES", "Why"]
+__all__ = ["ControllerCode", "ObserverKind", "EnvKind", "OperatorKind", "EventKind", "EVENT_NAMES", "Why"]
 
 
 class ControllerCode(IntEnum):
@@ -25,6 +25,13 @@ class ControllerCode(IntEnum):
     ENERGY_STIFFNESS_BOUNDING = 6
     PASSIVITY_CONTROLLER = 7
     KIM_RYU = 8
+
+
+class ObserverKind(IntEnum):
+    """The sec. 4.1 observer's form (the ``observer`` of EnergyBounding and EnergyStiffnessBounding)."""
+
+    PAPER = 0  #: the paper's: the torques held from kT times omega_hat(k) T
+    DISPLACEMENT = 1  #: the torques held over the last sample times the encoder's displacement over it
 
 
 class EnvKind(IntEnum):

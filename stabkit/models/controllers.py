@@ -19,7 +19,8 @@ from __future__ import annotations
 import dataclasses
 
 from .._checks import nonnegative, positive
-from .codes import ControllerCode
+from ..errors import InputError
+from .codes import ControllerCode, ObserverKind
 
 __all__ = [
     "MotorOnly",
@@ -32,14 +33,25 @@ __all__ = [
     "PassivityController",
     "KimRyuEnergyBounding",
     "CONTROLLER_CODES",
+    "OBSERVERS",
 ]
 
 #: controller name -> its code in the simulator's kernels
 CONTROLLER_CODES = {c.name.lower(): c for c in ControllerCode}
 
 
+#: the forms of the sec. 4.1 observer (``observer`` of EnergyBounding and EnergyStiffnessBounding)
+OBSERVERS = {k.name.lower(): k for k in ObserverKind}
+
+
 def _opt(field, v, fn):
     return None if v is None else fn(field, v)
+
+
+def _observer(v):
+    if not isinstance(v, str) or v not in OBSERVERS:
+        raise InputError("observer", f"expected one of {', '.join(map(repr, OBSERVERS))}, got {v!r}")
+    return v
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,13 +113,40 @@ class EnergyBounding:
     when P >= 0 the motor may work again (dissipative). alpha = sigma(P)
     (beta - 1) + 1 (eq. 12) is logged. E uses the *commanded* torques of
     sample k and the estimated velocity of sample k, as the paper writes it.
+
+    ``observer`` chooses how E pairs torques with motion (:data:`OBSERVERS`):
+
+    * ``"paper"`` (default): as above. It pairs the torques held over
+      [kT, (k+1)T) with omega_hat(k), the (filtered) velocity of the samples
+      *before* kT. When the brake engages it stops the shaft within the
+      sample, yet E credits it |tau_b| |omega_hat(k)| T, at the speed before
+      it engaged; with a soft hand (k_h = 5 N m/rad on the bench's
+      energy-bounding scenario) E credits about twice the brake's true
+      dissipation, stays near 0 while the motor puts some 20 mJ more into
+      the shaft than the brake takes out, and the operator gains that
+      energy (the eq. 11 guarantee assumes E measures the port energy).
+    * ``"displacement"``: E(k) = E(k-1) - [tau_mh(k-1) dtheta*(k) -
+      sigma(k-1) |tau_b(k-1)| |dtheta*(k)|], each torque paired with the
+      encoder displacement over the sample it was held, as the
+      Hannaford-Ryu observer does (Hannaford & Ryu 2002, "Time-domain
+      passivity control of haptic interfaces";
+      :class:`PassivityController`); sigma(k-1) is that of the sample the
+      torques were commanded in, as the paper's observer takes sigma with
+      the torques. A shaft the brake holds still credits no brake work. With
+      an ideal encoder, no current-loop lag and no fractional delay the
+      motor term is exactly minus the motor's work, and the brake term is at
+      most the brake's dissipation (a friction limit F held over a sample
+      dissipates F int |omega| dt >= F |dtheta|). The switch of eq. (11) is
+      unchanged (P from omega_hat).
     """
 
     tau_sat: float | None = None
+    observer: str = "paper"
     name = "energy_bounding"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tau_sat", _opt("tau_sat", self.tau_sat, positive))
+        object.__setattr__(self, "observer", _observer(self.observer))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -205,9 +244,17 @@ class EnergyStiffnessBounding(StiffnessBounding):
     That is the coupled observer E_c that sec. 4.1 rejects, because the brake
     (2 N m) is far stronger than the motor. And E stays comparable with
     :class:`EnergyBounding`'s. :class:`EnergyBounding` is unchanged.
+
+    ``observer``: ``"paper"`` (default) or ``"displacement"``, as for
+    :class:`EnergyBounding`.
     """
 
+    observer: str = "paper"
     name = "energy_stiffness_bounding"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "observer", _observer(self.observer))
 
 
 @dataclasses.dataclass(frozen=True)

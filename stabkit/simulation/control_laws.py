@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..models.codes import ControllerCode as C
+from ..models.codes import ObserverKind as O
 from ._jit import JIT, clip, njit, sgn
 
 __all__ = ["control_step", "control", "observe_np", "observe_nb"]
@@ -287,6 +288,9 @@ def kim_ryu_nb(tau_h, dth, T, E, tprev, theld, q, b_eff, tau_max, full):
 # The engines call it after the delay line, with the torques the actuators hold over the sample (the delay
 # line's output, a mix of two commands with a fractional delay), not the commands just computed: with a
 # delay those reach the actuators d samples later. Without delay the two are the same numbers.
+# The paper's form pairs those torques, held over [kT, (k+1)T), with omega_hat(k), the velocity of the
+# samples before kT; the displacement form (EnergyBounding.observer) pairs them with the next sample's
+# encoder displacement, over which they are held (models/controllers.py, EnergyBounding, says why).
 def observer_np(E, um, ub, om, sigma, T, p):
     """E(k+1) = E(k) - (sat(um) + tau_b sigma) omega_hat T: logged for every hybrid controller, used by
     EnergyBounding and EnergyStiffnessBounding (um, ub: the motor and brake torques held from kT)."""
@@ -303,16 +307,36 @@ def observer_nb(E, um, ub, om, sigma, T, tau_max, btmax):
     return E - (um_s + tb * sigma) * om * T
 
 
-def observe_np(code, st, tau_h, om, um_h, ub_h, T, p):
+def displacement_np(E, um_l, cb_l, dth):
+    """E(k) = E(k-1) - [tau_m(k-1) dtheta*(k) - sigma |tau_b|(k-1) |dtheta*(k)|]: each torque paired with the
+    encoder displacement over the sample it was held (``EnergyBounding(observer="displacement")``; Hannaford &
+    Ryu 2002 pair the motor's torque so, :func:`passivity_np`). ``um_l``: the motor torque held over the last
+    sample (saturated), ``cb_l``: the brake magnitude held then, times its sigma (the brake credited)."""
+    return E - (um_l * dth - cb_l * np.abs(dth))
+
+
+@njit(inline="always", **JIT)
+def displacement_nb(E, um_l, cb_l, dth):
+    """As :func:`displacement_np`."""
+    return E - (um_l * dth - cb_l * abs(dth))
+
+
+def observe_np(code, obs, st, tau_h, om, dth, um_h, ub_h, T, p):
     """The sec. 4.1 observer's update for the controllers that use it (not Hannaford-Ryu, Kim-Ryu).
 
     Parameters
     ----------
     code : ControllerCode
+    obs : ObserverKind
+        The observer's form: the paper's (:func:`observer_np`) or the
+        displacement form (:func:`displacement_np`).
     st : dict of ndarray
-        Controller state; ``st["E"]`` is updated in place.
-    tau_h, om : ndarray
-        Reference torque and estimated velocity of this sample (sigma of eq. 9).
+        Controller state; ``st["E"]`` is updated in place, and for the
+        displacement form ``st["obs_um"]``, ``st["obs_ub"]`` (the torques held
+        over this sample, paired with the next sample's displacement).
+    tau_h, om, dth : ndarray
+        Reference torque, estimated velocity (sigma of eq. 9) and quantized
+        position increment of this sample.
     um_h, ub_h : ndarray
         The motor command and brake magnitude held over this sample (the
         delay line's output; a mix of two commands with a fractional delay).
@@ -329,17 +353,25 @@ def observe_np(code, st, tau_h, om, um_h, ub_h, T, p):
         return
     P = -tau_h * om
     sigma = (P < 0).astype(float)
+    if obs == O.DISPLACEMENT:
+        st["E"] = displacement_np(st["E"], st["obs_um"], st["obs_ub"], dth)
+        st["obs_um"] = np.clip(um_h, -p["tau_max"], p["tau_max"])
+        st["obs_ub"] = sigma * np.minimum(ub_h, p["brake_tau_max"])
+        return
     st["E"] = observer_np(st["E"], um_h, ub_h, om, sigma, T, p)
 
 
 @njit(inline="always", **JIT)
-def observe_nb(code, E, tau_h, om, um_h, ub_h, T, tau_max, btmax):
-    """As :func:`observe_np`; returns the new E."""
+def observe_nb(code, obs, E, um_l, cb_l, tau_h, om, dth, um_h, ub_h, T, tau_max, btmax):
+    """As :func:`observe_np`; returns ``(E, um_l, cb_l)``, the last two the torques the displacement form pairs
+    with the next sample's displacement (unchanged by the paper's form)."""
     if code == C.PASSIVITY_CONTROLLER or code == C.KIM_RYU:
-        return E
+        return E, um_l, cb_l
     P = -tau_h * om
     sigma = 1.0 if P < 0.0 else 0.0
-    return observer_nb(E, um_h, ub_h, om, sigma, T, tau_max, btmax)
+    if obs == O.DISPLACEMENT:
+        return displacement_nb(E, um_l, cb_l, dth), clip(um_h, -tau_max, tau_max), sigma * min(ub_h, btmax)
+    return observer_nb(E, um_h, ub_h, om, sigma, T, tau_max, btmax), um_l, cb_l
 
 
 # ------------------------------------------------- dispatch

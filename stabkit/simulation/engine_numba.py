@@ -146,6 +146,7 @@ def _config(s, red, opkind, m):
     cfg[KN.C_BRAKE] = int(s.has_brake)
     cfg[KN.C_NLTI] = m
     cfg[KN.C_FRAC] = s.frac_step
+    cfg[KN.C_OBS] = s.observer
     fcfg = np.array([s.T, s.h, s.q, s.a_f, s.theta_limit, s.omega_limit, s.frac_step / s.substeps], dtype=f64)
     return cfg, fcfg
 

@@ -79,7 +79,7 @@ class _Loop:
         self.kchoice = p["k1"].copy()
         self.env_state = s.environment.state0 if s.ekind == EnvKind.FUNCTION else None
         self.cst = {"E": np.zeros(nb), "tau_sb": np.zeros(nb), "tau_prev": np.zeros(nb), "tau_held": np.zeros(nb),
-                    "q": s.q}
+                    "q": s.q, "obs_um": np.zeros(nb), "obs_ub": np.zeros(nb)}
         self.buf_um = np.zeros((s.delay + 1, nb))
         self.buf_ub = np.zeros((s.delay + 1, nb))
         self.led = {k: np.zeros(nb) for k in LEDGER}
@@ -358,7 +358,7 @@ def run(s):
         um, ub, S, alpha = control_step(s.code, tau_h, om_hat, dth, s.T, r.cst, s.p)
         P = -tau_h * om_hat
         Fb, Ff, um_h, ub_h = r.actuate(k, um, ub)
-        observe_np(s.code, r.cst, tau_h, om_hat, um_h, ub_h, s.T, s.p)
+        observe_np(s.code, s.observer, r.cst, tau_h, om_hat, dth, um_h, ub_h, s.T, s.p)
         f0, f1, tau_z = r.operator_inputs(tk, th)
         r.bookkeep(k, th)
         if r.ev is not None:

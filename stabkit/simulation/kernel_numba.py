@@ -59,8 +59,8 @@ PARAM_ORDER = ("J", "b", "coulomb", "tau_max", "current_lag", "brake_tau_max", "
 
 # integer configuration
 (C_CODE, C_EKIND, C_SIDE, C_NSTEPS, C_N, C_DELAY, C_QMODE, C_OPKIND, C_KEEP, C_RECEVERY, C_EVENTS,
- C_MAXEV, C_TAIL, C_FAST, C_NA, C_ITC, C_IF, C_IF1, C_IFR, C_BRAKE, C_NLTI, C_FRAC) = range(22)
-N_CFG = 22
+ C_MAXEV, C_TAIL, C_FAST, C_NA, C_ITC, C_IF, C_IF1, C_IFR, C_BRAKE, C_NLTI, C_FRAC, C_OBS) = range(23)
+N_CFG = 23
 # float configuration
 F_T, F_H, F_Q, F_AF, F_THLIM, F_OMLIM, F_WO = range(7)  # F_WO: share of a sample the previous command holds
 N_FCFG = 7
@@ -439,6 +439,7 @@ def _member(i, a, o):
     fast, lag_any, fric, op = cfg[C_FAST] != 0, cfg[C_ITC] >= 0, cfg[C_IFR] >= 0, cfg[C_IF] >= 0
     N, h, na, i_f, i_fr = cfg[C_N], fcfg[F_H], cfg[C_NA], cfg[C_IF], cfg[C_IFR]
     msw = cfg[C_FRAC]  # fractional delay: the sub-step at which the sample's new commands take over (0: at kT)
+    obs = cfg[C_OBS]  # the sec. 4.1 observer's form (ObserverKind)
     b_, visc, kh, bh = prm[P_B, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i]
     th, om = prm[P_TH0, i], prm[P_OM0, i]
     tm = tc = f = f1 = fr = 0.0  # state (full layout names; components absent from the run stay 0)
@@ -459,6 +460,7 @@ def _member(i, a, o):
     buf_um, buf_ub, pf = np.zeros(d + 1), np.zeros(d + 1), np.zeros(N_PF)
     Fb_h = max(0.0, resid) if has_brake else 0.0  # brake limit before a fractional delay's switch
     ubm_h = theld = 0.0  # brake magnitude held before the switch; motor torque held over the last sample
+    um_l = cb_l = 0.0  # the torques the displacement observer pairs with the next displacement
     w_old = fcfg[F_WO]
     w_new = 1.0 - w_old
     slot = rcount = 0
@@ -500,7 +502,7 @@ def _member(i, a, o):
             ub_h = w_old * ubm_h + w_new * ubm
             ubm_h = ubm
             theld = um_h
-        E = observe_nb(code, E, tau_h, om_hat, um_h, ub_h, T, tmax, btmax)
+        E, um_l, cb_l = observe_nb(code, obs, E, um_l, cb_l, tau_h, om_hat, dth, um_h, ub_h, T, tmax, btmax)
         tau_z = 0.0
         if opkind != OperatorKind.NONE:
             tau_z, U = _operator_at(opA, opS, opkind, k, th, om, kh, bh, U)

@@ -23,8 +23,8 @@ import scipy.linalg
 from .._checks import positive, positive_int
 from ..errors import InputError, SimulationError
 from ..models.actuators import Brake, Device, Encoder, Motor
-from ..models.codes import ControllerCode, EnvKind
-from ..models.controllers import CONTROLLER_CODES, MotorOnly
+from ..models.codes import ControllerCode, EnvKind, ObserverKind
+from ..models.controllers import CONTROLLER_CODES, OBSERVERS, MotorOnly
 from ..models.environment import (ActiveSpring, FunctionEnvironment, LTIEnvironment,
                                   SpringDamperWall, UnilateralWall)
 from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator, check_resolvable
@@ -188,6 +188,9 @@ class SimSetup:
         ``substeps_base`` is the number of sub-steps the run needs without it.
     controller, code : str, ControllerCode
         Controller name and code.
+    observer : ObserverKind
+        The form of the sec. 4.1 observer (the controller's ``observer``;
+        ``PAPER`` for controllers without one).
     ekind, side, environment : EnvKind, int, object
         Environment form, side of a one-sided environment, the model itself.
     lti : (num, den) or None
@@ -263,6 +266,7 @@ class SimSetup:
     frac_step: int = 0
     fractional_delay: float = 0.0
     substeps_base: int = 1
+    observer: ObserverKind = ObserverKind.PAPER
 
 
 def _check_models(device, motor, brake, encoder, operator, controller):
@@ -563,4 +567,5 @@ def build_setup(device, motor, brake, encoder, operator, environment, controller
         wall_measures=wall_measures, Jt=Jt, a_m=a_m, M=M, Ms=Ms, inv=inv.reshape(-1), Mu=Mu, Msu=Msu,
         Phi_u=Phi_u, W_u=W_u, Phis_u=scipy.linalg.expm(Msu * h), engine="numba" if use_numba else "numpy",
         memory=need, wall_fastpath=wall_fastpath, max_event_bytes=max_event_bytes, frac_step=frac_step,
-        fractional_delay=frac_step * h, substeps_base=N0)
+        fractional_delay=frac_step * h, substeps_base=N0,
+        observer=OBSERVERS[getattr(controller, "observer", "paper")])

@@ -175,10 +175,11 @@ _CONTROLLERS: dict[str, tuple[Callable[..., Any], dict[str, tuple[Reader, str]]]
     "brake-only": (C.BrakeOnly, {}),
     "brake-damping": (C.BrakeDamping, {"B_brake": (_number, "B_brake")}),
     "power-sharing": (C.PowerSharing, {"tau_sat": (_number, "tau_sat")}),
-    "energy-bounding": (C.EnergyBounding, {"tau_sat": (_number, "tau_sat")}),
+    "energy-bounding": (C.EnergyBounding, {"tau_sat": (_number, "tau_sat"), "observer": (_string, "observer")}),
     "stiffness-bounding": (C.StiffnessBounding, {"k_lim": (_number, "k_lim"), "tau_sat": (_number, "tau_sat")}),
     "energy-stiffness-bounding": (
-        C.EnergyStiffnessBounding, {"k_lim": (_number, "k_lim"), "tau_sat": (_number, "tau_sat")},
+        C.EnergyStiffnessBounding, {"k_lim": (_number, "k_lim"), "tau_sat": (_number, "tau_sat"),
+                                    "observer": (_string, "observer")},
     ),
     "passivity-controller": (C.PassivityController, {}),
     "kim-ryu": (C.KimRyuEnergyBounding, {"b_eff": (_number, "b_eff")}),

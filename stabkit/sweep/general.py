@@ -50,8 +50,19 @@ unilateral wall: passive when K is at most the passive limit of the wall
 delay and filter: :func:`stabkit.analysis.passivity.passive_K_max`) and
 the run starts with the wall unloaded (a wall that starts compressed gives
 its stored energy to the operator whatever K), else no prediction. Energy bounding and its
-stiffness-bounded form: passive (the observer bounds the motor's energy,
-paper eq. 11-12). Stiffness bounding: passive when the stiffness it can
+stiffness-bounded form: passive only where the observer of eq. 11 measures
+the actuators' port energy, which the guarantee of eq. 11-12 assumes: with
+``observer = "displacement"`` (each held torque times the encoder
+displacement over its sample, Hannaford & Ryu 2002), no current-loop lag
+and no fractional delay, its motor term is minus the motor's work (to the
+encoder's resolution) and its brake term at most the brake's dissipation.
+With the paper's observer, no prediction: it pairs the torques held over
+[kT, (k+1)T) with omega_hat(k), the velocity before kT, and credits a brake
+that stops the shaft within the sample at the speed before it engaged (the
+bench's energy-bounding scenario with a 5 N m/rad hand: E stays at 0 while
+the operator gets 21.5 mJ back; tests/test_energy_bounding_observer.py).
+With a lag or a fractional delay the held command is not the torque over
+the sample: no prediction either. Stiffness bounding: passive when the stiffness it can
 render, ``k_lim`` or a pure spring wall's own K if lower, is at most the
 passive limit of a pure spring (eq. 13-14), else no prediction (the bound
 does not say the wall is not passive). Brake only: passive. Others:
@@ -186,7 +197,7 @@ class ScenarioPredictor:
         if not has_operator:
             return None, None
         if isinstance(c, EnergyBounding) or type(c) is EnergyStiffnessBounding:
-            return None, True
+            return None, (True if self._observer_is_port_energy(points, i) else None)
         if type(c) is StiffnessBounding:
             own = getattr(c, "k_lim", None)
             b = _point(points, "b", self.device.b, i) + _point(points, "viscous", self._viscous(), i)
@@ -197,6 +208,17 @@ class ScenarioPredictor:
             limit = self._passive_limit(b, 0.0, _point(points, "current_lag", self._lag(), i), None, cache)
             return None, (True if k_lim <= limit else None)
         return None, None
+
+    def _observer_is_port_energy(self, points: Mapping[str, np.ndarray], i: int) -> bool:
+        """Does the sec. 4.1 observer measure the energy the actuators gave the shaft at point i?
+
+        Only in its displacement form (each torque held over a sample times
+        the encoder's displacement over it), with the motor's torque the held
+        command over the whole sample: no current-loop lag, no fractional
+        delay (the module's docstring says why the paper's form does not).
+        """
+        return (getattr(self.controller, "observer", "paper") == "displacement"
+                and _point(points, "current_lag", self._lag(), i) == 0 and self.device.fractional_delay == 0)
 
     def _starts_unloaded(self, points: Mapping[str, np.ndarray], i: int) -> bool:
         """Does the wall hold no energy at t = 0? Passivity counts the operator's work from zero storage
