@@ -126,8 +126,15 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
         (r"^energy-bounding observer never below 3 samples' cost",
          "a real finding on an untuned device: the observer goes to -0.025 J against the floor of 3 samples' "
          "cost (-0.006 J) with Coulomb friction, brake residual and a fractional delay; the same observer lets "
-         "the bench's operator get energy back with a soft hand (a stick-slipping brake transmits less than its "
-         "command, and the observer credits the command)"),
+         "the bench's operator get energy back with a soft hand (it pairs the torques held after kT with the "
+         "velocity before kT: analyses/softhand_bench.toml)"),
+    ],
+    "softhand_bench": [
+        (r"^energy bounding keeps the operator passive on the active spring$",
+         "a real finding: the paper's observer (sec. 4.1) credits the brake at the speed before it engaged (it "
+         "pairs the torques held over [kT, (k+1)T) with omega_hat(k)); with the 5 N m/rad hand the brake stops "
+         "the shaft within the sample, E ends at 0 while the motor put 31.0 mJ in and the brake took 27.2 mJ "
+         "out. observer = \"displacement\" is passive (tests/test_energy_bounding_observer.py)"),
     ],
     "voicecoil10k": [
         (r"^the motor alone is unstable on K=50000: .*: amplitude$",

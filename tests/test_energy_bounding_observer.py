@@ -125,10 +125,7 @@ def test_sweep_predicts_passive_only_where_the_observer_measures_the_port_energy
     agrees at every point."""
     paper = run_sweep(_bench(), "energy-bounding", GRID, n_workers=1)
     measured = paper.points["passive"].tolist()
-    kh = paper.points["operator.stiffness"] if "operator.stiffness" in paper.points else None
-    assert not all(measured) and any(measured)
-    if kh is not None:
-        assert not any(m for m, k in zip(measured, kh) if k == 5.0)
+    assert measured == [False, True, False, False]  # (k2, k_h) = (10, 5), (10, 40), (1000, 5), (1000, 40)
     for pred, meas in zip(paper.points["predicted_passive"].tolist(), measured):
         assert pred is None or pred == meas
     disp = run_sweep(_bench("displacement"), "energy-bounding", GRID, n_workers=1)
