@@ -120,11 +120,12 @@ class EnergyBounding:
       [kT, (k+1)T) with omega_hat(k), the (filtered) velocity of the samples
       *before* kT. When the brake engages it stops the shaft within the
       sample, yet E credits it |tau_b| |omega_hat(k)| T, at the speed before
-      it engaged; with a soft hand (k_h = 5 N m/rad on the bench's
-      energy-bounding scenario) E credits about twice the brake's true
-      dissipation, stays near 0 while the motor puts some 20 mJ more into
-      the shaft than the brake takes out, and the operator gains that
-      energy (the eq. 11 guarantee assumes E measures the port energy).
+      it engaged; with a soft hand (k_h = 5 N m/rad, k2 = 340 N m/rad on
+      the bench's energy-bounding scenario) E credits the brake 38 mJ
+      against the 20 mJ it dissipates, stays near 0 while the motor puts
+      43 mJ into the shaft, and the operator gets 21.5 mJ back (the eq. 11
+      guarantee assumes E measures the port energy;
+      tests/test_energy_bounding_observer.py).
     * ``"displacement"``: E(k) = E(k-1) - [tau_mh(k-1) dtheta*(k) -
       sigma(k-1) |tau_b(k-1)| |dtheta*(k)|], each torque paired with the
       encoder displacement over the sample it was held, as the
@@ -137,7 +138,11 @@ class EnergyBounding:
       motor term is exactly minus the motor's work, and the brake term is at
       most the brake's dissipation (a friction limit F held over a sample
       dissipates F int |omega| dt >= F |dtheta|). The switch of eq. (11) is
-      unchanged (P from omega_hat).
+      unchanged (P from omega_hat), so E's floor is no longer one sample's
+      cost -tau_max max|omega_hat| T: after a reversal the filtered
+      omega_hat lags the motion, and a motor that P >= 0 lets work may push
+      along the displacement (the soft-hand grid of the bench: E down to
+      -1.7 mJ, the operator passive at every point).
     """
 
     tau_sat: float | None = None
