@@ -47,12 +47,12 @@ def _bench(observer: str | None = None, controller: str = "energy-bounding"):
     return parse_spec(text[:start] + body + text[end:], "<bench>", "bench")
 
 
-def _scenario_run(spec, batch, **options):
+def _scenario_run(spec, batch, encoder="spec", **options):
+    """The spec's energy-bounding scenario with ``batch``; ``encoder`` (default the spec's) and simulate options
+    (default the scenario's) replaced."""
     sc = spec.scenario("energy-bounding")
-    opts = {**sc.options, **options}
-    return simulate(spec.device, spec.motor, spec.brake, options.pop("encoder", spec.encoder), sc.operator,
-                    sc.environment, sc.controller, sc.duration, batch=batch, events=False,
-                    **{k: v for k, v in opts.items() if k != "encoder"})
+    return simulate(spec.device, spec.motor, spec.brake, spec.encoder if encoder == "spec" else encoder, sc.operator,
+                    sc.environment, sc.controller, sc.duration, batch=batch, events=False, **{**sc.options, **options})
 
 
 def test_paper_observer_misses_the_port_energy_with_a_soft_hand():
