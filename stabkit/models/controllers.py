@@ -7,7 +7,9 @@ docs/conventions.md, "The brake"). The simulator's kernel dispatches on ``code``
 live in :mod:`stabkit.simulation.control_laws`. Parameters set to ``None``
 take their default from the hardware (``tau_sat`` = motor ``tau_max``,
 ``k_lim`` = 2 b / ((2 d + 1) T), the passive limit of a spring with d samples
-of delay, i.e. the paper's 2 b / T for d = 0; ``b_eff`` = device ``b``). Numeric parameters are
+of delay, i.e. the paper's 2 b / T for d = 0, and with a fractional delay the
+exact limit of a spring so delayed, :func:`stabkit.analysis.limits.default_k_lim`;
+``b_eff`` = device ``b``). Numeric parameters are
 batchable through ``simulate(..., batch={...})``.
 
 Notation (paper sec. 3-4): P = -tau_h omega_hat (power into the interface),
