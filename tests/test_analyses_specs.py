@@ -140,10 +140,6 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
         (r"^the motor alone is unstable on K=50000: .*: amplitude$",
          "first-harmonic accuracy: the saturation cycle with the current loop is predicted 16 % small "
          "(0.00103 vs 0.00123 m; tolerance 15 %)"),
-        (r"^scenario 'brake-damping-wall' runs to the end",
-         "a real finding: the brake damping sized by b + B_brake > TK/2 for the 50 kN/m wall does not hold it "
-         "with the 100 us current loop (110 Hz sustained cycle); no analysis yet predicts the brake-damped "
-         "wall with a lag"),
     ],
 }
 

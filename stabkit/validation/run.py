@@ -29,7 +29,8 @@ from typing import Any, Callable, Iterable
 
 from ..analysis.stability import plant_stability_boundary, stability_boundary
 from ..models.plant import LinearPlant
-from ..models.controllers import EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing, StiffnessBounding
+from ..models.controllers import (BrakeDamping, EnergyBounding, EnergyStiffnessBounding, MotorOnly, PowerSharing,
+                                  StiffnessBounding)
 from ..models.environment import ActiveSpring, SpringDamperWall, UnilateralWall
 from ..errors import SimulationError, SpecError
 from ..simulation import simulate
@@ -222,27 +223,45 @@ def _controller_k_lim(controller: Any, dev: Any) -> float:
     return float(own) if own is not None else float(default_k_lim(dev.b, dev.T, dev.delay, dev.fractional_delay))
 
 
-def _linear_limit(spec: Spec, sc: Scenario) -> float | None:
-    """The stability limit of a motor-only linear wall scenario (None for any other scenario)."""
+def _linear_limit(spec: Spec, sc: Scenario) -> tuple[float, float, str] | None:
+    """(K_max, its crossing frequency [Hz], what loop) of a linear wall scenario, None for any other.
+
+    A wall rendered by the motor alone, or by the motor with the brake-damping
+    controller's ``B_brake`` taken as an ideal physical damper added to b
+    (paper sec. 2; its command is in fact a filtered, delayed, held friction
+    limit, :mod:`stabkit.analysis.brake_commanded`, so this is the first
+    approximation), in the device's loop: current loop, delays, brake drag.
+    """
     env = sc.environment
-    if spec.motor is None or not _is(sc.controller, MotorOnly) or not isinstance(env, (SpringDamperWall,
-                                                                                      UnilateralWall)):
+    if spec.motor is None or not isinstance(env, (SpringDamperWall, UnilateralWall)):
+        return None
+    if _is(sc.controller, MotorOnly):
+        extra, what = 0.0, "the device's loop"
+    elif _is(sc.controller, BrakeDamping) and spec.brake is not None:
+        extra = float(sc.controller.B_brake)
+        what = f"the device's loop with the brake as an ideal damper B_brake = {extra:g}"
+    else:
         return None
     filt = sc.options.get("velocity_filter_hz") if isinstance(env, UnilateralWall) else None
-    return plant_stability_boundary(LinearPlant.of(spec.device, spec.motor, spec.brake, velocity_filter_hz=filt),
-                                    env.B, closed_form=False).K_max
+    plant = LinearPlant.of(spec.device, spec.motor, spec.brake, velocity_filter_hz=filt)
+    if extra:
+        plant = dataclasses.replace(plant, b=plant.b + extra)
+    r = plant_stability_boundary(plant, env.B, closed_form=False)
+    return r.K_max, r.omega_cross / (2 * math.pi), what
 
 
-def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None, K_stable: float | None = None) -> Verdict:
+def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None,
+                     limit: tuple[float, float, str] | None = None) -> Verdict:
     """Every scenario must simulate to the end without diverging and without a sustained oscillation.
 
     ``SimResult.stable`` only says no state crossed the divergence limits: a
     cycle bounded by the motor's saturation passes it. The tail of each
     member is also read by :func:`~stabkit.simulation.measure.sustained_oscillation`
     (above 2 encoder counts, or 5 % of the largest excursion without an encoder).
-    A motor-only wall stiffer than its linear stability limit ``K_stable`` is
-    predicted to oscillate: then only divergence disagrees.
+    A wall stiffer than its linear stability limit (``limit``, from
+    :func:`_linear_limit`) is predicted to oscillate: then only divergence disagrees.
     """
+    K_stable, f_cross, loop = limit if limit is not None else (None, math.nan, "")
     env_K = getattr(sc.environment, "K", None)
     unstable = K_stable is not None and env_K is not None and env_K > K_stable
     import numpy as np
@@ -268,8 +287,8 @@ def _bounded_verdict(sc: Scenario, res: Any, quantum: float | None = None, K_sta
         return Verdict(f"scenario '{sc.name}' runs to the end without diverging", "bounded, oscillating", measured,
                        "no state beyond the divergence limits", ok, "",
                        f"{sc.controller_name} on {sc.environment_name}, {sc.duration:g} s; K = {env_K:g} is above the "
-                       f"linear stability limit {K_stable:.4g} of the device's loop, so a (saturation-bounded) "
-                       "oscillation is expected")
+                       f"linear stability limit {K_stable:.4g} of {loop} (lost at {f_cross:.4g} Hz), so a "
+                       "(saturation-bounded) oscillation is expected")
     return Verdict(f"scenario '{sc.name}' runs to the end without diverging or a sustained oscillation", "bounded",
                    measured, f"no state beyond the divergence limits; no oscillation above {band} in the last quarter",
                    ok, "", f"{sc.controller_name} on {sc.environment_name}, {sc.duration:g} s")
