@@ -291,16 +291,20 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
 
     ``predicted_passive``: Colgate & Schenkel (1997) for the wall with delay,
     ``K in passive_K_range(b + b_extra, B, T, d)`` (paper eq. 1 for d = 0:
-    ``b > K T/2 + |B|``). ``linear_stable``: K inside an exact stable interval
-    of :func:`stabkit.analysis.stability.stability_boundary` (ZOH plant, d
-    samples of delay). ``predicted_bounded`` / ``predicted_at_rest``: the
+    ``b > K T/2 + |B|``), exact with the motor's current loop and the device's
+    fractional delay (:mod:`stabkit.analysis.passivity_lag`). ``linear_stable``:
+    K inside an exact stable interval of
+    :func:`stabkit.analysis.stability.stability_boundary` (ZOH plant, d samples
+    of delay, the same current loop and fractional delay: the loop the
+    simulator integrates). ``predicted_bounded`` / ``predicted_at_rest``: the
     harmonic balance of the quantizer and the motor's saturation followed from
     the release, and the friction that holds a quantized spring
     (:func:`stabkit.sweep.rest.predict_rest`); ``predicted_stable`` is
     ``linear_stable`` (kept for older callers). ``flags``:
     :func:`stabkit.sweep.rest.point_flags`.
     """
-    T, d = device.T, device.delay
+    T, d, t_f = device.T, device.delay, device.fractional_delay
+    lag0 = motor.current_lag if motor is not None else 0.0
     q = encoder.resolution if encoder is not None else 0.0
     cpr = encoder.counts_per_rev if encoder is not None else None
     tau_max = motor.tau_max if motor is not None else math.inf
@@ -317,17 +321,20 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
         B = get("B", 0.0)
         J = get("J", device.J)
         b = get("b", device.b) + b_extra
+        lag = get("current_lag", lag0)
         ps = np.zeros(n, bool)
         st = np.zeros(n, bool)
-        key = np.stack([J, b, B], axis=1)
+        key = np.stack([J, b, B, lag], axis=1)
         uniq, inv = np.unique(key, axis=0, return_inverse=True)
         inv = inv.reshape(-1)
-        for g, (Jg, bg, Bg) in enumerate(uniq):
+        for g, (Jg, bg, Bg, lg) in enumerate(uniq):
             m = inv == g
             Kg = K[m]
-            lo, hi = passive_K_range(float(bg), float(Bg), T, d)
+            loop = {"current_lag": float(lg), "fractional_delay": t_f} if lg or t_f else {}
+            lo, hi = passive_K_range(float(bg), float(Bg), T, d, **loop)
             ps[m] = (Kg >= lo) & (Kg <= hi * (1 + 1e-9)) if math.isfinite(hi) else False
-            ivals = stability_boundary(float(Jg), float(bg), T, float(Bg), d, closed_form=False).stable_intervals
+            ivals = stability_boundary(float(Jg), float(bg), T, float(Bg), d, closed_form=False,
+                                       **loop).stable_intervals
             inside = np.zeros(Kg.shape, bool)
             for a, c in ivals:
                 inside |= (Kg > a) & (Kg < c)
