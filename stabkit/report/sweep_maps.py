@@ -27,8 +27,13 @@ __all__ = ["KINDS", "CATEGORIES", "axis_label", "draw_map", "maps_figure", "maps
 
 
 def _kinds(result: Any) -> tuple:
-    """The maps of this result: bounded, at_rest, passive (a scenario's own: stable, passive)."""
-    have = result.kinds()
+    """The maps of this result: bounded, at_rest, passive (a scenario's own: stable, passive).
+
+    Every measured property is drawn, also one no analysis predicts anywhere (all its cells null: the
+    simulation's answer alone, white or pale blue).
+    """
+    have = tuple(k for k in ("bounded", "at_rest", "stable", "passive")
+                 if k in result.points and f"predicted_{k}" in result.points)
     kinds = tuple(k for k in KINDS if k in have)
     return kinds if "at_rest" in kinds else tuple(k for k in ("stable", "passive") if k in have)
 
@@ -62,7 +67,8 @@ def caption(result: Any, units: Units = Units()) -> str:
                      for k, v in result.axes.items())
     a = result.agreement
     kinds = _kinds(result)
-    agree = ", ".join(f"{k.replace('_', ' ')} {100 * a[k]:.1f} %" for k in kinds)
+    agree = ", ".join(f"{k.replace('_', ' ')} " + ("no prediction" if a.get(k) is None else f"{100 * a[k]:.1f} %")
+                      for k in kinds)
     if "at_rest" not in kinds:
         return (f"Sweep of scenario '{result.scenario}': {result.n_points} points ({axes}), {result.duration:g} s "
                 f"simulated each, as the scenario runs (operator, controller, environment). Each cell shows whether "
@@ -71,7 +77,8 @@ def caption(result: Any, units: Units = Units()) -> str:
                 f"oscillation in the last quarter (predicted: the exact linear boundary of the device's loop with "
                 f"the hand, where the motor alone renders a linear wall); passive: the operator never got energy "
                 f"back (predicted: Colgate–Schenkel for a motor-rendered wall, the controller's own bound for "
-                f"energy bounding, eq. 11–12, and stiffness bounding, eq. 13–14). White and pale blue cells: no "
+                f"energy bounding, eq. 11–12, with the displacement observer, and stiffness bounding, eq. 13–14). "
+                f"White and pale blue cells: no "
                 f"analysis applies "
                 f"there (the simulation says no, yes). Agreement, over the points with a prediction: {agree}.")
     return (f"Sweep of scenario '{result.scenario}': {result.n_points} points ({axes}), {result.duration:g} s "
@@ -117,8 +124,10 @@ def maps_page(result: Any, units: Units = Units(), command: str = "stabkit sweep
     e = html.escape
     a = result.agreement
     rows = "".join(
-        f"<tr><th>{k}</th><td>{result.count(k)[0]}</td><td>{result.count(k)[1]}</td>"
-        f"<td>{100 * a[k]:.1f} %{e(result.predicted_text(k))}</td><td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
+        f"<tr><th>{k}</th><td>{result.count(k)[0]}</td><td>{result.count(k)[1] if a.get(k) is not None else ''}</td>"
+        + (f"<td>{100 * a[k]:.1f} %{e(result.predicted_text(k))}</td><td>{a[f'{k}_sim_only']}</td>"
+           f"<td>{a[f'{k}_analysis_only']}</td></tr>" if a.get(k) is not None else
+           "<td>no prediction</td><td></td><td></td></tr>")
         for k in _kinds(result))
     warn = "".join(f"<p>warning: {e(w)}</p>" for w in getattr(result, "warnings", ()))
     return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"

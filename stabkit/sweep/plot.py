@@ -10,6 +10,7 @@ drawn over it;
 from __future__ import annotations
 
 import re
+import textwrap
 from typing import Any
 
 from ..models.units import Units
@@ -158,7 +159,9 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
     if kind != "passive":
         draw_boundaries(ax, result)
     ax.set_xlabel(axis_label(n1, units))
-    ax.set_ylabel(axis_label(n0, units))
+    # a path's label ("active spring decompression stiffness environment.k2 [N m/rad]") outgrows a panel's
+    # height: two lines
+    ax.set_ylabel(textwrap.fill(axis_label(n0, units), 34))
     agree = result.agreement.get(kind)
     ax.set_title(f"{kind.replace('_', ' ')}" + (f" ({100 * agree:.1f} % agree)" if agree is not None else ""))
     if legend:
