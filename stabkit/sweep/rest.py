@@ -104,7 +104,16 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
     """Smallest critical gain ``g_c = -1/L(w*)`` over the phase crossovers of ``L = H G_d``, and ``|H(w*)|``.
 
     ``G_d`` (with the delay) is :func:`~stabkit.analysis.limit_cycles.wall_loop`
-    at K = 1, B = 0; ``H = K + B (1 - z^-1)/T`` (paper eq. 1) per point.
+    at K = 1, B = 0 (evaluated by :func:`unit_wall_response`); ``H = K + B (1 - z^-1)/T``
+    (paper eq. 1) per point.
+
+    The crossovers (sign changes of ``Im L`` on the frequency grid) are found
+    on the real form ``Im L = K Im G + B Im(G (1 - z^-1)/T)``; ``L`` itself is
+    then evaluated only beside them. A point whose ``Im L`` comes within
+    rounding of 0 somewhere on the grid (where the real form's sign could
+    differ from the complex product's) is computed on the whole grid
+    (:func:`_dense_margins`), so the result is that of the dense computation
+    bit for bit.
 
     Parameters
     ----------
@@ -121,11 +130,66 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
         ``inf`` / nan where L has no crossover on the negative real axis (the
         loop is stable at every gain).
     """
-    from ..analysis.limit_cycles import wall_loop
-
-    w = math.pi / T * np.linspace(1e-4, 1.0 - 1e-9, _N_OMEGA) ** 2  # dense where the wall's cycles sit
-    G = wall_loop(J, b, T, 1.0, 0.0, delay)(w)
+    K = np.asarray(K, float).reshape(-1)
+    B = np.asarray(B, float).reshape(-1)
+    w = _omega_grid(T)
+    G = unit_wall_response(J, b, T, delay, w)
     z1 = np.exp(-1j * w * T)
+    gc, Habs, om = np.full(K.size, np.inf), np.full(K.size, np.nan), np.full(K.size, np.nan)
+    c = ((1.0 - z1) * G).imag / T  # Im L = K Im G + B c
+    tol = 1e-10 * np.abs(G)  # far above the rounding of either form of Im L (relative to |H| |G|)
+    dense = []
+    for lo in range(0, K.size, _ROWS):
+        Kc, Bc = K[lo:lo + _ROWS, None], B[lo:lo + _ROWS, None]
+        im = Kc * G.imag + Bc * c
+        near = np.any(np.abs(im) <= tol * (np.abs(Kc) + 2.0 * np.abs(Bc) / T), axis=1)
+        dense.extend(lo + np.flatnonzero(near))
+        rows, cols = np.nonzero((np.sign(im[:, :-1]) != np.sign(im[:, 1:])) & ~near[:, None])
+        _crossings(lo + rows, cols, K, B, w, G, z1, T, (gc, Habs, om))
+    if dense:
+        d = np.asarray(dense)
+        gc[d], Habs[d], om[d] = _dense_margins(w, G, z1, T, K[d], B[d])
+    return gc, Habs, om
+
+
+#: rows (points) per block of the frequency grid in gain_margins (a block stays in cache)
+_ROWS = 256
+
+
+def _omega_grid(T: float) -> np.ndarray:
+    """Frequencies [rad/s] of the phase-crossover search, dense where the wall's cycles sit."""
+    return math.pi / T * np.linspace(1e-4, 1.0 - 1e-9, _N_OMEGA) ** 2
+
+
+def _crossings(rows: np.ndarray, cols: np.ndarray, K, B, w, G, z1, T: float, out: tuple) -> None:
+    """The margins of ``rows`` from their crossings ``(rows, cols)`` (row-major), written into ``out``.
+
+    The same arithmetic as :func:`_dense_margins` on the two grid points of
+    each crossing: the same values bit for bit.
+    """
+    if rows.size == 0:
+        return
+    Hj = K[rows] + B[rows] * (1.0 - z1[cols]) / T
+    Hk = K[rows] + B[rows] * (1.0 - z1[cols + 1]) / T
+    Lj, Lk = Hj * G[cols], Hk * G[cols + 1]
+    t = Lj.imag / (Lj.imag - Lk.imag)
+    re_x = Lj.real + t * (Lk.real - Lj.real)
+    neg = re_x < 0
+    if not neg.any():
+        return
+    rows, cols, t, Hj, Hk, re_x = rows[neg], cols[neg], t[neg], Hj[neg], Hk[neg], re_x[neg]
+    g = -1.0 / re_x
+    order = np.lexsort((cols, g, rows))  # per row: the smallest g_c, the first crossover among equals
+    first = order[np.r_[True, rows[order][1:] != rows[order][:-1]]]
+    r, j, tj = rows[first], cols[first], t[first]
+    gc, Habs, om = out
+    gc[r] = g[first]
+    Habs[r] = np.abs(Hj[first] + tj * (Hk[first] - Hj[first]))
+    om[r] = w[j] + tj * (w[j + 1] - w[j])
+
+
+def _dense_margins(w: np.ndarray, G: np.ndarray, z1: np.ndarray, T: float, K: np.ndarray, B: np.ndarray) -> tuple:
+    """:func:`gain_margins` on the whole (points x frequencies) grid of ``L`` (the reference computation)."""
     K = np.asarray(K, float)[:, None]
     B = np.asarray(B, float)[:, None]
     H = K + B * (1.0 - z1) / T
@@ -143,6 +207,72 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
     om = w[j] + t[rows, j] * (w[j + 1] - w[j])
     ok = np.isfinite(gc)
     return gc, np.where(ok, Habs, np.nan), np.where(ok, om, np.nan)
+
+
+def sampled_device(J: float, b: float, T: float) -> tuple:
+    """ZOH discretisation ``(num, den)`` of ``1/(J s^2 + b s)``, as python-control's ``sample_system`` gives it.
+
+    The steps of ``scipy.signal.cont2discrete`` for a transfer function
+    (``normalize``, the controller canonical form of ``tf2ss``, the
+    matrix exponential of ``[[A, B], [0, 0]] T``, ``ss2tf``), written out
+    so that a sweep's predictions do not import python-control and
+    scipy.signal (2-3 s): the coefficients are those of
+    :func:`stabkit.analysis.limit_cycles.wall_loop`'s plant bit for bit
+    (tested against python-control).
+
+    Parameters
+    ----------
+    J, b, T : float
+        Inertia [kg m^2], damping [N m s/rad], sampling period [s].
+
+    Returns
+    -------
+    num, den : ndarray
+        Descending powers of z, leading zeros stripped.
+    """
+    import scipy.linalg
+
+    den = np.array([J, b, 0.0])
+    num = np.array([1.0]) / den[0]
+    den = den / den[0]
+    A = np.r_[-np.array([den[1:]]), np.eye(1, 2)]
+    padded = np.hstack((np.zeros((1, 2)), np.atleast_2d(num)))
+    C = padded[:, 1:] - np.outer(padded[:, 0], den[1:])
+    em = np.vstack((np.hstack((A, np.eye(2, 1))), np.zeros((1, 3))))
+    ms = scipy.linalg.expm(em * T)[:2, :]
+    ad, bd = ms[:, :2], ms[:, 2:]
+    dn = np.poly(ad)
+    nm = np.poly(ad - np.dot(bd, np.atleast_2d(C[0, :]))) + (padded[0, 0] - 1) * dn
+    return np.trim_zeros(nm, "f"), np.trim_zeros(dn, "f")
+
+
+def unit_wall_response(J: float, b: float, T: float, delay: int, w: np.ndarray) -> np.ndarray:
+    """``G_d(e^{jwT})``: :func:`~stabkit.analysis.limit_cycles.wall_loop` ``(J, b, T, 1, 0, delay)`` at ``w``.
+
+    The same polynomials and the same evaluation (:func:`sampled_device`,
+    :func:`~stabkit.models.transfer.wall_tf`,
+    :func:`~stabkit.models.transfer.unit_circle_response`), without building
+    python-control's transfer function.
+
+    Parameters
+    ----------
+    J, b, T : float
+        Device.
+    delay : int
+        Samples of delay.
+    w : ndarray
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    ndarray of complex
+    """
+    from ..models.transfer import unit_circle_response, wall_tf
+
+    pn, pd = sampled_device(J, b, T)
+    hn, hd = wall_tf(1.0, 0.0, T, delay)
+    num, den = np.trim_zeros(np.polymul(hn, pn), "f"), np.trim_zeros(np.polymul(hd, pd), "f")
+    return unit_circle_response(num, den, np.asarray(w) * T)
 
 
 @functools.lru_cache(maxsize=8)
@@ -165,14 +295,11 @@ def _equivalent_gain(A: np.ndarray, q: float, tau_max: np.ndarray, Habs: np.ndar
     The saturation DF depends on its input over the limit only: it is
     tabulated once on that ratio and interpolated (in log) per point.
     """
-    from ..analysis.describing import saturation_df
-
     Nq = _quantizer_gain(np.ascontiguousarray(A, float).tobytes(), float(q))
     tau = np.abs(np.nan_to_num(Habs, nan=0.0))[:, None] * (Nq * A)[None, :]
     tm = np.asarray(tau_max, float)
     tm = np.where(np.isfinite(tm) & (tm > 0), tm, np.inf)[:, None]
-    u = np.geomspace(1.0, 1e9, 3000)  # N_s(1e9) ~ 1e-9: nothing beyond matters
-    Ns_tab = saturation_df(u, 1.0).real
+    u, Ns_tab = _saturation_table()
     ratio = np.clip(tau / tm, 1.0, u[-1])
     Ns = np.interp(np.log(ratio), np.log(u), Ns_tab)
     return Nq[None, :] * Ns
@@ -201,18 +328,28 @@ def friction_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B:
     -------
     ndarray (points, amplitudes)
     """
-    from ..analysis.describing import coulomb_damping
+    return _friction_interp(*_friction_table(J, b, T, delay, K, B), b, omega, f_c, A)
 
+
+def _friction_table(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray) -> tuple:
+    """``(lo, g)``: the margins ``g`` of :func:`gain_margins` at 16 dampings log-spaced from ``lo`` (b) to 1e4 lo."""
     lo = b if b > 0 else 1e-9 * J / T
     table = lo * np.geomspace(1.0, 1e4, 16)
-    g = np.stack([gain_margins(J, float(bt), T, delay, K, B)[0] for bt in table], axis=1)
+    return lo, np.stack([gain_margins(J, float(bt), T, delay, K, B)[0] for bt in table], axis=1)
+
+
+def _friction_interp(lo: float, g: np.ndarray, b: float, omega: np.ndarray, f_c: float, A: np.ndarray) -> np.ndarray:
+    """:func:`friction_margins` from its table (:func:`_friction_table`), rows of ``g`` and ``omega`` alike."""
+    from ..analysis.describing import coulomb_damping
+
+    n = len(g)
     ok = np.isfinite(omega)
-    beq = np.zeros((len(K), A.size))
+    beq = np.zeros((n, A.size))
     beq[ok] = coulomb_damping(np.broadcast_to(A, (int(ok.sum()), A.size)), omega[ok][:, None], f_c)
     x = np.clip(np.log((b + beq) / lo) / np.log(1e4) * 15.0, 0.0, 15.0)
     i = np.minimum(x.astype(int), 14)
     w = x - i
-    rows = np.arange(len(K))[:, None]
+    rows = np.arange(n)[:, None]
     with np.errstate(invalid="ignore"):  # inf margins (no crossover) stay inf
         out = np.where(w > 0, (1 - w) * g[rows, i] + w * g[rows, i + 1], g[rows, i])
     return np.where(np.isnan(out), np.inf, out)
@@ -237,18 +374,61 @@ def final_amplitude(N: np.ndarray, A: np.ndarray, gc: np.ndarray, A0: np.ndarray
     ndarray
     """
     gc = np.asarray(gc, float)
-    grow = N > (gc[:, None] if gc.ndim == 1 else gc)
-    out = np.zeros(len(gc))
-    i0 = np.clip(np.searchsorted(A, A0), 0, A.size - 1)
-    for p in range(len(gc)):
-        g, i = grow[p], i0[p]
-        if g[i]:
-            stop = np.flatnonzero(~g[i:])
-            out[p] = A[i + stop[0]] if stop.size else math.inf
-        else:
-            up = np.flatnonzero(g[:i + 1])
-            out[p] = A[up[-1]] if up.size else 0.0
+    return _walk(N > (gc[:, None] if gc.ndim == 1 else gc), A, A0)
+
+
+def _walk(grow: np.ndarray, A: np.ndarray, A0: np.ndarray) -> np.ndarray:
+    """:func:`final_amplitude` from ``grow = N(A) > g_c`` (points, amplitudes), all rows at once."""
+    n, m = grow.shape
+    out = np.zeros(n)
+    if n == 0:
+        return out
+    i0 = np.clip(np.searchsorted(A, A0), 0, m - 1)
+    rows = np.arange(n)
+    col = np.arange(m)[None, :]
+    up = grow[rows, i0]
+    stop = ~grow & (col >= i0[:, None])  # growing: the first amplitude above A0 where N falls to g_c
+    has_stop = stop.any(axis=1)
+    first = np.argmax(stop, axis=1)
+    out[up] = np.where(has_stop[up], A[first[up]], math.inf)
+    rise = grow & (col <= i0[:, None])  # decaying: the last amplitude below A0 where N is above g_c
+    has_rise = rise.any(axis=1)
+    last = m - 1 - np.argmax(rise[:, ::-1], axis=1)
+    down = ~up & has_rise
+    out[down] = A[last[down]]
     return out
+
+
+def _growing(A: np.ndarray, q: float, tau_max: np.ndarray, Habs: np.ndarray, gc: np.ndarray) -> np.ndarray:
+    """``N(A) > g_c`` with N of :func:`_equivalent_gain` (rows: points), the same comparisons bit for bit.
+
+    ``N = N_q N_s`` with ``N_s <= max N_s``: a point whose ``N_q max N_s`` is
+    below g_c at every amplitude (with a margin far above rounding) never
+    grows, and N is computed only for the other points (the linearly
+    unstable ones, mostly).
+    """
+    gc = np.asarray(gc, float)
+    gc = gc[:, None] if gc.ndim == 1 else gc
+    Nq = _quantizer_gain(np.ascontiguousarray(A, float).tobytes(), float(q))
+    Ns_tab = _saturation_table()[1]
+    need = np.any((Nq[None, :] * (float(np.max(Ns_tab)) * (1.0 + 1e-9))) >= gc, axis=1)
+    grow = np.zeros((len(need), A.size), bool)
+    if need.any():
+        grow[need] = _equivalent_gain(A, q, np.asarray(tau_max, float)[need], np.asarray(Habs)[need]) > (
+            np.broadcast_to(gc, grow.shape)[need])
+    return grow
+
+
+@functools.lru_cache(maxsize=1)
+def _saturation_table() -> tuple:
+    """``(u, N_s(u))``: the saturation DF tabulated on its input over the limit (read-only)."""
+    from ..analysis.describing import saturation_df
+
+    u = np.geomspace(1.0, 1e9, 3000)  # N_s(1e9) ~ 1e-9: nothing beyond matters
+    Ns_tab = saturation_df(u, 1.0).real
+    u.setflags(write=False)
+    Ns_tab.setflags(write=False)
+    return u, Ns_tab
 
 
 def _amplitude_grid(q: float, release: np.ndarray, theta_limit: float) -> np.ndarray:
@@ -332,12 +512,14 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
     for g, (Jg, bg) in enumerate(uniq):
         m = np.flatnonzero(inv.reshape(-1) == g)
         gc[m], Habs, om = gain_margins(float(Jg), float(bg), T, delay, K[m], B[m])
-        N = _equivalent_gain(A, q, tmax[m], Habs)
         for fc in np.unique(f[m]):  # friction's equivalent damping raises the margin at small amplitudes
-            mf = f[m] == fc
-            gA = gc[m][mf] if fc == 0 else friction_margins(float(Jg), float(bg), T, delay, K[m][mf], B[m][mf],
-                                                               om[mf], float(fc), A)
-            Aend[m[mf]] = final_amplitude(N[mf], A, gA, A0[m][mf])
+            mf = np.flatnonzero(f[m] == fc)
+            if fc != 0:
+                lo, table = _friction_table(float(Jg), float(bg), T, delay, K[m][mf], B[m][mf])
+            for s in range(0, mf.size, _ROWS):  # blocks of rows: the (points x amplitudes) arrays stay in cache
+                r = mf[s:s + _ROWS]
+                gA = gc[m][r] if fc == 0 else _friction_interp(lo, table[s:s + _ROWS], float(bg), om[r], float(fc), A)
+                Aend[m[r]] = _walk(_growing(A, q, tmax[m][r], Habs[r], gA), A, A0[m][r])
     if q > 0 and np.any(f > 0):  # Abbott & Okamura 2005: K <= 2 f_c / q holds the quantized spring
         kq = np.array([quantization_K_max(float(x), counts_per_rev) if counts_per_rev else 2.0 * x / q for x in f])
         hold = (f > 0) & (K <= kq)
