@@ -136,15 +136,20 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
     G = unit_wall_response(J, b, T, delay, w)
     z1 = np.exp(-1j * w * T)
     gc, Habs, om = np.full(K.size, np.inf), np.full(K.size, np.nan), np.full(K.size, np.nan)
+    Gi = np.ascontiguousarray(G.imag)
     c = ((1.0 - z1) * G).imag / T  # Im L = K Im G + B c
     tol = 1e-10 * np.abs(G)  # far above the rounding of either form of Im L (relative to |H| |G|)
     dense = []
     for lo in range(0, K.size, _ROWS):
         Kc, Bc = K[lo:lo + _ROWS, None], B[lo:lo + _ROWS, None]
-        im = Kc * G.imag + Bc * c
-        near = np.any(np.abs(im) <= tol * (np.abs(Kc) + 2.0 * np.abs(Bc) / T), axis=1)
+        im = Kc * Gi
+        im += Bc * c
+        near = np.any(np.abs(im) <= (np.abs(Kc) + 2.0 * np.abs(Bc) / T) * tol, axis=1)
         dense.extend(lo + np.flatnonzero(near))
-        rows, cols = np.nonzero((np.sign(im[:, :-1]) != np.sign(im[:, 1:])) & ~near[:, None])
+        pos = im > 0  # no zero in a row that is not near: a sign change is a change of pos
+        cross = pos[:, :-1] != pos[:, 1:]
+        cross &= ~near[:, None]
+        rows, cols = np.nonzero(cross)
         _crossings(lo + rows, cols, K, B, w, G, z1, T, (gc, Habs, om))
     if dense:
         d = np.asarray(dense)
