@@ -227,9 +227,21 @@ from stabkit.spec.grid import make_grid
 from stabkit.sweep.scenario import get_scenario
 t0 = time.perf_counter()
 sc = get_scenario(load_default(), "virtual-wall", None)
-sc.predict(make_grid([f"K=0:100:{n}", f"B=-0.01:0.05:{n}"], sc.sweepable).points())
+pts = make_grid([f"K=0:100:{n}", f"B=-0.01:0.05:{n}"], sc.sweepable).points()
+sc.predict(pts)
 t_pred = time.perf_counter() - t0
+# the imposed-motion probes the workers add to each point's measurement (stabkit.sweep.scenario.measure_released)
+from stabkit.sweep.probe import probe_wall_work
+t0 = time.perf_counter()
+z = np.zeros(pts["K"].size)
+for lo in range(0, z.size, 1250):  # the sweep's chunks
+    sl = slice(lo, lo + 1250)
+    probe_wall_work({"K": pts["K"][sl], "B": pts["B"][sl], "tau_max": z[sl] + sc.motor.tau_max, "theta_w": z[sl],
+                     "b": z[sl] + sc.device.b, "coulomb": z[sl], "current_lag": z[sl]}, sc.device.T, sc.device.delay,
+                    sc.encoder.resolution, "round", amplitude_ref=z[sl] + sc.operator.theta0)
+t_probe = time.perf_counter() - t0
 print(json.dumps(dict(t_import=t_import, t_jit=t_jit, t_lin=t_lin, t_e2e=t_e2e, t_hyb=t_hyb, t_pred=t_pred,
+                      t_probe=t_probe,
                       steps=int(round(duration / 2e-4)) * n * n, substeps=rh.substeps,
                       n_stable=int(r.stable.sum()), n_stable_h=int(rh.stable.sum()),
                       n_passive=int(r.passive.sum()), n_passive_h=int(rh.passive.sum()))))
@@ -284,7 +296,11 @@ def main(argv=None):
           f"= {cli_sps / (2 * compiled):.3g} x two cores of the hand-written compiled loop, "
           f"{cli_sps / ref:.3g} x python-control, {cli_sps / rows[3][1]:.3g} x the plain Python loop")
     print(f"  sweep end-to-end / one-core compiled loop = {cli_sps / compiled:.2f} (target >= 1.6 on this 2-core "
-          f"machine; the CLI's predictions alone take {sw['t_pred']:.2f} s in a fresh process, beside the workers)")
+          f"machine; the CLI's predictions alone take {sw['t_pred']:.2f} s in a fresh process, beside the workers, "
+          f"and the grid's imposed-motion probes {sw['t_probe']:.2f} s on one core, in the workers)")
+    print(f"  where the sweep command's time goes: one core of the compiled loop would take {steps / compiled:.2f} s; "
+          f"the same grid as one simulate call (both cores) {sw['t_lin']:.2f} s; the command {cli_wall:.2f} s, of "
+          f"which its pool phase {steps / cli_pool:.2f} s")
     print(f"  hybrid loop (energy+stiffness bounding, brake stick-slip, {sw['substeps']} sub-steps): "
           f"{sw['t_hyb']:.2f} s = {steps / sw['t_hyb']:.3g} steps/s = {steps / sw['t_hyb'] / ref:.3g} x python-control; "
           f"full hybrid loop / linear wall = {sw['t_hyb'] / sw['t_lin']:.2f} x the time per scenario-step "

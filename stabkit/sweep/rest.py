@@ -57,7 +57,13 @@ stable loop, ``K <= 2 f_c / q``
 2005).
 
 Everything here calls public functions of :mod:`stabkit.analysis`; the flow
-along A is written in this module (no analysis function follows a release).
+along A is written in this module (no analysis function follows a release),
+and so is the device's ZOH (:func:`sampled_device`, python-control's values
+bit for bit without its import). A sweep predicts 10^4 points and more at a
+time: the phase crossovers are found on a real form of ``Im L`` and ``L`` is
+evaluated only beside them, and ``N(A)`` is computed only for the points
+that can grow; the values are those of the dense computation bit for bit
+(tests/test_sweep_predict_fast.py).
 """
 from __future__ import annotations
 
@@ -69,7 +75,7 @@ from typing import Mapping, Optional
 import numpy as np
 
 __all__ = ["chatter_threshold", "gain_margins", "friction_margins", "final_amplitude", "point_flags",
-           "predict_rest"]
+           "predict_rest", "sampled_device", "unit_wall_response"]
 
 #: frequency grid [fraction of pi/T] for the phase crossovers
 _N_OMEGA = 1500
