@@ -460,12 +460,14 @@ def test_swept_values_that_rule_out_the_wall_kernel_fall_back_to_series():
 
 
 def test_predictions_tabulate_the_describing_functions_once(monkeypatch):
-    """The sweep predicts while its workers run: one saturation DF call per (J, b), not per point, and one
-    quantizer DF for the whole sweep (its amplitude grid does not depend on J or b)."""
+    """The sweep predicts while its workers run: one saturation DF table and one quantizer DF for the whole
+    sweep, not per point nor per (J, b) (the saturation table is in the DF's input over the limit, and the
+    amplitude grid does not depend on J or b)."""
     from stabkit.analysis import describing
     from stabkit.sweep import rest
 
     rest._quantizer_gain.cache_clear()
+    rest._saturation_table.cache_clear()
 
     calls = {"quantizer_df": 0, "saturation_df": 0}
     for name in calls:
@@ -478,7 +480,7 @@ def test_predictions_tabulate_the_describing_functions_once(monkeypatch):
         monkeypatch.setattr(describing, name, counted)
     s = virtual_wall_scenario(SPEC)
     p = s.predict({"K": np.linspace(1, 60, 40), "B": np.linspace(0, 0.004, 40), "J": np.repeat([1e-4, 2e-4], 20)})
-    assert calls == {"quantizer_df": 1, "saturation_df": 2} and int(p["predicted_at_rest"].sum()) > 0
+    assert calls == {"quantizer_df": 1, "saturation_df": 1} and int(p["predicted_at_rest"].sum()) > 0
 
 
 def test_compact_json_fast_path_matches_the_cleaning_path():
