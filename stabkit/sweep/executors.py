@@ -115,12 +115,43 @@ def _init_worker(threads: int) -> None:
         # numba's next compile (a cold cache) fail with "Cannot set NUMBA_NUM_THREADS ... once the threads
         # have been launched": set_num_threads below is enough then
         os.environ["NUMBA_NUM_THREADS"] = str(threads)
+    elif threads == 1 and _single_threaded_numba():
+        return
     try:
         import numba
 
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     except Exception:  # numba absent or its pool already sized: harmless
         pass
+
+
+def _single_threaded_numba() -> bool:
+    """One thread per worker, numba imported (inherited by fork) but its thread pool not launched: say so
+    to numba (environment and config, as if read at import) and launch no pool.
+
+    The simulator then runs the kernels' serial form (:func:`stabkit.simulation._jit.parallel`; the
+    same results to the bit), as a worker that imported numba itself does, instead of the parallel
+    form on a pool of one thread, which is slower per sample. False (nothing changed) once the pool
+    runs.
+    """
+    import numba
+
+    try:
+        numba.threading_layer()
+        return False  # launched: its size is fixed, set_num_threads sizes it
+    except ValueError:
+        pass
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    os.environ["NUMBA_NUM_THREADS"] = "1"  # numba's compiler re-reads its environment (config.reload_config)
+    numba.config.reload_config()
+    if numba.config.NUMBA_NUM_THREADS == 1:
+        return True
+    if before is None:  # pragma: no cover - a numba that keeps its first value: leave it as it was
+        os.environ.pop("NUMBA_NUM_THREADS")
+    else:  # pragma: no cover
+        os.environ["NUMBA_NUM_THREADS"] = before
+    numba.config.reload_config()
+    return False
 
 
 def run_local(fn, tasks, duration, n_workers, bar, method, options):
