@@ -194,9 +194,10 @@ def _crossings(rows: np.ndarray, cols: np.ndarray, K, B, w, G, z1, T: float, out
     first = order[np.r_[True, rows[order][1:] != rows[order][:-1]]]
     r, j, tj = rows[first], cols[first], t[first]
     gc, Habs, om = out
+    ok = np.isfinite(g[first])  # (-1/re_x overflows only for a subnormal re_x: nan then, as the dense search)
     gc[r] = g[first]
-    Habs[r] = np.abs(Hj[first] + tj * (Hk[first] - Hj[first]))
-    om[r] = w[j] + tj * (w[j + 1] - w[j])
+    Habs[r] = np.where(ok, np.abs(Hj[first] + tj * (Hk[first] - Hj[first])), np.nan)
+    om[r] = np.where(ok, w[j] + tj * (w[j + 1] - w[j]), np.nan)
 
 
 def _dense_margins(w: np.ndarray, G: np.ndarray, z1: np.ndarray, T: float, K: np.ndarray, B: np.ndarray) -> tuple:
