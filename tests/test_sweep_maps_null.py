@@ -20,3 +20,9 @@ def test_all_null_maps_render():
     assert page.count("no prediction") >= 2 and "<svg" in page
     assert "passive no prediction" in caption(res)
     assert maps_png(res)[:4] == b"\x89PNG"
+
+
+def test_text_summary_names_the_unpredicted_properties():
+    res = run_sweep(load_default(), "energy-bounding", ["environment.k2=10:400:2"], duration=0.3, n_workers=1)
+    text = res.as_text()
+    assert "measured passive" in text and "no prediction at any point" in text

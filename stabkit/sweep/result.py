@@ -154,6 +154,11 @@ class SweepResult(Result):
         """The measured properties that have a prediction beside them on some point (``agreement``'s keys)."""
         return tuple(k for k in ("bounded", "at_rest", "stable", "passive") if self.agreement.get(k) is not None)
 
+    def _unpredicted(self) -> tuple:
+        """The measured properties with a prediction column that is null at every point."""
+        return tuple(k for k in ("stable", "passive") if k in self.points and f"predicted_{k}" in self.points
+                     and k not in self.kinds())
+
     def count(self, kind: str) -> tuple:
         """(points the simulation calls ``kind``, points the analysis calls it; null predictions count as not).
 
@@ -188,6 +193,10 @@ class SweepResult(Result):
             lines.append(f"  measured {k:<9} {self.count(k)[0]}, predicted "
                          f"{self.count(k)[1]}, agreement {a[k]:.1%}{self.predicted_text(k)} (sim only "
                          f"{a[f'{k}_sim_only']}, analysis only {a[f'{k}_analysis_only']})")
+        for k in self._unpredicted():
+            lines.append(f"  measured {k:<9} {int(np.sum(self.points[k]))} of {self.n_points}, no prediction at any "
+                         "point (none applies here: README.md, 'Sweeps', and stabkit/sweep/general.py say "
+                         "where each does)")
         lines.append(f"  {self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
                      f"worker(s) ({self.executor}), {self.n_chunks} chunk(s) of <= {self.chunk_size}")
         return "\n".join(lines)
