@@ -48,13 +48,15 @@ def one_sample_bound(tau_max: float, omega_hat: np.ndarray, T: float) -> float:
 
 
 def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int = 0,
-                             fractional_delay: float = 0.0) -> list[Verdict]:
+                             fractional_delay: float = 0.0, observer: str = "paper") -> list[Verdict]:
     """Fig. 8 verdicts from the energy-bounding run ``eb`` and its power-sharing twin ``ps``.
 
     ``eb`` and ``ps`` are scalar :class:`~stabkit.simulation.SimResult` runs with series.
     With ``delay`` samples (and a ``fractional_delay``) the command that stops
     the motor when the observer turns negative (eq. 11) reaches it that much
     later, so the observer may fall by ``1 + delay (+ 1)`` samples' cost.
+    That floor is the paper's observer's (``observer = "paper"``); the
+    displacement form's row is not applicable (:func:`_fig8_energy_verdicts`).
     """
     out: list[Verdict] = []
     seq = fig8_sequence(eb.member_events(0))
@@ -75,7 +77,7 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, 
                                   f"{x_max:.4g} = {k1 * x_max:.4g} < tau_max = {tau_max:.4g} ({measured})"))
     else:
         out.append(_fig8_order_verdict(measured, in_order, brake_with_sat, brake_off_at_rev))
-    return out + _fig8_energy_verdicts(eb, ps, tau_max, T, delay, fractional_delay)
+    return out + _fig8_energy_verdicts(eb, ps, tau_max, T, delay, fractional_delay, observer)
 
 
 def _fig8_order_verdict(measured: str, in_order: bool, brake_with_sat: bool, brake_off_at_rev: bool) -> Verdict:
@@ -89,15 +91,9 @@ def _fig8_order_verdict(measured: str, in_order: bool, brake_with_sat: bool, bra
     )
 
 
-def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int,
-                          fractional_delay: float) -> list[Verdict]:
-    """The Fig. 8 group's energy rows: the observer's floor, the operator's passivity, power sharing alone."""
-    out: list[Verdict] = []
-    n_late = 1 + int(delay) + (1 if fractional_delay > 0 else 0)
-    bound = n_late * one_sample_bound(tau_max, eb.series["omega_hat"], T)
-    what = "one sample's cost" if n_late == 1 else f"{n_late} samples' cost (the command is {delay} samples" + (
-        " and a fraction" if fractional_delay > 0 else "") + " late)"
-    out.append(Verdict(
+def _observer_floor_verdict(eb: Any, bound: float, what: str, n_late: int) -> Verdict:
+    """The paper's observer never falls below ``n_late`` samples' cost (eq. 11 turns the motor off at E < 0)."""
+    return Verdict(
         name=f"energy-bounding observer never below {what}",
         predicted=-bound,
         measured=float(eb.min_observer),
@@ -105,7 +101,26 @@ def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, del
         agree=bool(eb.min_observer >= -bound * (1 + 1e-9)),
         unit="J",
         detail="eq. 11: with E < 0 the motor is off while the interface restores energy",
-    ))
+    )
+
+
+def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int,
+                          fractional_delay: float, observer: str = "paper") -> list[Verdict]:
+    """The Fig. 8 group's energy rows: the observer's floor, the operator's passivity, power sharing alone."""
+    out: list[Verdict] = []
+    n_late = 1 + int(delay) + (1 if fractional_delay > 0 else 0)
+    bound = n_late * one_sample_bound(tau_max, eb.series["omega_hat"], T)
+    what = "one sample's cost" if n_late == 1 else f"{n_late} samples' cost (the command is {delay} samples" + (
+        " and a fraction" if fractional_delay > 0 else "") + " late)"
+    if observer != "paper":
+        # eq. 11's switch still reads the power from omega_hat, which lags the displacement the observer pairs
+        # the torques with: E may stay below 0 for several samples while the operator is passive
+        out.append(not_applicable(f"energy-bounding observer never below {what}",
+                                  f"`observer = \"{observer}\"`: the floor of several samples' "
+                                  "cost is the paper's observer's (sec. 4.1); the operator's passivity is checked "
+                                  "below"))
+    else:
+        out.append(_observer_floor_verdict(eb, bound, what, n_late))
     out.append(Verdict(
         name="energy bounding keeps the operator passive on the active spring",
         predicted="passive",
