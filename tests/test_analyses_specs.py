@@ -112,11 +112,6 @@ def test_there_are_devices_unlike_the_bench():
 #: fails on any other disagreement AND on an entry that no longer disagrees (then remove it): the list
 #: can only shrink honestly.
 KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
-    "knob4k": [
-        (r"^power-flow sharing alone: the operator gains net energy$",
-         "a real device limit the prediction lacks: the 0.1 N m motor can return at most tau_max x_max = 0.063 J, "
-         "about what the grip puts in (0.059 J), so dissipation keeps the operator from gaining"),
-    ],
     "linear_filtered": [
         (r"^scenario 'tap-filter-200hz' runs to the end",
          "the runaway rule (SimResult) reads the hand's overshoot past its start outside the wall (-6 mm after "

@@ -140,15 +140,50 @@ def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, del
             unit="J",
             detail="eq. 10 without eq. 11: nothing stops the motor returning the spring's created energy",
         ))
-        out.append(Verdict(
-            name="power-flow sharing alone: the operator gains net energy",
-            predicted="not passive",
-            measured=f"min operator work {float(ps.min_operator_work):.4g} J",
-            tolerance="min_t W_operator < 0",
-            agree=bool(not np.all(ps.passive)),
-            detail="the active spring (k2 = 10 k1) is not passive (paper sec. 5.1, E_ve < 0)",
-        ))
+        out.append(_power_sharing_gain_verdict(ps))
     return out
+
+
+def _spring_work(k: float, limit: float, x: float) -> float:
+    """int_0^x min(k s, limit) ds: the work of a spring of stiffness k saturated at ``limit`` over [0, x]."""
+    xs = min(x, limit / k) if k > 0 else x
+    return 0.5 * k * xs * xs + limit * (x - xs)
+
+
+def _power_sharing_gain_verdict(ps: Any) -> Verdict:
+    """Power sharing alone lets the operator gain energy, where the motor can return more than is lost.
+
+    In one push and release of the active spring the motor absorbs at least
+    ``W_in = int min(k1 x, tau_sat) dx`` while compressing (the brake takes the
+    rest, eq. 10) and returns at most ``W_ret = int min(k2 x, tau_max) dx``
+    while decompressing; the operator can come out ahead only if
+    ``W_ret - W_in`` exceeds what the device dissipated (brake, viscous,
+    Coulomb; the run's ledger). A weak motor on a lossy device may not
+    (analyses/knob4k.toml): then the row is not applicable, with the numbers.
+    With several contacts the bound does not hold and the row stays.
+    """
+    name = "power-flow sharing alone: the operator gains net energy"
+    p = ps.params
+    k1, k2 = (float(np.ravel(p[k])[0]) for k in ("k1", "k2"))
+    tau_max, tau_sat = float(np.ravel(p["tau_max"])[0]), float(np.ravel(p["tau_sat"])[0])
+    x = float(np.max(ps.max_penetration))
+    led = ps.final_ledger
+    lost = float(led["D_brake"] + led["D_viscous"] + led["D_coulomb"])
+    w_in, w_ret = _spring_work(k1, tau_sat, x), _spring_work(k2, tau_max, x)
+    contacts = sum(1 for _, n in ps.member_events(0) if n == "contact")
+    if contacts == 1 and w_ret - w_in <= lost:
+        return not_applicable(name, f"the motor can return at most int min(k2 x, tau_max) dx = {w_ret:.4g} J over the "
+                                    f"x_max = {x:.4g} of the push, it took at least {w_in:.4g} J while compressing, "
+                                    f"and the device dissipated {lost:.4g} J: no net gain is possible")
+    return Verdict(
+        name=name,
+        predicted="not passive",
+        measured=f"min operator work {float(ps.min_operator_work):.4g} J",
+        tolerance="min_t W_operator < 0",
+        agree=bool(not np.all(ps.passive)),
+        detail=f"the active spring (k2 = {k2 / k1:.3g} k1) is not passive (paper sec. 5.1, E_ve < 0); one push can "
+               f"return up to W_ret - W_in - losses = {w_ret - w_in - lost:.4g} J",
+    )
 
 
 def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim: float, theta_w: float,
