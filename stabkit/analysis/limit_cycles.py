@@ -650,6 +650,49 @@ def predict_limit_cycles(
     L, T, w_default = _linear_response(linear_part, None if T is None else positive("T", T))
     n_omega = positive_int("n_omega", n_omega)
     n_amplitudes = positive_int("n_amplitudes", n_amplitudes)
+    kind, N, params = _nonlinearity(linear_part, nonlinearity, params)
+    if omega is None:
+        w = w_default if w_default is not None else _default_omega(T, linear_part, n_omega)
+    else:
+        w = _grid("omega", omega, "frequencies")
+    if T is not None:
+        w = w[w < math.pi / T]
+        if w.size < 2:
+            raise InputError("omega", f"need frequencies below pi/T = {math.pi / T:g} rad/s")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Lw = L(w)
+    if amplitudes is None:
+        A = _default_amplitudes(None if kind == "callable" else kind, params, np.abs(Lw), n_amplitudes)
+    else:
+        A = _grid("amplitudes", amplitudes, "amplitudes")
+    NA = N(A)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        minus_inv = np.where(NA != 0, -1.0 / np.where(NA != 0, NA, 1.0), np.nan + 0j)
+
+    real_N = bool(np.all(np.abs(NA.imag) <= 1e-12 * np.maximum(np.abs(NA), 1e-300)))
+    if real_N:
+        sols = _solve_real(L, N, w, Lw, A, NA.real)
+    else:
+        sols = _solve_complex(L, N, w, Lw, A, minus_inv)
+    cycles = _classify(linear_part, L, N, sols)
+    name = linear_part.input_name if isinstance(linear_part, LoopModel) else "e"
+    return LimitCycleResult(
+        cycles=tuple(cycles),
+        n_cycles=len(cycles),
+        n_stable=sum(c.stable for c in cycles),
+        nonlinearity=kind,
+        input_name=name,
+        T=T,
+        omega=w,
+        L=Lw,
+        amplitudes=A,
+        minus_inv_N=minus_inv,
+    )
+
+
+def _nonlinearity(linear_part: Any, nonlinearity: Any, params: Mapping[str, Any] | None
+                  ) -> tuple[str, Callable[[np.ndarray], np.ndarray], dict]:
+    """The nonlinearity as ``(kind, A -> N(A), params)``: given, or the LoopModel's."""
     if nonlinearity is None:
         if not isinstance(linear_part, LoopModel) or linear_part.nonlinearity is None:
             raise InputError("nonlinearity", "give the nonlinearity (kind or callable)")
@@ -668,51 +711,29 @@ def predict_limit_cycles(
         def N(A):
             return describing_function(kind, A, **params)
 
-    elif callable(nonlinearity):
-        kind = "callable"
-
-        def N(A):
+        return kind, N, params
+    if callable(nonlinearity):
+        def Nc(A):
             return np.asarray(nonlinearity(np.asarray(A, float)), dtype=complex) * np.ones(np.shape(A))
 
-    else:
-        raise InputError("nonlinearity", f"expected a kind name or a callable, got {nonlinearity!r}")
+        return "callable", Nc, params
+    raise InputError("nonlinearity", f"expected a kind name or a callable, got {nonlinearity!r}")
 
-    if omega is None:
-        w = w_default if w_default is not None else _default_omega(T, linear_part, n_omega)
-    else:
-        try:
-            w = np.sort(np.asarray(omega, dtype=float).ravel())
-        except (TypeError, ValueError):
-            raise InputError("omega", "expected an array of frequencies") from None
-        if w.size < 2 or not np.all(np.isfinite(w)) or w[0] <= 0:
-            raise InputError("omega", "expected at least 2 finite frequencies > 0")
-    if T is not None:
-        w = w[w < math.pi / T]
-        if w.size < 2:
-            raise InputError("omega", f"need frequencies below pi/T = {math.pi / T:g} rad/s")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Lw = L(w)
-    if amplitudes is None:
-        A = _default_amplitudes(None if kind == "callable" else kind, params, np.abs(Lw), n_amplitudes)
-    else:
-        try:
-            A = np.sort(np.asarray(amplitudes, dtype=float).ravel())
-        except (TypeError, ValueError):
-            raise InputError("amplitudes", "expected an array of amplitudes") from None
-        if A.size < 2 or not np.all(np.isfinite(A)) or A[0] <= 0:
-            raise InputError("amplitudes", "expected at least 2 finite amplitudes > 0")
-    NA = N(A)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        minus_inv = np.where(NA != 0, -1.0 / np.where(NA != 0, NA, 1.0), np.nan + 0j)
 
-    real_N = bool(np.all(np.abs(NA.imag) <= 1e-12 * np.maximum(np.abs(NA), 1e-300)))
-    sols: list[tuple[float, float]] = []
-    if real_N:
-        sols = _solve_real(L, N, w, Lw, A, NA.real)
-    else:
-        sols = _solve_complex(L, N, w, Lw, A, minus_inv)
+def _grid(field: str, values: Any, what: str) -> np.ndarray:
+    """A user's grid (frequencies or amplitudes), sorted; at least 2 finite values > 0."""
+    try:
+        g = np.sort(np.asarray(values, dtype=float).ravel())
+    except (TypeError, ValueError):
+        raise InputError(field, f"expected an array of {what}") from None
+    if g.size < 2 or not np.all(np.isfinite(g)) or g[0] <= 0:
+        raise InputError(field, f"expected at least 2 finite {what} > 0")
+    return g
 
-    cycles = []
+
+def _classify(linear_part: Any, L: Callable, N: Callable, sols: list[tuple[float, float]]) -> list[LimitCycle]:
+    """The distinct solutions (A, w) with a small residual ``|1 + N L|``, each classified by Loeb's criterion."""
+    cycles: list[LimitCycle] = []
     for a, om in sorted(sols):
         if any(abs(a - c.amplitude) <= 1e-7 * a and abs(om - c.omega) <= 1e-7 * om for c in cycles):
             continue
@@ -721,34 +742,12 @@ def predict_limit_cycles(
         res = abs(1 + No * Lo)
         if not res < 1e-6:
             continue
-        stable = _loeb(L, N, a, om)
         pos = math.nan
         if isinstance(linear_part, LoopModel) and linear_part.theta_per_output is not None:
             pos = float(abs(linear_part.theta_per_output(np.array([om]))[0]) * abs(No) * a)
-        cycles.append(
-            LimitCycle(
-                amplitude=float(a),
-                omega=float(om),
-                frequency_hz=float(om / (2 * math.pi)),
-                stable=stable,
-                residual=float(res),
-                position_amplitude=pos,
-                point=Lo,
-            )
-        )
-    name = linear_part.input_name if isinstance(linear_part, LoopModel) else "e"
-    return LimitCycleResult(
-        cycles=tuple(cycles),
-        n_cycles=len(cycles),
-        n_stable=sum(c.stable for c in cycles),
-        nonlinearity=kind,
-        input_name=name,
-        T=T,
-        omega=w,
-        L=Lw,
-        amplitudes=A,
-        minus_inv_N=minus_inv,
-    )
+        cycles.append(LimitCycle(amplitude=float(a), omega=float(om), frequency_hz=float(om / (2 * math.pi)),
+                                 stable=_loeb(L, N, a, om), residual=float(res), position_amplitude=pos, point=Lo))
+    return cycles
 
 
 def _solve_real(L, N, w, Lw, A, NA) -> list[tuple[float, float]]:
