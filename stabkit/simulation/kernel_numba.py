@@ -309,6 +309,14 @@ def _environment(ekind, m, side, x, om_hat, x1, y1, n0, n1, d0, d1, den_one, Kw,
 
 
 @njit(inline="always", **_JIT)
+def _why(tau_h, KE, th, om, tm, ledger_sum, th_lim, om_lim):
+    """The divergence reason after a sample (``Why``; :func:`stabkit.simulation.kernel_step.why_diverged`)."""
+    finite = (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm)
+              and np.isfinite(ledger_sum))
+    return why_diverged(abs(tau_h) < np.inf, finite, not (abs(th) > th_lim or abs(om) > om_lim))
+
+
+@njit(inline="always", **_JIT)
 def _operator_at(opA, opS, opkind, k, th, om, kh, bh, U):
     """Operator torque tau_z(kT) and its potential U (kept from the last sample unless an impedance)."""
     if opkind == OperatorKind.IMPEDANCE:
@@ -414,96 +422,116 @@ def _feed(opA, opS, opkind, k, jj, kh, bh):
     return opA[k, jj], opS[k, jj]
 
 
+@njit(inline="always", **_JIT)
+def _env_start(num, den, i, m, ekind, x0, xh, yh):
+    """Rest state of the environment at x0: ``(x(k-1), y(k-1), d0 == 1, n0, n1, d0, d1)``, the state and
+    the z^-1 coefficients of an LTI one of order <= 2 (an order above 2 fills its histories in place)."""
+    n0, n1, d0, d1 = num[i, 0], num[i, 1] if m > 1 else 0.0, den[i, 0], den[i, 1] if m > 1 else 0.0
+    if m > 2:
+        _lti_long_start(num, den, i, m, x0, xh, yh)
+    elif ekind == EnvKind.LTI:
+        x1, y1, den_one = lti_start(x0, n0, n1, d0, d1, m)
+        return x1, y1, den_one, n0, n1, d0, d1
+    return 0.0, 0.0, False, n0, n1, d0, d1
+
+
+@njit(inline="always", **_JIT)
+def _scratch(m, d):
+    """A member's work arrays: LTI histories, delay lines, event flags, the Taylor path's (stick-slip)."""
+    return (np.zeros(max(m, 1)), np.zeros(max(m - 1, 1)), np.zeros(d + 1), np.zeros(d + 1), np.zeros(N_PF),
+            np.zeros(8), np.zeros((N_TAYLOR + 1, 8)), np.zeros(8))
+
+
+@njit(inline="always", **_JIT)
+def _commands(um_a, ub_a, tmax, has_brake, btmax, resid, msw, w_old, w_new, lagged, tc, tm, Fb_h, ubm_h):
+    """The held commands of sample k from the applied (delayed) requests (:func:`actuators`).
+
+    Returns ``(tau_cmd, tau_m, F_brake, tau_cmd_new, F_brake_new, F_brake_held, ub_held, tau_held,
+    um_obs, ub_obs)``: with a fractional delay (``msw > 0``) the previous commands hold until sub-step
+    ``msw`` and the observer counts their mix over the sample (``um_obs``, ``ub_obs``).
+    """
+    tc_n, Fb_n = actuators(um_a, ub_a, tmax, has_brake, btmax, resid)
+    if msw == 0:
+        if not lagged:
+            tm = tc_n
+        return tc_n, tm, Fb_n, tc_n, Fb_n, Fb_h, ubm_h, tc_n, um_a, ub_a
+    ubm = min(ub_a, btmax)
+    um_h = w_old * tc + w_new * tc_n
+    return tc, tm, Fb_h, tc_n, Fb_n, Fb_n, ubm, um_h, um_h, w_old * ubm_h + w_new * ubm
+
+
+@njit(inline="always", **_JIT)
+def _accrue(W_op, W_m, D_b, D_v, D_c, dW_op, q0, q1, absd, b_, visc, Fb, Fc):
+    """The ledger after a step: ``int omega^2`` (q0), ``int tau_m omega`` (q1), the path length |dtheta|
+    and the operator's work dW_op; returns ``(W_operator, W_motor, D_brake, D_viscous, D_coulomb)``."""
+    return W_op + dW_op, W_m + q1, D_b + (visc * q0 + Fb * absd), D_v + b_ * q0, D_c + Fc * absd
+
+
+@njit(inline="always", **_JIT)
+def _run_config(cfg, fcfg):
+    """The run's configuration (``C_*``, ``F_*``) as scalars, in the order :func:`_member` unpacks them."""
+    return (cfg[C_CODE], cfg[C_EKIND], float(cfg[C_SIDE]), cfg[C_NSTEPS], cfg[C_DELAY], cfg[C_KEEP] != 0,
+            cfg[C_RECEVERY], cfg[C_EVENTS] != 0, cfg[C_MAXEV], cfg[C_TAIL], cfg[C_BRAKE] != 0, cfg[C_OPKIND],
+            cfg[C_NLTI], fcfg[F_T], fcfg[F_Q], fcfg[F_AF], fcfg[F_THLIM], fcfg[F_OMLIM], cfg[C_QMODE] == 0,
+            cfg[C_QMODE] == 1, cfg[C_FAST] != 0, cfg[C_ITC] >= 0, cfg[C_IFR] >= 0, cfg[C_IF] >= 0, cfg[C_N],
+            fcfg[F_H], cfg[C_NA], cfg[C_IF], cfg[C_IFR], cfg[C_FRAC], fcfg[F_WO])
+
+
+@njit(inline="always", **_JIT)
+def _member_params(prm, i, has_brake):
+    """Member i's parameters (rows ``P_*``) and derived constants, in the order :func:`_member` unpacks them."""
+    return (prm[P_TMAX, i], prm[P_BTMAX, i], prm[P_FC, i], prm[P_THW, i], prm[P_AM, i] > 0.0, 0.5 * prm[P_JT, i],
+            prm[P_B, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i], prm[P_K, i], prm[P_BW, i], prm[P_K1, i],
+            prm[P_K2, i], prm[P_TSAT, i], prm[P_KLIM, i], prm[P_BBR, i], prm[P_BEFF, i], prm[P_RES, i],
+            prm[P_TMAX, i] * (1 - 1e-12),  # tsat_lo: the motor counts as saturated from here (log_events)
+            max(0.0, prm[P_RES, i]) if has_brake else 0.0)  # Fb_h: the brake's limit before a fractional delay's switch
+
+
 @njit(**_JIT)
 def _member(i, a, o):
     """Member i's whole run: the shared sample phases of kernel_step, then the integration of the sample.
 
     The arrays are taken out of the records once, and the sub-step loop is
-    written here rather than in a helper: an array passed on inside a tuple
-    costs reference counting at every step (it made the kernel several times
-    slower), and numba inlines no call of 30 arguments or more.
+    written here rather than in a helper: an array passed on to an inlined
+    helper that loops is reference counted on every call (atomic, and the
+    members share the arrays: it made the kernel 4 times slower), and a call
+    of 30 arguments or more is not inlined. With a fractional delay the
+    sub-steps run in two segments, [0, msw) under the previous commands and
+    [msw, N) under the new ones (the switch inside the sub-step loop made the
+    friction path measurably slower).
     """
-    cfg, fcfg, prm, inv, num, den, opA, opS = a.cfg, a.fcfg, a.prm, a.inv, a.num, a.den, a.opA, a.opS
-    PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, GLS, GLW2 = (a.PH, a.QW, a.PHT, a.QWT, a.Rth, a.Rom, a.M, a.Ms, a.act,
-                                                        a.GLS, a.GLW2)
-    summ, fled, rec, ev_t, ev_c, ev_n = o.summ, o.fled, o.rec, o.ev_t, o.ev_c, o.ev_n
-    code, ekind, side, n_steps, d = cfg[C_CODE], cfg[C_EKIND], float(cfg[C_SIDE]), cfg[C_NSTEPS], cfg[C_DELAY]
-    keep, rec_every, events, maxev = cfg[C_KEEP] != 0, cfg[C_RECEVERY], cfg[C_EVENTS] != 0, cfg[C_MAXEV]
-    tail_start, has_brake, opkind, m = cfg[C_TAIL], cfg[C_BRAKE] != 0, cfg[C_OPKIND], cfg[C_NLTI]
-    T, q, a_f, th_lim, om_lim = fcfg[F_T], fcfg[F_Q], fcfg[F_AF], fcfg[F_THLIM], fcfg[F_OMLIM]
-    noquant, rnd = cfg[C_QMODE] == 0, cfg[C_QMODE] == 1
-    qinv = 1.0 / q if q > 0.0 else 0.0
-    u, tmax, btmax, Fc, thw = inv[i], prm[P_TMAX, i], prm[P_BTMAX, i], prm[P_FC, i], prm[P_THW, i]
-    lagged = prm[P_AM, i] > 0.0
-    hJt = 0.5 * prm[P_JT, i]
-    fast, lag_any, fric, op = cfg[C_FAST] != 0, cfg[C_ITC] >= 0, cfg[C_IFR] >= 0, cfg[C_IF] >= 0
-    N, h, na, i_f, i_fr = cfg[C_N], fcfg[F_H], cfg[C_NA], cfg[C_IF], cfg[C_IFR]
-    msw = cfg[C_FRAC]  # fractional delay: the sub-step at which the sample's new commands take over (0: at kT)
-    b_, visc, kh, bh = prm[P_B, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i]
-    th, om = prm[P_TH0, i], prm[P_OM0, i]
+    cfg, fcfg, prm, inv, PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, num, den, opA, opS, GLS, GLW2 = a  # KernelArgs
+    summ, fled, rec, ev_t, ev_c, ev_n = o  # KernelOut
+    (code, ekind, side, n_steps, d, keep, rec_every, events, maxev, tail_start, has_brake, opkind, m, T, q, a_f,
+     th_lim, om_lim, noquant, rnd, fast, lag_any, fric, op, N, h, na, i_f, i_fr, msw, w_old) = _run_config(cfg, fcfg)
+    (tmax, btmax, Fc, thw, lagged, hJt, b_, visc, kh, bh, Kw, Bw, k1, k2, tsat, klim, Bbr, beff, resid,
+     tsat_lo, Fb_h) = _member_params(prm, i, has_brake)
+    u, th, om, qinv, w_new, kchoice = inv[i], prm[P_TH0, i], prm[P_OM0, i], 1.0 / q if q > 0.0 else 0.0, 1.0 - w_old, k1
     tm = tc = f = f1 = fr = 0.0  # state (full layout names; components absent from the run stay 0)
-    zc, v, tmp = np.zeros(8), np.zeros((N_TAYLOR + 1, 8)), np.zeros(8)  # the Taylor (stick-slip) path
+    ubm_h = theld = om_hat = E = tsb = tprev = W_op = W_m = D_b = D_v = D_c = U = 0.0  # ubm_h, theld: _commands
+    xh, yh, buf_um, buf_ub, pf, zc, v, tmp = _scratch(m, d)
     thq_prev = first_reading(th, noquant, rnd, q)
-    xh, yh = np.zeros(max(m, 1)), np.zeros(max(m - 1, 1))
-    x1 = y1 = om_hat = E = tsb = tprev = W_op = W_m = D_b = D_v = D_c = U = 0.0
-    den_one = False
-    n0 = num[i, 0]
-    n1, d0, d1 = num[i, 1] if m > 1 else 0.0, den[i, 0], den[i, 1] if m > 1 else 0.0
-    if m > 2:
-        _lti_long_start(num, den, i, m, thq_prev - thw, xh, yh)
-    elif ekind == EnvKind.LTI:
-        x1, y1, den_one = lti_start(thq_prev - thw, n0, n1, d0, d1, m)
-    Kw, Bw, k1, k2 = prm[P_K, i], prm[P_BW, i], prm[P_K1, i], prm[P_K2, i]
-    kchoice = k1
-    tsat, klim, Bbr, beff, resid = prm[P_TSAT, i], prm[P_KLIM, i], prm[P_BBR, i], prm[P_BEFF, i], prm[P_RES, i]
-    buf_um, buf_ub, pf = np.zeros(d + 1), np.zeros(d + 1), np.zeros(N_PF)
-    Fb_h = max(0.0, resid) if has_brake else 0.0  # brake limit before a fractional delay's switch
-    ubm_h = theld = 0.0  # brake magnitude held before the switch; motor torque held over the last sample
-    w_old = fcfg[F_WO]
-    w_new = 1.0 - w_old
-    slot = rcount = 0
-    KE0 = hJt * (om * om)
-    KE = KE0
-    alive = True
-    div_at = tlo = np.inf
-    thi = -np.inf
-    why = Why.NONE.value
+    x1, y1, den_one, n0, n1, d0, d1 = _env_start(num, den, i, m, ekind, thq_prev - thw, xh, yh)
+    KE0 = KE = hJt * (om * om)
+    alive, why, div_at, tlo, thi, slot, rcount = True, Why.NONE.value, np.inf, np.inf, -np.inf, 0, 0
     xpre = wm_t = wo_t = min_W = min_Em = min_E = max_pen = lerr = 0.0
-    tsat_lo = tmax * (1 - 1e-12)
     for k in range(n_steps + 1):
         thq, dth, om_hat = sense(k, th, thq_prev, om_hat, noquant, q, qinv, rnd, a_f, T)
-        thq_prev = thq
-        if m > 2:
-            tau_h = -_lti_long(num, den, i, m, thq - thw, xh, yh)
-            contact = thq - thw > 0.0
+        if m > 2:  # (its own branch: the arrays of a helper that loops are reference counted on every call)
+            tau_h, contact = -_lti_long(num, den, i, m, thq - thw, xh, yh), thq - thw > 0.0
         else:
             tau_h, contact, x1, y1, kchoice = _environment(ekind, m, side, thq - thw, om_hat, x1, y1, n0, n1, d0, d1,
                                                            den_one, Kw, Bw, k1, k2, kchoice)
         um, ub, S, alpha, E, tsb, tprev = control(code, tau_h, om_hat, dth, T, E, tsb, tprev, tsat, klim, Bbr, beff,
                                                   tmax, btmax, keep, theld, q)
-        P = -tau_h * om_hat
+        P, thq_prev = -tau_h * om_hat, thq
         um_a, ub_a = um, ub
-        if d > 0:
+        if d > 0:  # (the delay line's arrays only here: an array passed on is reference counted on every call)
             um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
-        tc_n, Fb_n = actuators(um_a, ub_a, tmax, has_brake, btmax, resid)
-        if msw == 0:
-            tc = tc_n
-            Fb = Fb_n
-            if not lagged:
-                tm = tc
-            um_h, ub_h, theld = um_a, ub_a, tc
-        else:  # the previous commands hold until sub-step msw; the observers count the mix
-            Fb = Fb_h
-            Fb_h = Fb_n
-            ubm = min(ub_a, btmax)
-            um_h = w_old * tc + w_new * tc_n
-            ub_h = w_old * ubm_h + w_new * ubm
-            ubm_h = ubm
-            theld = um_h
+        tc, tm, Fb, tc_n, Fb_n, Fb_h, ubm_h, theld, um_h, ub_h = _commands(
+            um_a, ub_a, tmax, has_brake, btmax, resid, msw, w_old, w_new, lagged, tc, tm, Fb_h, ubm_h)
         E = observe_nb(code, E, tau_h, om_hat, um_h, ub_h, T, tmax, btmax)
-        tau_z = 0.0
-        if opkind != OperatorKind.NONE:
-            tau_z, U = _operator_at(opA, opS, opkind, k, th, om, kh, bh, U)
+        tau_z, U = _operator_at(opA, opS, opkind, k, th, om, kh, bh, U) if opkind != OperatorKind.NONE else (0.0, U)
         res = ledger_residual(KE, KE0, W_op, W_m, D_b, D_v, D_c)
         lerr, min_W, min_Em, min_E, max_pen, tlo, thi, xpre, wm_t, wo_t = bookkeep(
             k, tail_start, th, thw, side, ekind != EnvKind.NONE, res, E, W_op, W_m, lerr, min_W, min_Em, min_E,
@@ -520,30 +548,17 @@ def _member(i, a, o):
         if not alive:
             continue  # frozen: the numpy engine integrates and restores; same state
         o_state = (th, om, tm, tc, W_op, W_m, D_b, D_v, D_c, KE)
-        Ff = Fb + Fc
-        done = False
+        Ff, done = Fb + Fc, False
         if fast:  # the whole sample in one exact step if nothing happens inside it
             done, accrue, th, om, tm, fr, q0, q1, absd = _whole_sample(PHT, QWT, Rth, Rom, u, th, om, tm, tc, fr, Ff,
                                                                        kh, lagged, lag_any, fric)
             if accrue:
-                W_m += q1
-                D_v += b_ * q0
-                D_b += visc * q0 + Fb * absd
-                D_c += Fc * absd
-                W_op += -bh * q0
-        # sub-step by sub-step, the ledger accruing each one's integrals; with a fractional delay in two
-        # segments, [0, msw) under the previous commands and [msw, N) under the new ones (the switch is kept
-        # out of the sub-step loop: inside it, it made the friction path measurably slower)
-        j0 = 0
-        for seg in range(2):
-            j1 = (msw if seg == 0 else N) if not done else 0
-            if seg == 1 and msw > 0:  # fractional delay: the new commands from here on
-                tc = tc_n
-                if not lagged:
-                    tm = tc
-                Fb = Fb_n
-                Ff = Fb + Fc
-            for jj in range(j0, j1):
+                W_op, W_m, D_b, D_v, D_c = _accrue(W_op, W_m, D_b, D_v, D_c, -bh * q0, q0, q1, absd, b_, visc, Fb, Fc)
+        for j0, j1 in ((0, msw), (msw, N)):  # sub-step by sub-step (the fractional delay's switch: see above)
+            if j0 > 0:  # fractional delay: the new commands from here on
+                tc, Fb = tc_n, Fb_n
+                tm, Ff = (tm if lagged else tc), Fb + Fc
+            for jj in range(j0, j0 if done else j1):
                 if op:
                     f, f1 = _feed(opA, opS, opkind, k, jj, kh, bh)
                 th_a = th
@@ -552,19 +567,12 @@ def _member(i, a, o):
                 if cross:
                     th, om, tm, q0, q1, q2, absd = _crossing(M, Ms, act, GLS, GLW2, zc, v, tmp, u, th, om, tm, tc, f,
                                                              f1, fr, kh, Ff, sg, h, na, i_f, i_fr)
-                W_m += q1
-                D_v += b_ * q0
-                D_b += visc * q0 + Fb * absd
-                D_c += Fc * absd
-                W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
-            j0 = j1
+                W_op, W_m, D_b, D_v, D_c = _accrue(W_op, W_m, D_b, D_v, D_c, q2 - 0.5 * kh * (th * th - th_a * th_a)
+                                                   - bh * q0, q0, q1, absd, b_, visc, Fb, Fc)
         KE = hJt * (om * om)
-        finite = (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm)
-                  and np.isfinite(W_op + W_m + D_b + D_v + D_c))
-        why = why_diverged(abs(tau_h) < np.inf, finite, not (abs(th) > th_lim or abs(om) > om_lim))
+        why = _why(tau_h, KE, th, om, tm, W_op + W_m + D_b + D_v + D_c, th_lim, om_lim)
         if why != Why.NONE:
-            div_at = (k + 1) * T
-            alive = False
+            div_at, alive = (k + 1) * T, False
             if events:
                 event(ev_t, ev_c, ev_n, i, (k + 1) * T, EventKind.DIVERGED, maxev)
             th, om, tm, tc, W_op, W_m, D_b, D_v, D_c, KE = o_state
