@@ -309,11 +309,13 @@ def _environment(ekind, m, side, x, om_hat, x1, y1, n0, n1, d0, d1, den_one, Kw,
 
 
 @njit(inline="always", **_JIT)
-def _why(tau_h, KE, th, om, tm, ledger_sum, th_lim, om_lim):
-    """The divergence reason after a sample (``Why``; :func:`stabkit.simulation.kernel_step.why_diverged`)."""
+def _why(tau_h, hJt, th, om, tm, ledger_sum, th_lim, om_lim):
+    """The kinetic energy after a sample and the divergence reason (``Why``;
+    :func:`stabkit.simulation.kernel_step.why_diverged`): ``(KE, why)``."""
+    KE = hJt * (om * om)
     finite = (np.isfinite(KE) and np.isfinite(th) and np.isfinite(om) and np.isfinite(tm)
               and np.isfinite(ledger_sum))
-    return why_diverged(abs(tau_h) < np.inf, finite, not (abs(th) > th_lim or abs(om) > om_lim))
+    return KE, why_diverged(abs(tau_h) < np.inf, finite, not (abs(th) > th_lim or abs(om) > om_lim))
 
 
 @njit(inline="always", **_JIT)
@@ -554,7 +556,8 @@ def _member(i, a, o):
                                                                        kh, lagged, lag_any, fric)
             if accrue:
                 W_op, W_m, D_b, D_v, D_c = _accrue(W_op, W_m, D_b, D_v, D_c, -bh * q0, q0, q1, absd, b_, visc, Fb, Fc)
-        for j0, j1 in ((0, msw), (msw, N)):  # sub-step by sub-step (the fractional delay's switch: see above)
+        for seg in range(2):  # sub-step by sub-step (the fractional delay's switch: see above)
+            j0, j1 = (0, msw) if seg == 0 else (msw, N)
             if j0 > 0:  # fractional delay: the new commands from here on
                 tc, Fb = tc_n, Fb_n
                 tm, Ff = (tm if lagged else tc), Fb + Fc
@@ -569,8 +572,7 @@ def _member(i, a, o):
                                                              f1, fr, kh, Ff, sg, h, na, i_f, i_fr)
                 W_op, W_m, D_b, D_v, D_c = _accrue(W_op, W_m, D_b, D_v, D_c, q2 - 0.5 * kh * (th * th - th_a * th_a)
                                                    - bh * q0, q0, q1, absd, b_, visc, Fb, Fc)
-        KE = hJt * (om * om)
-        why = _why(tau_h, KE, th, om, tm, W_op + W_m + D_b + D_v + D_c, th_lim, om_lim)
+        KE, why = _why(tau_h, hJt, th, om, tm, W_op + W_m + D_b + D_v + D_c, th_lim, om_lim)
         if why != Why.NONE:
             div_at, alive = (k + 1) * T, False
             if events:

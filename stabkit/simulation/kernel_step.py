@@ -1,9 +1,9 @@
 """One sample of the closed loop, for one member: the phases shared by the numba kernels.
 
 The general kernel (:mod:`stabkit.simulation.kernel_numba`) runs every phase
-below; the dedicated wall kernel (:mod:`stabkit.simulation.kernel_wall`) keeps
-its own sample loop for speed and shares the quantizer, the events, the
-recording and the summaries (its module docstring says which and why). The
+below; the dedicated wall kernel (:mod:`stabkit.simulation.kernel_wall`) runs
+them in its own sample loop, all but the few it writes by hand for speed (its
+module docstring says which and why). The
 phases, in the order the numpy engine runs them: the encoder and the velocity estimate (:func:`sense`), the
 environment (:func:`lti_short`, :func:`unilateral`, :func:`active_spring`),
 the control law (:func:`stabkit.simulation.control_laws.control`), the
@@ -129,14 +129,21 @@ def active_spring(x, side, k1, k2, om_hat, kchoice):
 
 
 @njit(inline="always", **JIT)
+def delay1(buf, slot, d, u):
+    """A command applied d > 0 samples after it was computed: ``(u_applied, next slot)``."""
+    buf[slot] = u
+    slot = slot + 1 if slot < d else 0  # (k + 1) mod (d + 1) == (k - d) mod (d + 1)
+    return buf[slot], slot
+
+
+@njit(inline="always", **JIT)
 def delay_line(buf_um, buf_ub, slot, d, um, ub):
     """Commands applied d samples after they were computed: ``(um_applied, ub_applied, next slot)``."""
     if d == 0:
         return um, ub, slot
-    buf_um[slot] = um
-    buf_ub[slot] = ub
-    slot = slot + 1 if slot < d else 0  # (k + 1) mod (d + 1) == (k - d) mod (d + 1)
-    return buf_um[slot], buf_ub[slot], slot
+    um_a, _ = delay1(buf_um, slot, d, um)
+    ub_a, slot = delay1(buf_ub, slot, d, ub)
+    return um_a, ub_a, slot
 
 
 @njit(inline="always", **JIT)

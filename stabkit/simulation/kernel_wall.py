@@ -21,16 +21,24 @@ code. This kernel keeps only what that shape needs:
   under the previous command and the rest under the new one (columns
   ``W_FP*``, ``W_FA*``, ``W_FB*``), each with its own rows and weights.
 
-Why this kernel keeps its own sample loop instead of the shared phases of
-:mod:`stabkit.simulation.kernel_step` (which the general kernel uses): written
-with those inline helpers it ran the unilateral wall at 0.63 and the
-spring-damper wall at 0.95 of this loop's speed (measured in one process,
-both versions interleaved), and its speed is the sweep's throughput. Every
-arithmetic expression is written in the same order as in the shared phases
-and :func:`stabkit.simulation.control_laws.control`, so that the results
-are the same to the last bit (tests/test_sim_bit_identity.py checks both
-kernels against the recorded reference, tests/test_sim_fastpath.py against
-each other); a change to a phase there must be made here too.
+What it shares with the general kernel: the phases of
+:mod:`stabkit.simulation.kernel_step` (the encoder's first reading and the
+velocity estimate :func:`~stabkit.simulation.kernel_step.sense`, the LTI
+environment :func:`~stabkit.simulation.kernel_step.lti_start` /
+:func:`~stabkit.simulation.kernel_step.lti_short`, the delay line, the ledger
+residual, the events :func:`~stabkit.simulation.kernel_step.log_events`, the
+series, the divergence reason and the summaries). Written by hand here, in the
+same arithmetic order (tests/test_sim_bit_identity.py checks both kernels
+against the recorded reference, tests/test_sim_fastpath.py against each
+other), are the parts whose inlined helper measured slower in this loop (one
+process, serial form, CPU time, base and helper version alternated): the
+running summaries (:func:`~stabkit.simulation.kernel_step.bookkeep` ran the
+walls at 0.55 of this loop's speed), the unilateral wall's torque
+(:func:`~stabkit.simulation.kernel_step.unilateral`: 0.90) and the
+motor-only command and observer (the special case of
+:func:`stabkit.simulation.control_laws.control` and ``observer_nb`` without a
+brake). A change to those phases there must be made here too. Its own is the
+integration (:func:`_zoh`).
 
 Speed: the state and coefficients of a member are scalars held in registers
 (no per-sample array traffic), one member per ``prange`` iteration
@@ -55,17 +63,16 @@ import numpy as np
 
 from ..models.codes import EventKind as EV
 from ..models.codes import Why
-from ._jit import HAVE_NUMBA, JIT as _JIT, njit, prange
-from ._jit import sgn as _sgn
-from .kernel_step import outputs, record, store
-from .kernel_step import event as _event
-from .kernel_step import quantize as _quantize
-
-WHY_NONE, WHY_LIMIT, WHY_NONFINITE, WHY_ENV = Why.NONE.value, Why.LIMIT.value, Why.NONFINITE.value, Why.ENV.value
+from ._jit import HAVE_NUMBA, JIT as _JIT, clip, njit, prange
+from .kernel_step import (N_PF, delay1, event, first_reading, ledger_residual, log_events, lti_short,
+                          lti_start, outputs, record, sense, store, why_diverged)
 
 __all__ = ["HAVE_NUMBA", "run_wall"]
 
 
+# integer configuration (``cfg``) and float configuration (``fcfg``)
+G_NSTEPS, G_DELAY, G_QMODE, G_RECEVERY, G_MAXEV, G_TAIL, G_NLTI, G_KEEP, G_UNI, G_MEAS, G_FRAC = range(11)
+H_T, H_Q, H_AF, H_THLIM, H_OMLIM, H_SIDE, H_WO = range(7)
 # per-lane coefficient columns
 (W_P00, W_P01, W_P02, W_P10, W_P11, W_P12, W_A0, W_A1, W_A2, W_A3, W_A4, W_A5, W_B0, W_B1, W_B2, W_B3,
  W_B4, W_B5, W_N0, W_N1, W_D0, W_D1, W_THW, W_TMAX, W_BV, W_VISC, W_HJT, W_TH0, W_OM0) = range(29)
@@ -133,169 +140,80 @@ def _store_meas(i, acc, wm):
 
 
 @njit(inline="always", **_JIT)
+def _coefs(C, i, j):
+    """Member i's 18 coefficients from column j (``W_P00`` or ``W_FP00``): the theta and omega rows of
+    the ZOH propagator, then the packed weights of ``int omega^2`` and ``int tau_m omega``."""
+    return (C[i, j], C[i, j + 1], C[i, j + 2], C[i, j + 3], C[i, j + 4], C[i, j + 5], C[i, j + 6], C[i, j + 7],
+            C[i, j + 8], C[i, j + 9], C[i, j + 10], C[i, j + 11], C[i, j + 12], C[i, j + 13], C[i, j + 14],
+            C[i, j + 15], C[i, j + 16], C[i, j + 17])
+
+
+@njit(inline="always", **_JIT)
+def _zoh(c, th, om, tm):
+    """The exact ZOH step over the coefficients c of :func:`_coefs` from (theta, omega) under tau_m:
+    ``(theta, omega, int omega^2, int tau_m omega)`` (the quadratic forms as the general kernel's ``_qf``)."""
+    return (c[0] * th + c[1] * om + c[2] * tm, c[3] * th + c[4] * om + c[5] * tm,
+            (c[6] * th + c[7] * om + c[8] * tm) * th + (c[9] * om + c[10] * tm) * om + c[11] * tm * tm,
+            (c[12] * th + c[13] * om + c[14] * tm) * th + (c[15] * om + c[16] * tm) * om + c[17] * tm * tm)
+
+
+@njit(inline="always", **_JIT)
+def _run_config(cfg, fcfg):
+    """The run's configuration (``G_*``, ``H_*``) as scalars, in the order :func:`_one` unpacks them.
+
+    ``w_old`` = t_f / T: a fractional delay holds the previous command over [kT, kT + t_f).
+    """
+    q, w_old = fcfg[H_Q], fcfg[H_WO]
+    return (cfg[G_NSTEPS], cfg[G_DELAY], cfg[G_RECEVERY], cfg[G_MAXEV], cfg[G_TAIL], cfg[G_NLTI], cfg[G_UNI] != 0,
+            cfg[G_MEAS] != 0, cfg[G_FRAC] != 0, fcfg[H_T], q, fcfg[H_AF], fcfg[H_THLIM], fcfg[H_OMLIM], fcfg[H_SIDE],
+            w_old, 1.0 - w_old, cfg[G_QMODE] == 0, cfg[G_QMODE] == 1, 1.0 / q if q > 0.0 else 0.0)
+
+
+@njit(inline="always", **_JIT)
+def _member_coefs(C, i):
+    """Member i's coefficients (columns ``W_*``), in the order :func:`_one` unpacks them: the sample's step
+    (over [t_f, T) with a fractional delay) and the step over [0, t_f) (:func:`_coefs`), the environment,
+    the device, the initial state and the torque from which the motor counts as saturated (events)."""
+    return (_coefs(C, i, W_P00), _coefs(C, i, W_FP00), C[i, W_N0], C[i, W_N1], C[i, W_D0], C[i, W_D1],
+            C[i, W_THW], C[i, W_TMAX], C[i, W_BV], C[i, W_VISC], C[i, W_HJT], C[i, W_TH0], C[i, W_OM0],
+            C[i, W_TMAX] * (1 - 1e-12))
+
+
+@njit(inline="always", **_JIT)
 def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm):
-    """Member i: the whole sample loop, state in scalars; same arithmetic as the general kernel."""
-    n_steps = cfg[0]
-    d = cfg[1]
-    qmode = cfg[2]
-    rec_every = cfg[3]
-    maxev = cfg[4]
-    tail_start = cfg[5]
-    m = cfg[6]
-    T = fcfg[0]
-    q = fcfg[1]
-    a_f = fcfg[2]
-    th_lim = fcfg[3]
-    om_lim = fcfg[4]
-    side = fcfg[5]
-    uni = cfg[8] != 0
-    frac = cfg[10] != 0  # fractional delay: the previous command holds over [kT, kT + t_f)
-    w_old = fcfg[6]  # t_f / T
-    w_new = 1.0 - w_old
-    noquant = qmode == 0
-    rnd = qmode == 1
-    qinv = 1.0 / q if q > 0.0 else 0.0
-    one_af = 1.0 - a_f
-
-    P00 = C[i, W_P00]
-    P01 = C[i, W_P01]
-    P02 = C[i, W_P02]
-    P10 = C[i, W_P10]
-    P11 = C[i, W_P11]
-    P12 = C[i, W_P12]
-    A0 = C[i, W_A0]
-    A1 = C[i, W_A1]
-    A2 = C[i, W_A2]
-    A3 = C[i, W_A3]
-    A4 = C[i, W_A4]
-    A5 = C[i, W_A5]
-    B0 = C[i, W_B0]
-    B1 = C[i, W_B1]
-    B2 = C[i, W_B2]
-    B3 = C[i, W_B3]
-    B4 = C[i, W_B4]
-    B5 = C[i, W_B5]
-    n0 = C[i, W_N0]
-    n1 = C[i, W_N1]
-    d0 = C[i, W_D0]
-    d1 = C[i, W_D1]
-    thw = C[i, W_THW]
-    tmax = C[i, W_TMAX]
-    bv = C[i, W_BV]
-    visc = C[i, W_VISC]
-    hJt = C[i, W_HJT]
-    FP00 = C[i, W_FP00]
-    FP01 = C[i, W_FP01]
-    FP02 = C[i, W_FP02]
-    FP10 = C[i, W_FP10]
-    FP11 = C[i, W_FP11]
-    FP12 = C[i, W_FP12]
-    FA0 = C[i, W_FA0]
-    FA1 = C[i, W_FA1]
-    FA2 = C[i, W_FA2]
-    FA3 = C[i, W_FA3]
-    FA4 = C[i, W_FA4]
-    FA5 = C[i, W_FA5]
-    FB0 = C[i, W_FB0]
-    FB1 = C[i, W_FB1]
-    FB2 = C[i, W_FB2]
-    FB3 = C[i, W_FB3]
-    FB4 = C[i, W_FB4]
-    FB5 = C[i, W_FB5]
-
-    th = C[i, W_TH0]
-    om = C[i, W_OM0]
-    if noquant:
-        thq_prev = th
-    elif rnd:
-        thq_prev = q * np.floor(th / q + 0.5)
-    else:
-        thq_prev = q * np.floor(th / q)
-    x0 = thq_prev - thw
-    if m == 2:
-        ds = (0.0 + d0) + d1
-        ns = (0.0 + n0) + n1
-    else:
-        ds = 0.0 + d0
-        ns = 0.0 + n0
-    dc = ns / ds if abs(ds) > 1e-300 else 0.0
-    x1 = x0
-    y1 = dc * x0
-    den_one = d0 == 1.0
-    KE0 = hJt * (om * om)
-    KE = KE0
-    tsat_lo = tmax * (1 - 1e-12)
-    om_hat = 0.0
-    E = 0.0
-    Wm = 0.0
-    Db = 0.0
-    Dv = 0.0
-    alive = True
-    div_at = np.inf
-    why = WHY_NONE
-    xpre = 0.0
-    wm_t = 0.0
-    min_Em = 0.0
-    min_E = 0.0
-    max_pen = 0.0
-    tlo = np.inf
-    thi = -np.inf
-    lerr = 0.0
-    last_sign = 0.0
-    pf_c = False
-    pf_m = False
-    pf_e = False
-    pf_p = False
-    buf = np.zeros(d + 1)
-    slot = 0
-    tm = 0.0
-    rcount = 0
-    meas = cfg[9] != 0
-    acc = _acc0()
+    """Member i: the whole sample loop, state in scalars; the general kernel's phases, its own integration."""
+    (n_steps, d, rec_every, maxev, tail_start, m, uni, meas, frac, T, q, a_f, th_lim, om_lim, side, w_old, w_new,
+     noquant, rnd, qinv) = _run_config(cfg, fcfg)
+    c, cf, n0, n1, d0, d1, thw, tmax, bv, visc, hJt, th, om, tsat_lo = _member_coefs(C, i)
+    thq_prev = first_reading(th, noquant, rnd, q)
+    x1, y1, den_one = lti_start(thq_prev - thw, n0, n1, d0, d1, m)
+    KE0 = KE = hJt * (om * om)
+    om_hat = E = Wm = Db = Dv = xpre = wm_t = min_Em = min_E = max_pen = lerr = tm = 0.0
+    alive, why, div_at, tlo, thi, slot, rcount = True, Why.NONE.value, np.inf, np.inf, -np.inf, 0, 0
+    buf, pf, acc = np.zeros(d + 1), np.zeros(N_PF), _acc0()
     for k in range(n_steps + 1):
-        if noquant:
-            thq = th
-        else:
-            thq = _quantize(th, q, qinv, rnd)
-        dth = thq - thq_prev
-        if k > 0:
-            om_hat = a_f * om_hat + one_af * (dth / T)
-        else:
-            om_hat = 0.0
-        thq_prev = thq
-        x = thq - thw
+        thq, dth, om_hat = sense(k, th, thq_prev, om_hat, noquant, q, qinv, rnd, a_f, T)
+        thq_prev, x = thq, thq - thw
         if uni:
-            contact = side * x > 0.0
+            contact = side * x > 0.0  # kernel_step.unilateral, by hand: the inlined helper ran this loop at 0.9
             tau_h = -n0 * x - n1 * om_hat if contact else 0.0
         else:
-            if m == 2:
-                y = n0 * x + n1 * x1
-                y = y - d1 * y1
-            else:
-                y = n0 * x
-            if not den_one:
-                y = y / d0
-            x1 = x
-            y1 = y
-            tau_h = -y
-            contact = x > 0.0
-        um = tau_h
-        P = -tau_h * om_hat
+            y = lti_short(x, x1, y1, n0, n1, d0, d1, m, den_one)
+            x1, y1, tau_h, contact = x, y, -y, x > 0.0
+        um, P = tau_h, -tau_h * om_hat  # MotorOnly: the motor asks for the reference torque
         if d == 0:
             um_a = um
         else:
-            buf[slot] = um
-            slot = slot + 1 if slot < d else 0
-            um_a = buf[slot]
-        tm_o = tm  # the command held from kT (the previous one with a fractional delay)
-        tm = min(max(um_a, -tmax), tmax)
-        if frac:  # the sec. 4.1 observer counts the torque held over the sample (control_laws.observe_nb)
-            um_s = min(max(w_old * tm_o + w_new * tm, -tmax), tmax)
+            um_a, slot = delay1(buf, slot, d, um)
+        tm_o = tm  # held from kT (the previous command, fractional delay)
+        tm = clip(um_a, -tmax, tmax)
+        if frac:  # the sec. 4.1 observer counts the torque held over the sample (control_laws.observer_nb, no brake)
+            um_s = clip(w_old * tm_o + w_new * tm, -tmax, tmax)
         else:
             tm_o = tm
-            um_s = min(max(tm, -tmax), tmax)
+            um_s = clip(tm, -tmax, tmax)
         E = E - um_s * om_hat * T
-        res = KE - KE0 - (0.0 + Wm - Db - Dv - 0.0)
+        res = ledger_residual(KE, KE0, 0.0, Wm, Db, Dv, 0.0)
         if not abs(res) <= lerr:  # a NaN residual stays visible, as in the general kernel
             lerr = abs(res)
         min_Em = min(min_Em, -Wm)
@@ -309,79 +227,35 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
             if k == tail_start:
                 wm_t = Wm
         if events:
-            tk = k * T
-            first = k == 0
-            msat = (abs(um) >= tsat_lo) and (tmax > 0.0) and (um != 0.0)
-            eneg = E < 0.0
-            pneg = P < 0.0
-            if alive:
-                if (first and contact) or (not first and contact != pf_c):
-                    _event(ev_t, ev_c, ev_n, i, tk, EV.CONTACT if contact else EV.RELEASE, maxev)
-                if (first and msat) or (not first and msat != pf_m):
-                    _event(ev_t, ev_c, ev_n, i, tk, EV.MOTOR_SATURATED if msat else EV.MOTOR_UNSATURATED, maxev)
-                if (first and eneg) or (not first and eneg != pf_e):
-                    _event(ev_t, ev_c, ev_n, i, tk, EV.OBSERVER_NEGATIVE if eneg else EV.OBSERVER_NONNEGATIVE, maxev)
-                if (first and pneg) or (not first and pneg != pf_p):
-                    _event(ev_t, ev_c, ev_n, i, tk, EV.POWER_NEGATIVE if pneg else EV.POWER_NONNEGATIVE, maxev)
-            pf_c = contact
-            pf_m = msat
-            pf_e = eneg
-            pf_p = pneg
-            sg = _sgn(om_hat)
-            if sg != 0.0:
-                if last_sign != 0.0 and sg != last_sign and alive:
-                    _event(ev_t, ev_c, ev_n, i, tk, EV.REVERSAL, maxev)
-                last_sign = sg
+            log_events(ev_t, ev_c, ev_n, i, k, k * T, alive, maxev, pf, contact, um, tsat_lo, tmax, 0.0, E, P, om_hat)
         if meas and rcount == 0:
             _measure(acc, MC, i, k, th, om, tm_o)
-        if keep:
-            if rcount == 0:
-                a = abs(tau_h)
-                record(rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm_o, 0.0, 0.0, 1.0,
-                       min(a, tmax) / a if a > 0.0 else 1.0, E, P, 0.0, Wm, Db, Dv, 0.0, KE, 0.0)
+        if keep and rcount == 0:
+            a = abs(tau_h)
+            record(rec, i, k // rec_every, th, om, thq, om_hat, tau_h, tm_o, 0.0, 0.0, 1.0,
+                   min(a, tmax) / a if a > 0.0 else 1.0, E, P, 0.0, Wm, Db, Dv, 0.0, KE, 0.0)
         rcount = rcount + 1 if rcount < rec_every - 1 else 0
         if k == n_steps:
             break
         if not alive:
             continue
         if frac:  # [kT, kT + t_f) under the previous command, then the rest of the sample under the new one
-            f_th = FP00 * th + FP01 * om + FP02 * tm_o
-            f_om = FP10 * th + FP11 * om + FP12 * tm_o
-            q0 = (FA0 * th + FA1 * om + FA2 * tm_o) * th + (FA3 * om + FA4 * tm_o) * om + FA5 * tm_o * tm_o
-            q1 = (FB0 * th + FB1 * om + FB2 * tm_o) * th + (FB3 * om + FB4 * tm_o) * om + FB5 * tm_o * tm_o
-            n_th = P00 * f_th + P01 * f_om + P02 * tm
-            n_om = P10 * f_th + P11 * f_om + P12 * tm
-            q0 += (A0 * f_th + A1 * f_om + A2 * tm) * f_th + (A3 * f_om + A4 * tm) * f_om + A5 * tm * tm
-            q1 += (B0 * f_th + B1 * f_om + B2 * tm) * f_th + (B3 * f_om + B4 * tm) * f_om + B5 * tm * tm
+            f_th, f_om, q0, q1 = _zoh(cf, th, om, tm_o)
+            n_th, n_om, r0, r1 = _zoh(c, f_th, f_om, tm)
+            q0, q1 = q0 + r0, q1 + r1
         else:
-            n_th = P00 * th + P01 * om + P02 * tm
-            n_om = P10 * th + P11 * om + P12 * tm
-            q0 = (A0 * th + A1 * om + A2 * tm) * th + (A3 * om + A4 * tm) * om + A5 * tm * tm
-            q1 = (B0 * th + B1 * om + B2 * tm) * th + (B3 * om + B4 * tm) * om + B5 * tm * tm
-        ke = hJt * (n_om * n_om)
-        # = not finite(ke, theta, omega, tau_m) or |theta| > limit or |omega| > limit (NaN compares
-        # false); ke is finite whenever |omega| <= omega_limit (run_wall's precondition)
+            n_th, n_om, q0, q1 = _zoh(c, th, om, tm)
+        # = not finite(KE, theta, omega, tau_m) or beyond the limits (NaN compares false); KE is finite whenever
+        # |omega| <= omega_limit (run_wall's precondition); the reason is found only when it is needed
         if not (abs(n_th) <= th_lim and abs(n_om) <= om_lim and abs(tm) < np.inf and abs(tau_h) < np.inf
                 and abs(q1) < np.inf):
-            # the general kernel's reasons, in its order of precedence
-            if not abs(tau_h) < np.inf:
-                why = WHY_ENV
-            elif not (abs(n_th) < np.inf and abs(n_om) < np.inf and abs(tm) < np.inf and abs(q1) < np.inf):
-                why = WHY_NONFINITE
-            else:
-                why = WHY_LIMIT
-            div_at = (k + 1) * T
-            alive = False
+            why = why_diverged(abs(tau_h) < np.inf, abs(n_th) < np.inf and abs(n_om) < np.inf and abs(tm) < np.inf
+                               and abs(q1) < np.inf, False)
+            div_at, alive = (k + 1) * T, False
             if events:
-                _event(ev_t, ev_c, ev_n, i, (k + 1) * T, EV.DIVERGED, maxev)
+                event(ev_t, ev_c, ev_n, i, (k + 1) * T, EV.DIVERGED, maxev)
         else:
-            th = n_th
-            om = n_om
-            Wm = Wm + q1
-            Dv = Dv + bv * q0
-            Db = Db + visc * q0
-            KE = ke
-
+            th, om, Wm, Dv, Db, KE = n_th, n_om, Wm + q1, Dv + bv * q0, Db + visc * q0, hJt * (n_om * n_om)
     store(summ, fled, i, alive, div_at, 0.0, min_Em, min_E, max_pen, tlo, thi, lerr, KE0, why, xpre, wm_t, 0.0,
           0.0, Wm, Db, Dv, 0.0, KE, 0.0)
     if meas:
@@ -391,8 +265,8 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
 @njit(parallel=True, **_JIT)
 def _kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
     nb = C.shape[0]
-    keep = cfg[7] != 0
-    events = cfg[4] > 0
+    keep = cfg[G_KEEP] != 0
+    events = cfg[G_MAXEV] > 0
     for i in prange(nb):
         _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm)
 
