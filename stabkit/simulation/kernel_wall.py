@@ -26,14 +26,17 @@ What it shares with the general kernel: the phases of
 velocity estimate :func:`~stabkit.simulation.kernel_step.sense`, the LTI
 environment :func:`~stabkit.simulation.kernel_step.lti_start` /
 :func:`~stabkit.simulation.kernel_step.lti_short`, the delay line, the ledger
-residual, the events :func:`~stabkit.simulation.kernel_step.log_events`, the
+residual, the event buffer :func:`~stabkit.simulation.kernel_step.event`, the
 series, the divergence reason and the summaries). Written by hand here, in the
 same arithmetic order (tests/test_sim_bit_identity.py checks both kernels
 against the recorded reference, tests/test_sim_fastpath.py against each
 other), are the parts whose inlined helper measured slower in this loop (one
 process, serial form, CPU time, base and helper version alternated): the
 running summaries (:func:`~stabkit.simulation.kernel_step.bookkeep` ran the
-walls at 0.55 of this loop's speed), the unilateral wall's torque
+walls at 0.55 of this loop's speed), the events
+(:func:`~stabkit.simulation.kernel_step.log_events`, its flags in an array: a
+run with series and events at 0.2, and still at 0.5 to 0.8 as a helper of
+its own with the flags in scalars, called or inlined), the unilateral wall's torque
 (:func:`~stabkit.simulation.kernel_step.unilateral`: 0.90) and the
 motor-only command and observer (the special case of
 :func:`stabkit.simulation.control_laws.control` and ``observer_nb`` without a
@@ -63,8 +66,8 @@ import numpy as np
 
 from ..models.codes import EventKind as EV
 from ..models.codes import Why
-from ._jit import HAVE_NUMBA, JIT as _JIT, clip, njit, prange
-from .kernel_step import (N_PF, delay1, event, first_reading, ledger_residual, log_events, lti_short,
+from ._jit import HAVE_NUMBA, JIT as _JIT, clip, njit, prange, sgn
+from .kernel_step import (delay1, event, first_reading, ledger_residual, lti_short,
                           lti_start, outputs, record, sense, store, why_diverged)
 
 __all__ = ["HAVE_NUMBA", "run_wall"]
@@ -190,7 +193,7 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
     KE0 = KE = hJt * (om * om)
     om_hat = E = Wm = Db = Dv = xpre = wm_t = min_Em = min_E = max_pen = lerr = tm = 0.0
     alive, why, div_at, tlo, thi, slot, rcount = True, Why.NONE.value, np.inf, np.inf, -np.inf, 0, 0
-    buf, pf, acc = np.zeros(d + 1), np.zeros(N_PF), _acc0()
+    buf, acc, last_sign, pf_c, pf_m, pf_e, pf_p = np.zeros(d + 1), _acc0(), 0.0, False, False, False, False
     for k in range(n_steps + 1):
         thq, dth, om_hat = sense(k, th, thq_prev, om_hat, noquant, q, qinv, rnd, a_f, T)
         thq_prev, x = thq, thq - thw
@@ -226,8 +229,23 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
             xpre = max(xpre, abs(th - thw))
             if k == tail_start:
                 wm_t = Wm
-        if events:
-            log_events(ev_t, ev_c, ev_n, i, k, k * T, alive, maxev, pf, contact, um, tsat_lo, tmax, 0.0, E, P, om_hat)
+        if events:  # kernel_step.log_events (no brake) by hand, the flags in scalars: see the module docstring
+            tk, first, eneg, pneg = k * T, k == 0, E < 0.0, P < 0.0
+            msat = (abs(um) >= tsat_lo) and (tmax > 0.0) and (um != 0.0)
+            if alive:
+                if (first and contact) or (not first and contact != pf_c):
+                    event(ev_t, ev_c, ev_n, i, tk, EV.CONTACT if contact else EV.RELEASE, maxev)
+                if (first and msat) or (not first and msat != pf_m):
+                    event(ev_t, ev_c, ev_n, i, tk, EV.MOTOR_SATURATED if msat else EV.MOTOR_UNSATURATED, maxev)
+                if (first and eneg) or (not first and eneg != pf_e):
+                    event(ev_t, ev_c, ev_n, i, tk, EV.OBSERVER_NEGATIVE if eneg else EV.OBSERVER_NONNEGATIVE, maxev)
+                if (first and pneg) or (not first and pneg != pf_p):
+                    event(ev_t, ev_c, ev_n, i, tk, EV.POWER_NEGATIVE if pneg else EV.POWER_NONNEGATIVE, maxev)
+            pf_c, pf_m, pf_e, pf_p, sg = contact, msat, eneg, pneg, sgn(om_hat)
+            if sg != 0.0:
+                if last_sign != 0.0 and sg != last_sign and alive:
+                    event(ev_t, ev_c, ev_n, i, tk, EV.REVERSAL, maxev)
+                last_sign = sg
         if meas and rcount == 0:
             _measure(acc, MC, i, k, th, om, tm_o)
         if keep and rcount == 0:
