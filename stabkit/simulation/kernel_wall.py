@@ -174,10 +174,10 @@ def _run_config(cfg, fcfg):
 
 @njit(inline="always", **_JIT)
 def _member_coefs(C, i):
-    """Member i's coefficients (columns ``W_*``), in the order :func:`_one` unpacks them: the sample's step
-    (over [t_f, T) with a fractional delay) and the step over [0, t_f) (:func:`_coefs`), the environment,
-    the device, the initial state and the torque from which the motor counts as saturated (events)."""
-    return (_coefs(C, i, W_P00), _coefs(C, i, W_FP00), C[i, W_N0], C[i, W_N1], C[i, W_D0], C[i, W_D1],
+    """Member i's coefficients (columns ``W_*``) but the steps' (:func:`_coefs`), in the order :func:`_one`
+    unpacks them: the environment, the device, the initial state and the torque from which the motor counts
+    as saturated (events)."""
+    return (C[i, W_N0], C[i, W_N1], C[i, W_D0], C[i, W_D1],
             C[i, W_THW], C[i, W_TMAX], C[i, W_BV], C[i, W_VISC], C[i, W_HJT], C[i, W_TH0], C[i, W_OM0],
             C[i, W_TMAX] * (1 - 1e-12))
 
@@ -187,7 +187,8 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
     """Member i: the whole sample loop, state in scalars; the general kernel's phases, its own integration."""
     (n_steps, d, rec_every, maxev, tail_start, m, uni, meas, frac, T, q, a_f, th_lim, om_lim, side, w_old, w_new,
      noquant, rnd, qinv) = _run_config(cfg, fcfg)
-    c, cf, n0, n1, d0, d1, thw, tmax, bv, visc, hJt, th, om, tsat_lo = _member_coefs(C, i)
+    c, cf = _coefs(C, i, W_P00), _coefs(C, i, W_FP00)  # the sample (or [t_f, T)); [0, t_f) of a fractional delay
+    n0, n1, d0, d1, thw, tmax, bv, visc, hJt, th, om, tsat_lo = _member_coefs(C, i)
     thq_prev = first_reading(th, noquant, rnd, q)
     x1, y1, den_one = lti_start(thq_prev - thw, n0, n1, d0, d1, m)
     KE0 = KE = hJt * (om * om)
