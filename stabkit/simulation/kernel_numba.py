@@ -445,24 +445,6 @@ def _scratch(m, d):
 
 
 @njit(inline="always", **_JIT)
-def _commands(um_a, ub_a, tmax, has_brake, btmax, resid, msw, w_old, w_new, lagged, tc, tm, Fb_h, ubm_h):
-    """The held commands of sample k from the applied (delayed) requests (:func:`actuators`).
-
-    Returns ``(tau_cmd, tau_m, F_brake, tau_cmd_new, F_brake_new, F_brake_held, ub_held, tau_held,
-    um_obs, ub_obs)``: with a fractional delay (``msw > 0``) the previous commands hold until sub-step
-    ``msw`` and the observer counts their mix over the sample (``um_obs``, ``ub_obs``).
-    """
-    tc_n, Fb_n = actuators(um_a, ub_a, tmax, has_brake, btmax, resid)
-    if msw == 0:
-        if not lagged:
-            tm = tc_n
-        return tc_n, tm, Fb_n, tc_n, Fb_n, Fb_h, ubm_h, tc_n, um_a, ub_a
-    ubm = min(ub_a, btmax)
-    um_h = w_old * tc + w_new * tc_n
-    return tc, tm, Fb_h, tc_n, Fb_n, Fb_n, ubm, um_h, um_h, w_old * ubm_h + w_new * ubm
-
-
-@njit(inline="always", **_JIT)
 def _accrue(W_op, W_m, D_b, D_v, D_c, dW_op, q0, q1, absd, b_, visc, Fb, Fc):
     """The ledger after a step: ``int omega^2`` (q0), ``int tau_m omega`` (q1), the path length |dtheta|
     and the operator's work dW_op; returns ``(W_operator, W_motor, D_brake, D_viscous, D_coulomb)``."""
@@ -493,8 +475,10 @@ def _member_params(prm, i, has_brake):
 def _member(i, a, o):
     """Member i's whole run: the shared sample phases of kernel_step, then the integration of the sample.
 
-    The arrays are taken out of the records once, and the sub-step loop is
-    written here rather than in a helper: an array passed on to an inlined
+    The held commands are written here, not in a helper (inlined, its
+    branches ran the hybrid loop at 0.96). The arrays are taken out of the
+    records once, and the sub-step loop is written here rather than in a
+    helper too: an array passed on to an inlined
     helper that loops is reference counted on every call (atomic, and the
     members share the arrays: it made the kernel 4 times slower), and a call
     of 30 arguments or more is not inlined. With a fractional delay the
@@ -510,7 +494,7 @@ def _member(i, a, o):
      tsat_lo, Fb_h) = _member_params(prm, i, has_brake)
     u, th, om, qinv, w_new, kchoice = inv[i], prm[P_TH0, i], prm[P_OM0, i], 1.0 / q if q > 0.0 else 0.0, 1.0 - w_old, k1
     tm = tc = f = f1 = fr = 0.0  # state (full layout names; components absent from the run stay 0)
-    ubm_h = theld = om_hat = E = tsb = tprev = W_op = W_m = D_b = D_v = D_c = U = 0.0  # ubm_h, theld: _commands
+    ubm_h = theld = om_hat = E = tsb = tprev = W_op = W_m = D_b = D_v = D_c = U = 0.0  # ubm_h, theld: see below
     xh, yh, buf_um, buf_ub, pf, zc, v, tmp = _scratch(m, d)
     thq_prev = first_reading(th, noquant, rnd, q)
     x1, y1, den_one, n0, n1, d0, d1 = _env_start(num, den, i, m, ekind, thq_prev - thw, xh, yh)
@@ -530,8 +514,22 @@ def _member(i, a, o):
         um_a, ub_a = um, ub
         if d > 0:  # (the delay line's arrays only here: an array passed on is reference counted on every call)
             um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
-        tc, tm, Fb, tc_n, Fb_n, Fb_h, ubm_h, theld, um_h, ub_h = _commands(
-            um_a, ub_a, tmax, has_brake, btmax, resid, msw, w_old, w_new, lagged, tc, tm, Fb_h, ubm_h)
+        tc_n, Fb_n = actuators(um_a, ub_a, tmax, has_brake, btmax, resid)
+        if msw == 0:
+            tc = tc_n
+            Fb = Fb_n
+            if not lagged:
+                tm = tc
+            um_h, ub_h, theld = um_a, ub_a, tc
+        else:  # the previous commands hold until sub-step msw; the observers count the mix (ubm_h: brake
+            # magnitude held before the switch; theld: the motor torque held over the last sample)
+            Fb = Fb_h
+            Fb_h = Fb_n
+            ubm = min(ub_a, btmax)
+            um_h = w_old * tc + w_new * tc_n
+            ub_h = w_old * ubm_h + w_new * ubm
+            ubm_h = ubm
+            theld = um_h
         E = observe_nb(code, E, tau_h, om_hat, um_h, ub_h, T, tmax, btmax)
         tau_z, U = _operator_at(opA, opS, opkind, k, th, om, kh, bh, U) if opkind != OperatorKind.NONE else (0.0, U)
         res = ledger_residual(KE, KE0, W_op, W_m, D_b, D_v, D_c)
