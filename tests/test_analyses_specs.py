@@ -112,11 +112,6 @@ def test_there_are_devices_unlike_the_bench():
 #: fails on any other disagreement AND on an entry that no longer disagrees (then remove it): the list
 #: can only shrink honestly.
 KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
-    "linear_filtered": [
-        (r"^scenario 'tap-filter-200hz' runs to the end",
-         "the runaway rule (SimResult) reads the hand's overshoot past its start outside the wall (-6 mm after "
-         "-5 mm) as the motor's outward growth"),
-    ],
     "linear3k_untuned": [
         (r"^energy-bounding observer never below 3 samples' cost",
          "a real finding on an untuned device: the observer goes to -0.025 J against the floor of 3 samples' "

@@ -265,3 +265,20 @@ def test_member_starting_beyond_the_limits_is_diverged_at_zero_without_a_verdict
     assert res.diverged_at[1] == 0.0 and not res.passive_known[1] and not res.passive[1]
     assert "initial state" in res.reason[1] and res.reason[0] == ""
     assert res.passive_known[0] and res.passive[0]
+
+
+def test_hand_overshoot_outside_a_unilateral_wall_is_not_a_runaway():
+    """analyses/linear_filtered.toml's tap: after the wall pushes the carriage out, the hand overshoots its start
+    (-6.07 mm after -5 mm) on the free side, where the motor renders nothing; the last quarter's motor work
+    (1.66 mJ, the wall unloading) then read as a motor-driven outward growth. One-sided environments read the
+    growth on their own side only."""
+    from pathlib import Path
+
+    from stabkit.spec import load_spec
+    from stabkit.validation.run import run_scenario
+
+    spec = load_spec(Path(__file__).resolve().parents[1] / "analyses" / "linear_filtered.toml")
+    res = run_scenario(spec, spec.scenarios["tap-filter-200hz"])
+    th = np.asarray(res.member(0)["theta"])
+    assert th[-1] < -5.5e-3 < 0.0 < th.max()  # the overshoot outside the wall (at 0), after contact
+    assert bool(res.stable), res.reason

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..analysis._result import Result
 from ..errors import InputError, StabkitError
-from ..models.codes import Why
+from ..models.codes import EnvKind, Why
 
 SERIES = ("theta", "omega", "theta_q", "omega_hat", "tau_h", "tau_m", "tau_b", "tau_z",
           "S", "alpha", "E", "P")
@@ -68,7 +68,10 @@ class SimResult(Result):
         energy without bound that a finite run can show, whatever
         ``theta_limit``. A motion that is still drifting outward under the
         motor's push at the end reads as a runaway: run longer if it settles
-        slowly.
+        slowly. For a one-sided environment (a unilateral wall, an active
+        spring) the reach is measured on its side of ``theta_w`` only: off it
+        the motor renders nothing (a hand overshooting outside the wall is
+        not a runaway).
     diverged_at : ndarray of float
         Time of the blow-up [s] (the end of the run for a runaway), ``inf``
         for stable members.
@@ -213,7 +216,7 @@ class SimResult(Result):
 
 
 def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, wm_t, wo_t, theta_w, q,
-             duration, theta_limit, omega_limit, theta0, omega0) -> dict:
+             duration, theta_limit, omega_limit, theta0, omega0, one_sided: int = 0) -> dict:
     """Stable / passive verdicts of flat (n_members,) kernel summaries (the rules of :class:`SimResult`).
 
     Parameters
@@ -233,6 +236,12 @@ def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, w
     duration, theta_limit, omega_limit : float
     theta0, omega0 : ndarray
         Initial state: beyond the limits, the member diverged at t = 0 (nothing was accounted).
+    one_sided : int
+        +1 / -1 for an environment that acts only on that side of ``theta_w``
+        (a unilateral wall, an active spring), 0 for one that acts on both: off
+        its side the motor renders nothing, so a runaway's growth is read on
+        that side only (a hand overshooting outside the wall is not the
+        motor's doing).
 
     Returns
     -------
@@ -246,7 +255,10 @@ def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, w
     with np.errstate(invalid="ignore"):
         shown = min_W >= -KE0 - tol
         # runaway: outward growth in the last quarter, driven by the motor (module docstring of SimResult)
-        x_tail = np.maximum(np.abs(tail_hi - theta_w), np.abs(tail_lo - theta_w))
+        if one_sided:
+            x_tail = np.maximum(one_sided * ((tail_hi if one_sided > 0 else tail_lo) - theta_w), 0.0)
+        else:
+            x_tail = np.maximum(np.abs(tail_hi - theta_w), np.abs(tail_lo - theta_w))
         wm = led["W_motor"]
         d_wm = wm - wm_t
         d_wo = led["W_operator"] - wo_t
@@ -315,7 +327,8 @@ def make_result(s, t_rec, series, ledger, sm, led, events) -> SimResult:
 
     vd = verdicts(sm["alive"], sm["diverged_at"], sm["why"], sm["min_W"], led, sm["KE0"], sm["tail_lo"],
                   sm["tail_hi"], sm["xpre"], sm["wm_t"], sm["wo_t"], p["theta_w"], s.q, s.n_steps * s.T,
-                  s.theta_limit, s.omega_limit, p["theta0"], p["omega0"])
+                  s.theta_limit, s.omega_limit, p["theta0"], p["omega0"],
+                  int(s.side) if s.ekind in (EnvKind.UNILATERAL, EnvKind.ACTIVE) else 0)
     if series is not None:
         n_rec = t_rec.size
         series = {k: v.reshape(shape + (n_rec,)) for k, v in series.items()}
