@@ -52,3 +52,14 @@ def test_spring_work_against_quadrature(k, limit, x):
     s = np.linspace(0.0, x, 200001)
     y = np.minimum(k * s, limit)
     assert _spring_work(k, limit, x) == pytest.approx(float(np.sum((y[1:] + y[:-1]) * np.diff(s)) / 2), rel=1e-8)
+
+
+def test_a_spring_with_k1_zero_gets_a_row(tmp_path):
+    """k1 = 0 is a valid active spring (nothing absorbed while compressing): the row must not divide by it."""
+    text = (ROOT / "stabkit" / "data" / "rossa2013.toml").read_text()
+    assert "k1 = 1.0 " in text
+    path = tmp_path / "k1zero.toml"
+    path.write_text(text.replace("k1 = 1.0 ", "k1 = 0.0 "))
+    spec = load_spec(path)
+    ps = run_scenario(spec, spec.scenarios["power-sharing"])
+    assert _power_sharing_gain_verdict(ps).name.startswith("power-flow sharing alone")

@@ -181,7 +181,7 @@ def _power_sharing_gain_verdict(ps: Any) -> Verdict:
         measured=f"min operator work {float(ps.min_operator_work):.4g} J",
         tolerance="min_t W_operator < 0",
         agree=bool(not np.all(ps.passive)),
-        detail=f"the active spring (k2 = {k2 / k1:.3g} k1) is not passive (paper sec. 5.1, E_ve < 0); one push can "
+        detail=f"the active spring (k1 = {k1:.4g}, k2 = {k2:.4g}) is not passive (paper sec. 5.1, E_ve < 0); one push can "
                f"return up to W_ret - W_in - losses = {w_ret - w_in - lost:.4g} J",
     )
 
