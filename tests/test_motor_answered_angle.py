@@ -86,3 +86,21 @@ def test_wheel_row_agrees_and_a_wrong_k_lim_fails(wheel_run, factor):
                                        WHEEL.encoder.resolution, WHEEL.brake.tau_max, WHEEL.device.delay)
     row = next(v for v in rows if v.name.startswith("Fig. 9: motor's stiffness"))
     assert row.agree is (factor == 1.0), (row.predicted, row.measured)
+
+
+def test_pure_fractional_delay_branch_against_the_simulated_law(tmp_path):
+    """Without a current loop the torque at kT is still the previous command for t_f: the wheel with
+    current_lag = 0 renders its k_lim against that angle to rounding, not against the unshifted one."""
+    text = (Path(__file__).resolve().parents[1] / "analyses" / "wheel2k_untuned.toml").read_text()
+    assert "current_lag = 2.5e-4" in text
+    path = tmp_path / "wheel_nolag.toml"
+    path.write_text(text.replace("current_lag = 2.5e-4", "current_lag = 0.0"))
+    spec = load_spec(path)
+    run = run_scenario(spec, spec.scenarios["stiffness-bounding"])
+    dev, p, m = spec.device, run.params, run.member(0)
+    args = (1.0, 0.4, float(p["tau_max"]), spec.brake.tau_max, dev.delay, float(p["viscous"]), float(p["coulomb"]))
+    k_lim = _k_lim()  # the same device's bound: the current loop does not enter it
+    shifted = answered_angle(m["theta_q"], dev.T, dev.delay, 0.0, run.fractional_delay)
+    assert shaft_stiffness(m, *args, motor_reference=shifted).motor == pytest.approx(k_lim, rel=1e-9)
+    plain = answered_angle(m["theta_q"], dev.T, dev.delay, 0.0, 0.0)
+    assert abs(shaft_stiffness(m, *args, motor_reference=plain).motor / k_lim - 1) > 1e-3
