@@ -160,7 +160,8 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
     motor_reference : ndarray, optional
         The angle the motor's applied torque is fitted against
         (:func:`answered_angle`); default the delayed encoder angle, as the
-        other fits. The ranges are the penetration's in either case.
+        other fits. The ranges are the penetration's in either case, and the
+        motor's fit also keeps only samples whose reference is in the wall.
 
     Returns
     -------
@@ -181,6 +182,10 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
     i1 = i0 + int(out[0]) if out.size else x.size  # first contact: [i0, i1)
     i_deep = i0 + int(np.argmax(x[i0:i1]))
     tm = np.asarray(m["tau_m"], float)
+    # the motor's torque answers the reference angle: its slope holds where that angle is in the wall too (the
+    # first samples of a contact answer angles read before it: 23 loading samples of a 1 kHz, d = 2 handle
+    # fitted 3954 for k_lim = 4000 with them, 3999 without)
+    x_m = x if motor_reference is None else side * (np.asarray(motor_reference, float) - theta_w)
     y = -side * (tm + brake_torque(m, viscous, coulomb))
     yb = -side * brake_torque(m, viscous, coulomb)
     vin = side * np.asarray(m["omega"], float)
@@ -201,8 +206,7 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
         wall = np.concatenate([np.zeros(delay), wall[:-delay]])  # the reference the torques at k answer
     return ShaftFit(
         loading=_slope(x, y, load),
-        motor=_slope(x if motor_reference is None else side * (np.asarray(motor_reference, float) - theta_w),
-                     -side * tm, load & (idx < i_s)),
+        motor=_slope(x_m, -side * tm, load & (idx < i_s) & (x_m > 0)),
         brake=_slope(x, yb, load & (idx < i_s)),
         brake_after_saturation=_slope(x, yb, load & (idx >= i_s)),
         unloading=_slope(x, y, unl_fit),
