@@ -199,14 +199,17 @@ class ScenarioPredictor:
         if isinstance(c, EnergyBounding) or type(c) is EnergyStiffnessBounding:
             return None, (True if self._observer_is_port_energy(points, i) else None)
         if type(c) is StiffnessBounding:
+            from ..analysis.limits import default_k_lim
+
             own = getattr(c, "k_lim", None)
             b = _point(points, "b", self.device.b, i) + _point(points, "viscous", self._viscous(), i)
-            default = 2 * _point(points, "b", self.device.b, i) / ((2 * self.device.delay + 1) * self.device.T)
+            dev = self.device  # the simulator's default bound (analysis.limits.default_k_lim), not a copy of it
+            default = float(default_k_lim(_point(points, "b", dev.b, i), dev.T, dev.delay, dev.fractional_delay))
             k_lim = _point(points, "k_lim", default if own is None else own, i)
             if isinstance(env, (SpringDamperWall, UnilateralWall)) and _point(points, "B", env.B, i) == 0:
                 k_lim = min(k_lim, _point(points, "K", env.K, i))  # a pure spring below the bound is rendered as is
             limit = self._passive_limit(b, 0.0, _point(points, "current_lag", self._lag(), i), None, cache)
-            return None, (True if k_lim <= limit else None)
+            return None, (True if k_lim <= limit * (1 + 1e-9) else None)  # k_lim may be that limit to rounding
         return None, None
 
     def _observer_is_port_energy(self, points: Mapping[str, np.ndarray], i: int) -> bool:
