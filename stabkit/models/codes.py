@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["ControllerCode", "ObserverKind", "EnvKind", "OperatorKind", "EventKind", "EVENT_NAMES", "Why"]
+__all__ = ["ControllerCode", "ObserverKind", "QuantizerMode", "EnvKind", "OperatorKind", "EventKind", "EVENT_NAMES", "Why"]
 
 
 class ControllerCode(IntEnum):
@@ -32,6 +32,21 @@ class ObserverKind(IntEnum):
 
     PAPER = 0  #: the paper's: the torques held from kT times omega_hat(k) T
     DISPLACEMENT = 1  #: the torques held over the last sample times the encoder's displacement over it
+
+
+class QuantizerMode(IntEnum):
+    """The encoder's reading in the kernels (``simulate(..., quantizer=)`` and the encoder's resolution)."""
+
+    NONE = 0  #: no encoder (or resolution 0): the exact angle
+    ROUND = 1  #: the nearest count, q round(theta / q)
+    FLOOR = 2  #: the count below, q floor(theta / q)
+
+    @classmethod
+    def of(cls, q: float, quantizer: str) -> "QuantizerMode":
+        """The mode of a run with resolution ``q`` [rad] and ``quantizer`` ("round" or "floor")."""
+        if q == 0.0:
+            return cls.NONE
+        return cls.ROUND if quantizer == "round" else cls.FLOOR
 
 
 class EnvKind(IntEnum):

@@ -18,7 +18,7 @@ import dataclasses
 import numpy as np
 
 from ..errors import InputError
-from ..models.codes import ControllerCode, EnvKind, OperatorKind
+from ..models.codes import ControllerCode, EnvKind, OperatorKind, QuantizerMode
 from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator
 from . import kernel_numba as KN
 from . import kernel_wall as KW
@@ -118,9 +118,9 @@ def _operator_tables(s):
     return OperatorKind.NONE, np.zeros((1, 1)), np.zeros((1, 1))
 
 
-def _qmode(s):
-    """Quantizer code of the kernels: 0 none, 1 round, 2 floor."""
-    return 0 if s.q == 0.0 else (1 if s.quantizer == "round" else 2)
+def _qmode(s) -> int:
+    """The kernels' quantizer code (:class:`~stabkit.models.codes.QuantizerMode`)."""
+    return int(QuantizerMode.of(s.q, s.quantizer))
 
 
 def _config(s, red, opkind, m):

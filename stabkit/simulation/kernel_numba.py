@@ -38,7 +38,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..models.codes import EVENT_NAMES, EnvKind, EventKind, OperatorKind, Why
+from ..models.codes import EVENT_NAMES, EnvKind, EventKind, OperatorKind, QuantizerMode, Why
 from ._jit import HAVE_NUMBA, JIT, njit, numba, prange, sgn  # noqa: F401 (HAVE_NUMBA, numba re-exported)
 from .control_laws import control, observe_nb
 from .kernel_step import (N_PF, N_SUMM, S_ALIVE, S_DIVAT, S_KE0, S_LEDERR, S_MAXPEN, S_MINE,  # noqa: F401
@@ -414,6 +414,57 @@ def _feed(opA, opS, opkind, k, jj, kh, bh):
     return opA[k, jj], opS[k, jj]
 
 
+@njit(inline="always", **_JIT)
+def _hold(msw, lagged, um_a, ub_a, tc_n, Fb_n, tc, tm, Fb_h, ubm_h, btmax, w_old, w_new):
+    """The sample's actuator commands at kT: ``(tc, tm, Fb, Fb_h, ubm_h, um_h, ub_h, theld)``.
+
+    Without a fractional delay (``msw == 0``) the new commands act at once (the motor's torque too when
+    it has no current loop); with one, the previous commands hold until sub-step ``msw`` and the
+    observers count the mix of the two over the sample (``um_h``, ``ub_h``).
+    """
+    if msw == 0:
+        tm_n = tc_n if not lagged else tm
+        return tc_n, tm_n, Fb_n, Fb_h, ubm_h, um_a, ub_a, tc_n
+    ubm = min(ub_a, btmax)
+    um_h = w_old * tc + w_new * tc_n
+    return tc, tm, Fb_h, Fb_n, ubm, um_h, w_old * ubm_h + w_new * ubm, um_h
+
+
+@njit(inline="always", **_JIT)
+def _accrue(W_m, D_v, D_b, D_c, q0, q1, absd, b_, visc, Fb, Fc):
+    """The ledger's motor work and dissipations after one step whose integrals are ``q0`` (int omega^2),
+    ``q1`` (int tau_m omega) and ``absd`` (|dtheta|)."""
+    return W_m + q1, D_v + b_ * q0, D_b + (visc * q0 + Fb * absd), D_c + Fc * absd
+
+
+@njit(inline="always", **_JIT)
+def _run_config(cfg, fcfg):
+    """The run's configuration (``C_*``, ``F_*``) as scalars, in the order :func:`_member` unpacks them.
+
+    ``msw``: with a fractional delay, the sub-step at which the sample's new commands take over (0: at
+    kT); ``obs``: the sec. 4.1 observer's form (:class:`~stabkit.models.codes.ObserverKind`); ``w_old``:
+    the share of a sample the previous command holds.
+    """
+    q, w_old = fcfg[F_Q], fcfg[F_WO]
+    qinv = 1.0 / q if q > 0.0 else 0.0  # outside the tuple: a branch inside it makes CPython build a list
+    return (cfg[C_CODE], cfg[C_EKIND], float(cfg[C_SIDE]), cfg[C_NSTEPS], cfg[C_DELAY], cfg[C_KEEP] != 0,
+            cfg[C_RECEVERY], cfg[C_EVENTS] != 0, cfg[C_MAXEV], cfg[C_TAIL], cfg[C_BRAKE] != 0, cfg[C_OPKIND],
+            cfg[C_NLTI], fcfg[F_T], q, fcfg[F_AF], fcfg[F_THLIM], fcfg[F_OMLIM],
+            cfg[C_QMODE] == QuantizerMode.NONE, cfg[C_QMODE] == QuantizerMode.ROUND, qinv,
+            cfg[C_FAST] != 0, cfg[C_ITC] >= 0, cfg[C_IFR] >= 0, cfg[C_IF] >= 0, cfg[C_N], fcfg[F_H], cfg[C_NA],
+            cfg[C_IF], cfg[C_IFR], cfg[C_FRAC], cfg[C_OBS], w_old, 1.0 - w_old)
+
+
+@njit(inline="always", **_JIT)
+def _member_params(prm, i):
+    """Member i's parameters (rows ``P_*``), in the order :func:`_member` unpacks them: the actuators, the
+    wall's side, the device and the hand, the initial state, the environment's and the controllers' gains."""
+    return (prm[P_TMAX, i], prm[P_BTMAX, i], prm[P_FC, i], prm[P_THW, i], prm[P_AM, i] > 0.0, 0.5 * prm[P_JT, i],
+            prm[P_B, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i], prm[P_TH0, i], prm[P_OM0, i], prm[P_K, i],
+            prm[P_BW, i], prm[P_K1, i], prm[P_K2, i], prm[P_TSAT, i], prm[P_KLIM, i], prm[P_BBR, i], prm[P_BEFF, i],
+            prm[P_RES, i])
+
+
 @njit(**_JIT)
 def _member(i, a, o):
     """Member i's whole run: the shared sample phases of kernel_step, then the integration of the sample.
@@ -423,25 +474,16 @@ def _member(i, a, o):
     costs reference counting at every step (it made the kernel several times
     slower), and numba inlines no call of 30 arguments or more.
     """
-    cfg, fcfg, prm, inv, num, den, opA, opS = a.cfg, a.fcfg, a.prm, a.inv, a.num, a.den, a.opA, a.opS
+    fcfg, prm, num, den, opA, opS = a.fcfg, a.prm, a.num, a.den, a.opA, a.opS
     PH, QW, PHT, QWT, Rth, Rom, M, Ms, act, GLS, GLW2 = (a.PH, a.QW, a.PHT, a.QWT, a.Rth, a.Rom, a.M, a.Ms, a.act,
                                                         a.GLS, a.GLW2)
     summ, fled, rec, ev_t, ev_c, ev_n = o.summ, o.fled, o.rec, o.ev_t, o.ev_c, o.ev_n
-    code, ekind, side, n_steps, d = cfg[C_CODE], cfg[C_EKIND], float(cfg[C_SIDE]), cfg[C_NSTEPS], cfg[C_DELAY]
-    keep, rec_every, events, maxev = cfg[C_KEEP] != 0, cfg[C_RECEVERY], cfg[C_EVENTS] != 0, cfg[C_MAXEV]
-    tail_start, has_brake, opkind, m = cfg[C_TAIL], cfg[C_BRAKE] != 0, cfg[C_OPKIND], cfg[C_NLTI]
-    T, q, a_f, th_lim, om_lim = fcfg[F_T], fcfg[F_Q], fcfg[F_AF], fcfg[F_THLIM], fcfg[F_OMLIM]
-    noquant, rnd = cfg[C_QMODE] == 0, cfg[C_QMODE] == 1
-    qinv = 1.0 / q if q > 0.0 else 0.0
-    u, tmax, btmax, Fc, thw = inv[i], prm[P_TMAX, i], prm[P_BTMAX, i], prm[P_FC, i], prm[P_THW, i]
-    lagged = prm[P_AM, i] > 0.0
-    hJt = 0.5 * prm[P_JT, i]
-    fast, lag_any, fric, op = cfg[C_FAST] != 0, cfg[C_ITC] >= 0, cfg[C_IFR] >= 0, cfg[C_IF] >= 0
-    N, h, na, i_f, i_fr = cfg[C_N], fcfg[F_H], cfg[C_NA], cfg[C_IF], cfg[C_IFR]
-    msw = cfg[C_FRAC]  # fractional delay: the sub-step at which the sample's new commands take over (0: at kT)
-    obs = cfg[C_OBS]  # the sec. 4.1 observer's form (ObserverKind)
-    b_, visc, kh, bh = prm[P_B, i], prm[P_VISC, i], prm[P_KH, i], prm[P_BH, i]
-    th, om = prm[P_TH0, i], prm[P_OM0, i]
+    (code, ekind, side, n_steps, d, keep, rec_every, events, maxev, tail_start, has_brake, opkind, m, T, q, a_f,
+     th_lim, om_lim, noquant, rnd, qinv, fast, lag_any, fric, op, N, h, na, i_f, i_fr, msw, obs, w_old,
+     w_new) = _run_config(a.cfg, fcfg)
+    u = a.inv[i]
+    (tmax, btmax, Fc, thw, lagged, hJt, b_, visc, kh, bh, th, om, Kw, Bw, k1, k2, tsat, klim, Bbr, beff,
+     resid) = _member_params(prm, i)
     tm = tc = f = f1 = fr = 0.0  # state (full layout names; components absent from the run stay 0)
     zc, v, tmp = np.zeros(8), np.zeros((N_TAYLOR + 1, 8)), np.zeros(8)  # the Taylor (stick-slip) path
     thq_prev = first_reading(th, noquant, rnd, q)
@@ -454,22 +496,14 @@ def _member(i, a, o):
         _lti_long_start(num, den, i, m, thq_prev - thw, xh, yh)
     elif ekind == EnvKind.LTI:
         x1, y1, den_one = lti_start(thq_prev - thw, n0, n1, d0, d1, m)
-    Kw, Bw, k1, k2 = prm[P_K, i], prm[P_BW, i], prm[P_K1, i], prm[P_K2, i]
     kchoice = k1
-    tsat, klim, Bbr, beff, resid = prm[P_TSAT, i], prm[P_KLIM, i], prm[P_BBR, i], prm[P_BEFF, i], prm[P_RES, i]
     buf_um, buf_ub, pf = np.zeros(d + 1), np.zeros(d + 1), np.zeros(N_PF)
     Fb_h = max(0.0, resid) if has_brake else 0.0  # brake limit before a fractional delay's switch
     ubm_h = theld = 0.0  # brake magnitude held before the switch; motor torque held over the last sample
     um_l = cb_l = 0.0  # the torques the displacement observer pairs with the next displacement
-    w_old = fcfg[F_WO]
-    w_new = 1.0 - w_old
     slot = rcount = 0
-    KE0 = hJt * (om * om)
-    KE = KE0
-    alive = True
-    div_at = tlo = np.inf
-    thi = -np.inf
-    why = Why.NONE.value
+    KE0 = KE = hJt * (om * om)
+    alive, why, div_at, tlo, thi = True, Why.NONE.value, np.inf, np.inf, -np.inf
     xpre = wm_t = wo_t = min_W = min_Em = min_E = max_pen = lerr = 0.0
     tsat_lo = tmax * (1 - 1e-12)
     for k in range(n_steps + 1):
@@ -488,20 +522,8 @@ def _member(i, a, o):
         if d > 0:
             um_a, ub_a, slot = delay_line(buf_um, buf_ub, slot, d, um, ub)
         tc_n, Fb_n = actuators(um_a, ub_a, tmax, has_brake, btmax, resid)
-        if msw == 0:
-            tc = tc_n
-            Fb = Fb_n
-            if not lagged:
-                tm = tc
-            um_h, ub_h, theld = um_a, ub_a, tc
-        else:  # the previous commands hold until sub-step msw; the observers count the mix
-            Fb = Fb_h
-            Fb_h = Fb_n
-            ubm = min(ub_a, btmax)
-            um_h = w_old * tc + w_new * tc_n
-            ub_h = w_old * ubm_h + w_new * ubm
-            ubm_h = ubm
-            theld = um_h
+        tc, tm, Fb, Fb_h, ubm_h, um_h, ub_h, theld = _hold(msw, lagged, um_a, ub_a, tc_n, Fb_n, tc, tm, Fb_h, ubm_h,
+                                                           btmax, w_old, w_new)
         E, um_l, cb_l = observe_nb(code, obs, E, um_l, cb_l, tau_h, om_hat, dth, um_h, ub_h, T, tmax, btmax)
         tau_z = 0.0
         if opkind != OperatorKind.NONE:
@@ -528,10 +550,7 @@ def _member(i, a, o):
             done, accrue, th, om, tm, fr, q0, q1, absd = _whole_sample(PHT, QWT, Rth, Rom, u, th, om, tm, tc, fr, Ff,
                                                                        kh, lagged, lag_any, fric)
             if accrue:
-                W_m += q1
-                D_v += b_ * q0
-                D_b += visc * q0 + Fb * absd
-                D_c += Fc * absd
+                W_m, D_v, D_b, D_c = _accrue(W_m, D_v, D_b, D_c, q0, q1, absd, b_, visc, Fb, Fc)
                 W_op += -bh * q0
         # sub-step by sub-step, the ledger accruing each one's integrals; with a fractional delay in two
         # segments, [0, msw) under the previous commands and [msw, N) under the new ones (the switch is kept
@@ -554,10 +573,7 @@ def _member(i, a, o):
                 if cross:
                     th, om, tm, q0, q1, q2, absd = _crossing(M, Ms, act, GLS, GLW2, zc, v, tmp, u, th, om, tm, tc, f,
                                                              f1, fr, kh, Ff, sg, h, na, i_f, i_fr)
-                W_m += q1
-                D_v += b_ * q0
-                D_b += visc * q0 + Fb * absd
-                D_c += Fc * absd
+                W_m, D_v, D_b, D_c = _accrue(W_m, D_v, D_b, D_c, q0, q1, absd, b_, visc, Fb, Fc)
                 W_op += q2 - 0.5 * kh * (th * th - th_a * th_a) - bh * q0
             j0 = j1
         KE = hJt * (om * om)

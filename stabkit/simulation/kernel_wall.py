@@ -65,6 +65,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..models.codes import EventKind as EV
+from ..models.codes import QuantizerMode as QM
 from ..models.codes import Why
 from ._jit import HAVE_NUMBA, JIT as _JIT, clip, njit, prange, sgn
 from .kernel_step import (delay1, event, first_reading, ledger_residual, lti_short,
@@ -169,7 +170,7 @@ def _run_config(cfg, fcfg):
     q, w_old = fcfg[H_Q], fcfg[H_WO]
     return (cfg[G_NSTEPS], cfg[G_DELAY], cfg[G_RECEVERY], cfg[G_MAXEV], cfg[G_TAIL], cfg[G_NLTI], cfg[G_UNI] != 0,
             cfg[G_MEAS] != 0, cfg[G_FRAC] != 0, fcfg[H_T], q, fcfg[H_AF], fcfg[H_THLIM], fcfg[H_OMLIM], fcfg[H_SIDE],
-            w_old, 1.0 - w_old, cfg[G_QMODE] == 0, cfg[G_QMODE] == 1, 1.0 / q if q > 0.0 else 0.0)
+            w_old, 1.0 - w_old, cfg[G_QMODE] == QM.NONE, cfg[G_QMODE] == QM.ROUND, 1.0 / q if q > 0.0 else 0.0)
 
 
 @njit(inline="always", **_JIT)
