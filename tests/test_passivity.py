@@ -176,9 +176,9 @@ def test_bad_input(kwargs, field):
 
 def test_plot_runs():
     res = colgate_schenkel(wall_tf(10.0, 0.001, 1e-3, 1), 1e-3, b=0.02)
-    ax = res.plot()
-    assert ax.get_xlabel()
-    assert len(ax.lines) >= 2
+    h = res.plot()
+    assert h.get_xlabel()  # the handle reads as its axes
+    assert len(h.axes.lines) >= 2 and h.lines == h.axes.lines[:1]  # the function, then b_min and b
 
 
 # ---------------------------------------------------------------------------

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
+from typing import Any, Optional
 
 from .._checks import nonnegative, positive
 from ._delay import delay_samples
+from ..plotting import PlotHandle, axes_or_new, merged
 from ._result import Result
 from .brake_commanded import commanded_brake_bound
 from .passivity import PASSIVE_RTOL, passive_K_max, wall_b_min
@@ -190,26 +191,27 @@ class BrakeDampingResult(Result):
         "K_max_commanded_lower": "N m/rad",
     }
 
-    def plot(self, ax=None):
+    def plot(self, ax: Any = None, **kwargs: Any) -> PlotHandle:
         """Draw the required brake damping against the motor stiffness.
-
         Parameters
         ----------
         ax : matplotlib.axes.Axes, optional
+            Where to draw (a new figure when ``None``).
+        **kwargs
+            matplotlib line properties of the curve B_brake,min(K).
 
         Returns
         -------
-        matplotlib.axes.Axes
+        PlotHandle
+            ``lines``: the curve B_brake,min(K).
         """
-        import matplotlib.pyplot as plt
         import numpy as np
 
-        if ax is None:
-            _, ax = plt.subplots()
+        ax = axes_or_new(ax)
         K_top = max(2.0 * self.K, 2.0 * self.K_max_motor_alone, 1e-12)
         Ks = np.linspace(0.0, K_top, 200)
         Bs = [brake_damping_min(k, self.b, self.T, self.delay) for k in Ks]
-        ax.plot(Ks, Bs, label="B_brake,min(K)")
+        lines = ax.plot(Ks, Bs, **merged({"label": "B_brake,min(K)"}, kwargs))
         ax.plot([self.K], [self.B_brake_min], "o", color="C1", label=f"K = {self.K:.4g}")
         if self.B_brake is not None:
             ax.axhline(self.B_brake, color="C2", ls="--", label=f"B_brake = {self.B_brake:.4g}")
@@ -217,7 +219,7 @@ class BrakeDampingResult(Result):
         ax.set_ylabel("brake damping [N m s/rad]")
         ax.set_title("Brake as physical damping: b + B > T K / 2")
         ax.legend(loc="best", fontsize="small")
-        return ax
+        return PlotHandle(ax, lines)
 
 
 def brake_damping(

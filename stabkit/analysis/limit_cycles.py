@@ -51,6 +51,7 @@ from .._checks import as_float, nonnegative, positive, positive_int
 from ._delay import delay_samples
 from ..errors import InputError
 from ..models.plant import LinearPlant
+from ..plotting import PlotHandle, axes_or_new, merged
 from ._result import Result
 from .describing import describing_function
 from .transfer import as_tf, unit_circle_response, wall_tf
@@ -416,19 +417,23 @@ class LimitCycleResult(Result):
 
     _units = {"T": "s"}
 
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: Any = None, **kwargs: Any) -> PlotHandle:
         """Nyquist locus of L, the curve -1/N(A) and the cycles (filled: stable).
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw (a new figure when ``None``).
+        **kwargs
+            matplotlib line properties of the locus of L.
 
         Returns
         -------
-        matplotlib Axes
+        PlotHandle
+            ``lines``: the locus of L.
         """
-        import matplotlib.pyplot as plt
-
-        if ax is None:
-            _, ax = plt.subplots()
-        ax.plot(self.L.real, self.L.imag, "b-", lw=1.2,
-                label=r"$L(j\omega)$" if self.T is None else r"$L(e^{j\omega T})$")
+        ax = axes_or_new(ax)
+        lines = ax.plot(self.L.real, self.L.imag, **merged(
+            {"color": "b", "lw": 1.2, "label": r"$L(j\omega)$" if self.T is None else r"$L(e^{j\omega T})$"}, kwargs))
         m = np.isfinite(self.minus_inv_N)
         ax.plot(self.minus_inv_N[m].real, self.minus_inv_N[m].imag, "r--", lw=1.6, label=r"$-1/N(A)$")
         for c in self.cycles:
@@ -461,7 +466,7 @@ class LimitCycleResult(Result):
         ax.set_ylabel("Im")
         ax.set_title(f"Harmonic balance ({self.nonlinearity}, input {self.input_name})")
         ax.legend(loc="best", fontsize="small")
-        return ax
+        return PlotHandle(ax, lines)
 
 
 # --------------------------------------------------------------------------- solver

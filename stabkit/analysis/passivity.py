@@ -35,7 +35,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 from numpy.polynomial import chebyshev as _cheb
@@ -43,6 +43,7 @@ from numpy.polynomial import polynomial as _poly
 
 from .._checks import as_float, nonnegative, positive
 from ._delay import delay_samples
+from ..plotting import PlotHandle, axes_or_new, merged
 from ._result import Result
 from ._roots import cheb_real_roots
 from .transfer import TFLike, as_tf, split_gain
@@ -141,24 +142,24 @@ class PassivityResult(Result):
         "fractional_delay": "s",
     }
 
-    def plot(self, ax=None):
+    def plot(self, ax: Any = None, **kwargs: Any) -> PlotHandle:
         """Draw the Colgate-Schenkel function over omega and the line ``b``.
-
         Parameters
         ----------
         ax : matplotlib.axes.Axes, optional
-            Axes to draw on; a new figure is created when ``None``.
+            Where to draw (a new figure when ``None``).
+        **kwargs
+            matplotlib line properties of the Colgate-Schenkel function.
 
         Returns
         -------
-        matplotlib.axes.Axes
+        PlotHandle
+            ``lines``: the Colgate-Schenkel function.
         """
-        import matplotlib.pyplot as plt  # lazy: analysis never imports matplotlib
-
-        if ax is None:
-            _, ax = plt.subplots()
+        ax = axes_or_new(ax)
         omega = np.asarray(self.theta) / self.T
-        ax.semilogx(omega, self.values, label=r"$\frac{T}{2}\,\mathrm{Re}\{(1-e^{-j\omega T})G\}/(1-\cos\omega T)$")
+        lines = ax.semilogx(omega, self.values, **merged(
+            {"label": r"$\frac{T}{2}\,\mathrm{Re}\{(1-e^{-j\omega T})G\}/(1-\cos\omega T)$"}, kwargs))
         if math.isfinite(self.b_min):
             ax.axhline(self.b_min, color="C1", ls="--", label=f"b_min = {self.b_min:.4g}")
             if self.omega_worst > 0:
@@ -170,7 +171,7 @@ class PassivityResult(Result):
         title = "Colgate-Schenkel passivity bound" if self.model == "ideal torque source" else f"passivity bound, {self.model}"
         ax.set_title(title + (f" ({self.note})" if self.note else ""))
         ax.legend(loc="best", fontsize="small")
-        return ax
+        return PlotHandle(ax, lines)
 
 
 # ---------------------------------------------------------------------------

@@ -37,11 +37,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
+from typing import Any, Optional
 
 from .._checks import as_float, nonnegative, positive, positive_int
 from ..errors import InputError
 from ._delay import delay_samples
+from ..plotting import PlotHandle, axes_or_new, merged
 from ._result import Result
 
 __all__ = ["QuantizationResult", "quantization_bound", "quantization_K_max"]
@@ -131,33 +132,34 @@ class QuantizationResult(Result):
         "coulomb_needed": "N m",
     }
 
-    def plot(self, ax=None):
+    def plot(self, ax: Any = None, **kwargs: Any) -> PlotHandle:
         """Draw ``K_max`` against Coulomb friction, with this device marked.
-
         Parameters
         ----------
         ax : matplotlib.axes.Axes, optional
+            Where to draw (a new figure when ``None``).
+        **kwargs
+            matplotlib line properties of the bound K_max(f_c).
 
         Returns
         -------
-        matplotlib.axes.Axes
+        PlotHandle
+            ``lines``: the bound K_max(f_c).
         """
-        import matplotlib.pyplot as plt
         import numpy as np
 
-        if ax is None:
-            _, ax = plt.subplots()
+        ax = axes_or_new(ax)
         top = max(2.0 * (self.coulomb_needed or 0.0), 2.0 * self.coulomb, 1e-6)
         fc = np.linspace(0.0, top, 200)
         q = 2.0 * fc / self.Delta if self.Delta else np.full_like(fc, np.inf)
-        ax.plot(fc, np.minimum(q, self.k_lim), label="K_max = min(2b/T, 2 f_c/Delta)")
+        lines = ax.plot(fc, np.minimum(q, self.k_lim), **merged({"label": "K_max = min(2b/T, 2 f_c/Delta)"}, kwargs))
         ax.axhline(self.k_lim, color="C2", ls="--", label=f"2b/T = {self.k_lim:.4g}")
         ax.plot([self.coulomb], [self.K_max], "o", color="C1", label=f"device: {self.K_max:.4g}")
         ax.set_xlabel("Coulomb friction f_c [N m]")
         ax.set_ylabel("K_max [N m/rad]")
         ax.set_title(f"Abbott-Okamura bound (limited by {self.limiting})")
         ax.legend(loc="best", fontsize="small")
-        return ax
+        return PlotHandle(ax, lines)
 
 
 def quantization_bound(

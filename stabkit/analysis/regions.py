@@ -92,6 +92,7 @@ import numpy as np
 from .._checks import positive
 from ._delay import delay_samples
 from ..errors import InputError
+from ..plotting import PlotHandle, axes_or_new, merged
 from ._result import Result
 from .describing import brake_rendering_gain
 from .transfer import TFLike, as_tf, delayed, unit_circle_response
@@ -205,25 +206,27 @@ class RegionsResult(Result):
         out["first_contact_point"] = self.first_contact_point
         return out
 
-    def plot(self, ax: Any = None, n_disks: int = 12) -> Any:
+    def plot(self, ax: Any = None, n_disks: int = 12, **kwargs: Any) -> PlotHandle:
         """Draw a sample of disks (semi-transparent), the locus and the first contact.
 
         Parameters
         ----------
         ax : matplotlib Axes, optional
-            Created if None.
+            Where to draw (a new figure when ``None``).
         n_disks : int
             Number of disks drawn (w T evenly from pi/8 to pi).
+        **kwargs
+            matplotlib line properties of the environment's locus.
 
         Returns
         -------
-        matplotlib Axes
+        PlotHandle
+            ``lines``: the locus.
         """
         import matplotlib.pyplot as plt
         from matplotlib.patches import Circle
 
-        if ax is None:
-            _, ax = plt.subplots()
+        ax = axes_or_new(ax)
         n = self.omega.size
         # Disks at w T from pi/8 to pi: lower frequencies give ever larger disks
         # (radius T / (4 b sin(w T / 2))) that all pass through 0 and -T/(2b) too.
@@ -254,14 +257,17 @@ class RegionsResult(Result):
         else:
             scale = 1.0 / (2 * self.b * self.omega[-1])
         pts = [0.0 + 0.0j, -scale + 0j]
+        lines = []
         if self.locus is not None:
             fin = np.isfinite(self.locus)
             lab = r"locus $-1/H(e^{j\omega T})$" if self.mode == "active" else r"locus $-1/H_b$ (brake)"
             loc = self.locus[fin]
             if np.ptp(loc.real) + np.ptp(loc.imag) < 1e-9 * max(np.max(np.abs(loc)), 1e-300):
-                ax.plot([loc[0].real], [loc[0].imag], "rs", ms=6, label=lab + " (a point: pure spring)")
+                lines = ax.plot([loc[0].real], [loc[0].imag], **merged(
+                    {"marker": "s", "ls": "none", "color": "r", "ms": 6, "label": lab + " (a point: pure spring)"},
+                    kwargs))
             else:
-                ax.plot(loc.real, loc.imag, "r-", lw=1.5, label=lab)
+                lines = ax.plot(loc.real, loc.imag, **merged({"color": "r", "lw": 1.5, "label": lab}, kwargs))
             pts.extend(self.locus[fin][:: max(1, fin.sum() // 200)])
         if np.isfinite(self.first_contact_point):
             p = self.first_contact_point
@@ -280,7 +286,7 @@ class RegionsResult(Result):
         title = r"$R_H^*(\omega)$ (active, ZOH)" if self.mode == "active" else r"$V/(j\omega)$ (passive, brake)"
         ax.set_title(f"Nyquist regions: {title}")
         ax.legend(loc="best", fontsize="small")
-        return ax
+        return PlotHandle(ax, lines)
 
 
 def _omega_grid(T: float, omega: Any) -> np.ndarray:

@@ -71,6 +71,7 @@ from ..errors import InputError
 from ._result import Result
 from ._roots import bracketed_roots
 from ..models.plant import LinearPlant
+from ..plotting import PlotHandle, axes_or_new, merged
 from .zoh import derive_zoh, zoh_plant
 
 __all__ = [
@@ -710,18 +711,31 @@ class StabilityResult(Result):
         return closed_loop_poles(self.J, self.b, self.T, K, self.B, self.delay, self.operator,
                                  **_extras(self.current_lag, self.fractional_delay, self.velocity_filter_hz))
 
-    def plot(self, ax=None):
-        """Root locus for 0 < K < 1.2 K_max, the poles at K_max and the unit circle."""
-        import matplotlib.pyplot as plt
+    def plot(self, ax: Any = None, **kwargs: Any) -> PlotHandle:
+        """Root locus for 0 < K < 1.2 K_max, the poles at K_max and the unit circle.
 
-        if ax is None:
-            _, ax = plt.subplots(figsize=(5, 5))
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw (a new figure when ``None``).
+        **kwargs
+            matplotlib line properties of the locus (default: dots, blue while stable, red beyond K_max).
+
+        Returns
+        -------
+        PlotHandle
+            ``lines``: the locus.
+        """
+        ax = axes_or_new(ax, figsize=(5, 5))
         t = np.linspace(0, 2 * np.pi, 400)
         ax.plot(np.cos(t), np.sin(t), color="0.6", lw=0.8)
         Kref = self.K_max if self.K_max > 0 else 2 * max(self.b + self.B, self.b, 1e-12) / self.T
+        lines = []
         for K in np.linspace(0, 1.2 * Kref, 120)[1:]:
             p = self.poles(K)
-            ax.plot(p.real, p.imag, ".", ms=1.5, color="C0" if K <= self.K_max else "C3")
+            style = merged({"marker": ".", "ls": "none", "ms": 1.5, "color": "C0" if K <= self.K_max else "C3"},
+                           kwargs)
+            lines += ax.plot(p.real, p.imag, **style)
         if self.K_max > 0:
             p = self.poles()
             ax.plot(p.real, p.imag, "x", color="k", ms=7, label=f"K_max = {self.K_max:.4g} N m/rad")
@@ -730,7 +744,7 @@ class StabilityResult(Result):
         ax.set_xlabel("Re z")
         ax.set_ylabel("Im z")
         ax.set_title(f"closed-loop poles, d = {self.delay}, B = {self.B:g} N m s/rad")
-        return ax
+        return PlotHandle(ax, lines)
 
 
 def stability_boundary(J: float, b: float, T: float, B: float = 0.0, delay: int = 0,
@@ -886,17 +900,27 @@ class StabilityRegion(Result):
     _units = {"J": "kg m^2", "b": "N m s/rad", "T": "s", "delay": "samples",
               "m_h": "kg m^2", "b_h": "N m s/rad", "k_h": "N m/rad"}
 
-    def plot(self, ax=None):
-        """Stable region in the (B, K) plane with 2(b+B)/T and the passivity line."""
-        import matplotlib.pyplot as plt
+    def plot(self, ax: Any = None, **kwargs: Any) -> PlotHandle:
+        """Stable region in the (B, K) plane with 2(b+B)/T and the passivity line.
 
-        if ax is None:
-            _, ax = plt.subplots(figsize=(6, 4))
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw (a new figure when ``None``).
+        **kwargs
+            matplotlib line properties of the exact boundary K_max(B).
+
+        Returns
+        -------
+        PlotHandle
+            ``lines``: the exact boundary.
+        """
+        ax = axes_or_new(ax, figsize=(6, 4))
         lo = np.where(np.isfinite(self.K_min), self.K_min, 0.0)
         ok = self.K_max > 0
         ax.fill_between(self.B, np.where(ok, lo, np.nan), np.where(ok, self.K_max, np.nan),
                         color="C0", alpha=0.3, label="stable (exact)")
-        ax.plot(self.B, np.where(ok, self.K_max, np.nan), color="C0")
+        lines = ax.plot(self.B, np.where(ok, self.K_max, np.nan), **merged({"color": "C0"}, kwargs))
         ax.plot(self.B, 2 * (self.b + self.B) / self.T, "--", color="C1", lw=1,
                 label="2(b+B)/T")
         pas = 2 * (self.b - np.abs(self.B)) / self.T
@@ -907,7 +931,7 @@ class StabilityRegion(Result):
         ax.set_ylim(bottom=0)
         ax.set_title(f"stable (K, B) region, d = {self.delay}")
         ax.legend(fontsize="small")
-        return ax
+        return PlotHandle(ax, lines)
 
 
 def stability_region(J: float, b: float, T: float, B_values: Sequence[float], delay: int = 0,

@@ -89,6 +89,7 @@ import numpy as np
 from .._checks import nonnegative, positive
 from ..errors import InputError
 from ..models import Brake, Device, Motor
+from ..plotting import PlotHandle, axes_or_new, merged
 from ._result import Result
 from .describing import coulomb_df, saturation_df
 from .passivity import passive_K_max
@@ -163,12 +164,22 @@ class ZWidthResult(Result):
             return np.full_like(self.omega, np.nan, dtype=float)
         return 20.0 * np.log10(upper / self.z_min)
 
-    def plot(self, ax: Any = None) -> Any:
-        """Paper Fig. 1: impedance magnitude bands against frequency (log-log)."""
-        import matplotlib.pyplot as plt
+    def plot(self, ax: Any = None, **kwargs: Any) -> PlotHandle:
+        """Paper Fig. 1: impedance magnitude bands against frequency (log-log).
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw (a new figure when ``None``).
+        **kwargs
+            matplotlib line properties of the upper edges.
 
-        if ax is None:
-            _, ax = plt.subplots()
+        Returns
+        -------
+        PlotHandle
+            ``lines``: the upper edges.
+        """
+        ax = axes_or_new(ax)
+        lines = []
         f = self.omega / (2 * math.pi)
         styles = (("hybrid", "#6a3d9a", 0.15), ("brake", "#e66101", 0.25), ("motor", "#1f78b4", 0.35))
         for name, color, alpha in styles:
@@ -176,14 +187,14 @@ class ZWidthResult(Result):
             if upper is None:
                 continue
             ax.fill_between(f, self.z_min, upper, color=color, alpha=alpha, lw=0)
-            ax.loglog(f, upper, color=color, lw=1.8, label=f"{name}: upper edge")
+            lines += ax.loglog(f, upper, **merged({"color": color, "lw": 1.8, "label": f"{name}: upper edge"}, kwargs))
         ax.loglog(f, self.z_min, color="k", lw=1.4, label="free device (lower edge)")
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel(r"$|Z(j\omega)| = |\tau/\theta|$ [N m/rad]")
         ax.set_title(f"Z-width at displacement amplitude {self.theta0:g} rad")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-        return ax
+        return PlotHandle(ax, lines)
 
 
 def hold_factor(omega: Any, T: float, delay: int = 0) -> np.ndarray:

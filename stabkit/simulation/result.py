@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
 from ..analysis._result import Result
 from ..errors import InputError, StabkitError
 from ..models.codes import EnvKind, Why
+from ..plotting import PlotHandle, axes_or_new, merged
 
 SERIES = ("theta", "omega", "theta_q", "omega_hat", "tau_h", "tau_m", "tau_b", "tau_z",
           "S", "alpha", "E", "P")
@@ -183,28 +184,41 @@ class SimResult(Result):
             raise StabkitError("events were not recorded (events=False)")
         return self.events[int(np.ravel_multi_index(index, self.batch_shape)) if isinstance(index, tuple) else int(index)]
 
-    def plot(self, ax=None, member=0, what=("theta", "tau_h", "tau_m", "tau_b")):
-        """Draw one member's series on ``ax``: positions left axis, torques right.
+    def plot(self, ax: Any = None, member: int = 0, what: Sequence[str] = ("theta", "tau_h", "tau_m", "tau_b"),
+             **kwargs: Any) -> PlotHandle:
+        """Draw one member's series on ``ax``: positions left axis, torques right (dashed).
 
-        Returns the axes. Imports matplotlib lazily.
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw (a new figure when ``None``).
+        member : int
+            Flat index of the batch member.
+        what : sequence of str
+            Series names (:attr:`series`); those starting with ``theta`` on the left axis.
+        **kwargs
+            matplotlib line properties of every series drawn.
+
+        Returns
+        -------
+        PlotHandle
+            ``lines``: one per series, in the order of ``what``; ``twin``: the torque axis (or None).
         """
-        import matplotlib.pyplot as plt
-
         if self.series is None:
             raise StabkitError("nothing to plot: this SimResult kept summaries only (keep_series=False)")
-        if ax is None:
-            _, ax = plt.subplots()
         m = self.member(member)
-        ax2 = None
         for name in what:
             if name not in m:
                 raise InputError("what", f"unknown series {name!r}; expected one of {sorted(m)}")
+        ax = axes_or_new(ax)
+        ax2, lines = None, []
+        for name in what:
             if name.startswith("theta"):
-                ax.plot(self.t, m[name], label=name)
+                lines += ax.plot(self.t, m[name], **merged({"label": name}, kwargs))
             else:
                 if ax2 is None:
                     ax2 = ax.twinx()
-                ax2.plot(self.t, m[name], "--", label=name)
+                lines += ax2.plot(self.t, m[name], **merged({"ls": "--", "label": name}, kwargs))
         ax.set_xlabel("t [s]")
         ax.set_ylabel("theta [rad]")
         if ax2 is not None:
@@ -212,7 +226,7 @@ class SimResult(Result):
             ax2.legend(loc="upper right")
         ax.legend(loc="upper left")
         ax.set_title(f"{self.controller} (member {member})")
-        return ax
+        return PlotHandle(ax, lines, ax2)
 
 
 def verdicts(alive, diverged_at, why, min_W, led, KE0, tail_lo, tail_hi, xpre, wm_t, wo_t, theta_w, q,

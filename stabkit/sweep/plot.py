@@ -112,7 +112,7 @@ def _check_2d(result: Any) -> None:
 
 
 def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units(), legend: bool = True,
-             legend_fontsize: Any = None) -> Any:
+             legend_fontsize: Any = None, **mesh_kw: Any) -> Any:
     """Draw the agreement map of ``kind`` (``"bounded"``, ``"at_rest"``, ``"passive"``) on ``ax``.
 
     The linear boundary (dotted) and the predicted boundaries of bounded
@@ -132,10 +132,13 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
         one legend for all instead).
     legend_fontsize : optional
         matplotlib font size of the legend (default: rcParams).
+    **mesh_kw
+        matplotlib properties of the map's ``pcolormesh`` (``alpha``, ``edgecolors``...).
 
     Returns
     -------
-    matplotlib.axes.Axes
+    matplotlib.collections.QuadMesh
+        The map's mesh.
     """
     from matplotlib.colors import ListedColormap
 
@@ -155,7 +158,8 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
     code = np.where(known, 2 * sim + ana, len(CATEGORIES) + sim)  # null: no analysis applies there
     (n0, v0), (n1, v1) = result.axes.items()
     cmap = ListedColormap([c for c, _ in CATEGORIES] + [c for c, _ in NO_PREDICTION])
-    ax.pcolormesh(v1, v0, code, cmap=cmap, vmin=-0.5, vmax=len(CATEGORIES) + 1.5, shading="nearest")
+    mesh = ax.pcolormesh(v1, v0, code, **{"cmap": cmap, "vmin": -0.5, "vmax": len(CATEGORIES) + 1.5,
+                                          "shading": "nearest", **mesh_kw})
     if kind != "passive":
         draw_boundaries(ax, result)
     ax.set_xlabel(axis_label(n1, units))
@@ -169,6 +173,6 @@ def draw_map(ax: Any, result: Any, kind: str = "at_rest", units: Units = Units()
         ax.legend(handles=legend_handles() + extra + (boundary_handles(result) if kind != "passive" else []),
                   loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=2,
                   fontsize=legend_fontsize, title=f"who calls the point {kind.replace('_', ' ')}", title_fontsize=legend_fontsize)
-    return ax
+    return mesh
 
 

@@ -3,11 +3,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
 from ..analysis._result import Result
 from ..errors import InputError
+from ..plotting import PlotHandle, axes_or_new
 
 __all__ = ["SweepResult", "stream_csv"]
 
@@ -221,22 +223,35 @@ class SweepResult(Result):
                 f"<p>{self.scenario_steps_per_s:.3g} scenario-steps/s, {self.wall_time:.2f} s on {self.n_workers} "
                 f"worker(s) ({e(str(self.executor))})</p>{warn}")
 
-    def plot(self, ax=None, kind: str = "at_rest", units=None):
+    def plot(self, ax: Any = None, kind: str = "at_rest", units: Any = None, **kwargs: Any) -> PlotHandle:
         """Map of agreement for a 2-D grid: analysis vs simulation of ``kind`` (bounded/at_rest/stable/passive).
 
         Colours: both true, simulation only, analysis only, both false (legend
         below the axes); axes labelled with the parameter and its unit
-        (:func:`stabkit.sweep.plot.draw_map`). ``units``: a
-        :class:`stabkit.models.units.Units` for a linear axis.
-        """
-        import matplotlib.pyplot as plt
+        (:func:`stabkit.sweep.plot.draw_map`).
 
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw (a new figure when ``None``).
+        kind : str
+            The measured property.
+        units : stabkit.models.units.Units, optional
+            For a linear axis.
+        **kwargs
+            matplotlib properties of the map's mesh (``alpha``, ``edgecolors``...).
+
+        Returns
+        -------
+        PlotHandle
+            ``lines``: the mesh.
+        """
         from .plot import draw_map
         from ..models.units import Units
 
-        if ax is None:
-            _, ax = plt.subplots(figsize=(6, 5), layout="constrained")
-        return draw_map(ax, self, kind, units or Units())
+        ax = axes_or_new(ax, figsize=(6, 5), layout="constrained")
+        mesh = draw_map(ax, self, kind, units or Units(), **kwargs)
+        return PlotHandle(ax, [mesh])
 
 
 def stream_csv(run, rows_per_chunk: int = 4096):
