@@ -23,9 +23,15 @@ def test_simulate_stiffness_bounding_json(capsys):
     code, out, err = run(capsys, "simulate", "--scenario", "stiffness-bounding", "--json")
     assert code == 0, err
     d = json.loads(out)
-    for key in ("stable", "passive", "min_motor_energy", "max_penetration", "events",
+    for key in ("stable", "passive", "min_observer", "min_motor_energy", "max_penetration", "events",
                 "motor_stiffness", "brake_stiffness", "total_stiffness"):
         assert key in d
+    # the JSON names are SimResult's: the same scenario simulated through the library
+    from stabkit.validation.run import run_scenario
+
+    res = run_scenario(BENCH_SPEC, BENCH_SPEC.scenarios["stiffness-bounding"])
+    assert d["min_observer"] == pytest.approx(float(res.min_observer), abs=1e-12)
+    assert d["min_motor_energy"] == pytest.approx(float(res.min_motor_energy), abs=1e-12)
     env = BENCH_SPEC.environments["wall-85"]
     # The spec's wall stiffness and the bench's k_lim = 2b/T (paper sec. 5.2): 85 = 25 + 60.
     assert d["total_stiffness"] == pytest.approx(env.K, rel=0.02)

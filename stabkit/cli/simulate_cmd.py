@@ -64,8 +64,8 @@ def summarize(spec: Any, scenario: Any, res: Any) -> dict[str, Any]:
         "passive": bool(np.all(res.passive)) if known else None,  # null: not judged (see "reason")
         "reason": str(res.reason) if res.reason is not None and str(res.reason) else None,
         "min_operator_work": float(res.min_operator_work),
-        "min_motor_energy": float(res.min_observer),
-        "min_motor_port_energy": float(res.min_motor_energy),
+        "min_observer": float(res.min_observer),  # the names of SimResult's summaries
+        "min_motor_energy": float(res.min_motor_energy),
         "max_penetration": float(res.max_penetration),
         "ledger_error": float(res.ledger_error),
         "final_ledger": {k: float(v) for k, v in res.final_ledger.items()},
@@ -172,7 +172,8 @@ def run(args: argparse.Namespace) -> int:
                if summary["series"] is None else f"not measured: series {summary['series']})"),
             f"passive: {'not judged' if summary['passive'] is None else summary['passive']} (min operator work "
             f"{summary['min_operator_work']:.4g} J)",
-            f"motor energy observer min: {summary['min_motor_energy']:.4g} J",
+            f"motor energy observer min: {summary['min_observer']:.4g} J (motor port energy min "
+            f"{summary['min_motor_energy']:.4g} J)",
             f"max penetration: {summary['max_penetration']:.4g} rad",
         ]
         if "total_stiffness" in summary:
