@@ -7,7 +7,8 @@
     observer never goes below what one sample can cost (eq. 11: once E < 0 the
     motor is off while restoring, so E can drop at most tau_max |omega_hat| T
     in the sample that crosses zero). Power-flow sharing alone on the same
-    motion drives the observer clearly negative and the operator gains energy.
+    motion drives the observer down by the energy the active spring creates
+    (W_ret - W_in over one push) and the operator gains energy.
 (e) Stiffness bounding on the 85 N m/rad wall (paper sec. 5.2, Fig. 9), from
     the torque displayed at the shaft (motor and brake as applied): the
     motor displays at most k_lim = 2b/T, the brake the rest (K - k_lim) until
@@ -48,7 +49,7 @@ def one_sample_bound(tau_max: float, omega_hat: np.ndarray, T: float) -> float:
 
 
 def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int = 0,
-                             fractional_delay: float = 0.0, observer: str = "paper") -> list[Verdict]:
+                             fractional_delay: float = 0.0, observer: str = "paper", side: int = 1) -> list[Verdict]:
     """Fig. 8 verdicts from the energy-bounding run ``eb`` and its power-sharing twin ``ps``.
 
     ``eb`` and ``ps`` are scalar :class:`~stabkit.simulation.SimResult` runs with series.
@@ -57,6 +58,7 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, 
     later, so the observer may fall by ``1 + delay (+ 1)`` samples' cost.
     That floor is the paper's observer's (``observer = "paper"``); the
     displacement form's row is not applicable (:func:`_fig8_energy_verdicts`).
+    ``side``: the active spring's (+1: it acts at theta > theta_w).
     """
     out: list[Verdict] = []
     seq = fig8_sequence(eb.member_events(0))
@@ -77,7 +79,7 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, 
                                   f"{x_max:.4g} = {k1 * x_max:.4g} < tau_max = {tau_max:.4g} ({measured})"))
     else:
         out.append(_fig8_order_verdict(measured, in_order, brake_with_sat, brake_off_at_rev))
-    return out + _fig8_energy_verdicts(eb, ps, tau_max, T, delay, fractional_delay, observer)
+    return out + _fig8_energy_verdicts(eb, ps, tau_max, T, delay, fractional_delay, observer, side)
 
 
 def _fig8_order_verdict(measured: str, in_order: bool, brake_with_sat: bool, brake_off_at_rev: bool) -> Verdict:
@@ -105,7 +107,7 @@ def _observer_floor_verdict(eb: Any, bound: float, what: str, n_late: int) -> Ve
 
 
 def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int,
-                          fractional_delay: float, observer: str = "paper") -> list[Verdict]:
+                          fractional_delay: float, observer: str = "paper", side: int = 1) -> list[Verdict]:
     """The Fig. 8 group's energy rows: the observer's floor, the operator's passivity, power sharing alone."""
     out: list[Verdict] = []
     n_late = 1 + int(delay) + (1 if fractional_delay > 0 else 0)
@@ -130,18 +132,78 @@ def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, del
         detail="the spring creates (k2 - k1) x^2 / 2; the brake must dissipate it",
     ))
     if ps is not None:
-        bound_ps = one_sample_bound(tau_max, ps.series["omega_hat"], T)
-        out.append(Verdict(
-            name="power-flow sharing alone: observer clearly negative",
-            predicted=f"< {-10 * bound_ps:.3g} J (10 samples' cost)",
-            measured=float(ps.min_observer),
-            tolerance="below -10 x the one-sample bound",
-            agree=bool(ps.min_observer < -10 * bound_ps),
-            unit="J",
-            detail="eq. 10 without eq. 11: nothing stops the motor returning the spring's created energy",
-        ))
-        out.append(_power_sharing_gain_verdict(ps))
+        out.append(_power_sharing_observer_verdict(ps, T, side))
+        out.append(_power_sharing_gain_verdict(ps, side))
     return out
+
+
+#: the share of the one-push creation W_ret - W_in the observer must reach (the estimate's error and an
+#: incomplete return: 3-7 % on the bench, the soft-hand bench, knob4k and the pedal of analyses/)
+PUSH_SHARE = 0.85
+
+
+def _one_push(ps: Any, side: int = 1) -> tuple[float, float, float, bool]:
+    """``(x_max, W_in, W_ret, one_push)`` of a power-sharing run on the active spring.
+
+    ``W_in = int min(k1 x, tau_sat) dx`` is the least the motor absorbs compressing to the run's
+    deepest penetration ``x_max`` and ``W_ret = int min(k2 x, tau_max) dx`` the most it returns
+    (eq. 8-10); ``one_push``: one contact in which the penetration turns back once (turns smaller
+    than a tenth of ``x_max`` are not counted: the encoder's steps and the hand's tremor), so
+    that the spring is compressed and released once.
+    """
+    p = ps.params
+    k1, k2 = (float(np.ravel(p[k])[0]) for k in ("k1", "k2"))
+    tau_max, tau_sat = float(np.ravel(p["tau_max"])[0]), float(np.ravel(p["tau_sat"])[0])
+    x = float(np.max(ps.max_penetration))
+    contacts = sum(1 for _, n in ps.member_events(0) if n == "contact")
+    pen = side * (ps.series["theta"].reshape(-1) - float(np.ravel(p["theta_w"])[0]))
+    turns = _turns(np.maximum(pen, 0.0), 0.1 * x)
+    return x, _spring_work(k1, tau_sat, x), _spring_work(k2, tau_max, x), contacts == 1 and turns <= 1
+
+
+def _turns(x: np.ndarray, h: float) -> int:
+    """How many times ``x`` changes direction by more than ``h`` (a hysteresis of h)."""
+    turns, up, ext = 0, True, float(x[0]) if x.size else 0.0
+    for v in x:
+        if (up and v > ext) or (not up and v < ext):
+            ext = float(v)
+        elif abs(v - ext) > h:
+            turns, up, ext = turns + 1, not up, float(v)
+    return turns
+
+
+def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1) -> Verdict:
+    """Power sharing alone (eq. 8-10 without eq. 11): the observer falls by the energy the spring creates.
+
+    Over one compression and release the motor absorbs at least ``W_in`` and returns at most
+    ``W_ret`` (:func:`_one_push`), so the observer, which counts the motor's energy, ends the
+    push at ``W_in - W_ret`` or above; it must come within :data:`PUSH_SHARE` of it, and not
+    below it by more than one sample's cost at the torques applied (the velocity estimate's
+    error). With several compressions (a hand bouncing on the spring) each creates energy and the
+    one-push figure is no floor: the observer must then fall below ten samples' cost at the
+    torques applied, clearly beyond what sampling alone can do.
+    """
+    name = "power-flow sharing alone: the observer falls by the energy the spring creates"
+    x, w_in, w_ret, one_push = _one_push(ps, side)
+    created = w_ret - w_in
+    e_min = float(ps.min_observer)
+    tau_applied = float(np.max(np.abs(ps.series["tau_m"])))
+    sample = one_sample_bound(tau_applied, ps.series["omega_hat"], T)
+    detail = (f"eq. 10 without eq. 11: nothing stops the motor returning what the spring creates; one push to "
+              f"x_max = {x:.4g}: W_ret - W_in = {w_ret:.4g} - {w_in:.4g} J")
+    if one_push and created > 0:
+        return Verdict(name=name, predicted=-created, measured=e_min, unit="J",
+                       tolerance=f"-(W_ret - W_in) - one sample's cost ({sample:.3g} J) ... {PUSH_SHARE:g} "
+                                 "(W_ret - W_in) below 0",
+                       agree=bool(-created - sample <= e_min <= -PUSH_SHARE * created), detail=detail)
+    if one_push:  # the motor saturates before k2 x exceeds what it absorbed: nothing to return
+        return Verdict(name=name, predicted=0.0, measured=e_min, unit="J",
+                       tolerance=f">= -one sample's cost ({sample:.3g} J): W_ret <= W_in, no energy created",
+                       agree=bool(e_min >= -sample), detail=detail)
+    return Verdict(name=name, predicted=f"< {-10 * sample:.3g} J (10 samples' cost at the torques applied)",
+                   measured=e_min, unit="J", tolerance="below -10 max|tau_m| max|omega_hat| T",
+                   agree=bool(e_min < -10 * sample),
+                   detail=detail + "; several compressions in this run, so the one-push figure is no floor")
 
 
 def _spring_work(k: float, limit: float, x: float) -> float:
@@ -150,7 +212,7 @@ def _spring_work(k: float, limit: float, x: float) -> float:
     return 0.5 * k * xs * xs + limit * (x - xs)
 
 
-def _power_sharing_gain_verdict(ps: Any) -> Verdict:
+def _power_sharing_gain_verdict(ps: Any, side: int = 1) -> Verdict:
     """Power sharing alone lets the operator gain energy, where the motor can return more than is lost.
 
     In one push and release of the active spring the motor absorbs at least
@@ -165,11 +227,9 @@ def _power_sharing_gain_verdict(ps: Any) -> Verdict:
     name = "power-flow sharing alone: the operator gains net energy"
     p = ps.params
     k1, k2 = (float(np.ravel(p[k])[0]) for k in ("k1", "k2"))
-    tau_max, tau_sat = float(np.ravel(p["tau_max"])[0]), float(np.ravel(p["tau_sat"])[0])
-    x = float(np.max(ps.max_penetration))
+    x, w_in, w_ret, _ = _one_push(ps, side)
     led = ps.final_ledger
     lost = float(led["D_brake"] + led["D_viscous"] + led["D_coulomb"])
-    w_in, w_ret = _spring_work(k1, tau_sat, x), _spring_work(k2, tau_max, x)
     contacts = sum(1 for _, n in ps.member_events(0) if n == "contact")
     if contacts == 1 and w_ret - w_in <= lost:
         return not_applicable(name, f"the motor can return at most int min(k2 x, tau_max) dx = {w_ret:.4g} J over the "
