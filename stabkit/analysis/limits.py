@@ -345,9 +345,10 @@ def _saturated(K: float, theta0: float, tau_max: float) -> float:
     return K * (2.0 / math.pi) * (math.asin(x) + x * math.sqrt(max(0.0, 1.0 - x * x)))
 
 
-def _current_loop(spec: Any, b_total: float) -> list[Candidate]:
+def _current_loop(spec: Any, b_total: float, beside: str = "") -> list[Candidate]:
     """The current loop's passive limit (none without a lag): the exact density of
-    :mod:`.passivity_lag` with the motor's ``current_lag`` and the delays."""
+    :mod:`.passivity_lag` with the motor's ``current_lag`` and the delays, on a shaft of viscous
+    damping ``b_total``; ``beside`` is added to the reason."""
     from .passivity import passive_K_max
 
     dev, motor = spec.device, spec.motor
@@ -356,7 +357,7 @@ def _current_loop(spec: Any, b_total: float) -> list[Candidate]:
     K = passive_K_max(b_total, 0.0, dev.T, dev.delay, current_lag=motor.current_lag,
                       fractional_delay=dev.fractional_delay)
     return [Candidate("current loop", K, f"current_lag = {motor.current_lag:.4g} s: exact passivity of the lagged "
-                      "torque (intersample motion included)")]
+                      f"torque (intersample motion included){beside}")]
 
 
 def _quantization(spec: Any) -> list[Candidate]:
@@ -500,7 +501,11 @@ def limit_candidates(spec: Any, configuration: str, B_brake: float = 0.0,
     else:
         value, name, formula = spring_limit(b, dev.T, dev.delay, dev.fractional_delay)
         out = [Candidate(name, value, f"{formula} (Colgate & Schenkel 1997, paper eq. 1)"), _stability(spec, b)]
-    out += _current_loop(spec, b) + _quantization(spec)
+    # with the brake's damping the lagged motor spring sits beside the brake as an ideal damper on the shaft
+    # (the brake has no current loop): its passive limit takes b + B_brake
+    lagged = (_current_loop(spec, b + B_brake, " beside B_brake as an ideal damper")
+              if configuration == "with the brake's damping" else _current_loop(spec, b))
+    out += lagged + _quantization(spec)
     small = binding_limit(out).value
     facts["theta_linear"] = motor.tau_max / small if small > 0 else math.inf
     out.append(Candidate("motor saturation", _saturated(small, theta0, motor.tau_max),

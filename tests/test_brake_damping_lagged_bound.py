@@ -1,0 +1,47 @@
+"""'With the brake's damping' on a device with a current loop: the passive limit of the lagged motor
+spring beside the brake, not the motor alone's.
+
+analyses/pedal1k_untuned.toml (1 kHz, d = 2, a 1 ms current loop, B_brake = 3 N m s/rad): the
+configuration's passive K_max used to be the motor alone's lagged limit (99.8 N m/rad) whatever the
+brake. It is now the lagged spring beside B_brake as an ideal damper (955.5). Checked against the
+simulator: the brake-damping controller as commanded (held, delayed B_brake |omega_hat|) with the
+motor's 1 ms current loop, driven by windowed sinusoids through a stiff hand over the band where
+the sampled brake loses (0.05/T to 0.49/T): no motion extracts energy at 0.95 of the printed
+limit, some does at 1.10 (the probes find the edge near 970, 1.5 % above the ideal damper's).
+"""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stabkit.analysis.limits import configuration_limits
+from stabkit.models import Brake, Device, Motor
+from stabkit.models.controllers import BrakeDamping
+from stabkit.models.environment import SpringDamperWall
+from stabkit.simulation import simulate
+from stabkit.spec import load_spec
+from stabkit.validation.brake_checks import sinusoid_motion
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_brake_damping_limit_with_the_current_loop_against_probes():
+    spec = load_spec(ROOT / "analyses" / "pedal1k_untuned.toml")
+    conf = {c.name: c for c in configuration_limits(spec)}["with the brake's damping"]
+    motor_alone = {c.name: c for c in configuration_limits(spec)}["motor alone"]
+    K_p = conf.passive_K_max
+    assert K_p > 5 * motor_alone.passive_K_max  # the brake's damping counts
+    d = spec.device
+    dev = Device(d.J, d.b, d.T, d.delay, 0.0)
+    brake = Brake(tau_max=1e12, residual=0.0, viscous=spec.brake.viscous)  # unsaturated, as the bound assumes
+    B_brake = spec.controllers["brake-damping"].B_brake
+    Ks = np.array([0.95 * K_p, 1.10 * K_p])
+    worst = np.full(2, np.inf)
+    for f in np.geomspace(0.05 / d.T, 0.49 / d.T, 14):
+        for phase in (0.0, 1.0, 2.0):
+            op, duration = sinusoid_motion(dev, f, phase, 30)
+            r = simulate(dev, Motor(1e12, current_lag=spec.motor.current_lag), brake, None, op,
+                         SpringDamperWall(K=1.0), BrakeDamping(B_brake=B_brake), duration=duration,
+                         batch={"K": Ks}, events=False, keep_series=False)
+            worst = np.minimum(worst, np.asarray(r.min_operator_work, float))
+    assert worst[0] >= -1e-9 and worst[1] < -1e-6, (K_p, worst)
