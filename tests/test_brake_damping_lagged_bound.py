@@ -45,3 +45,17 @@ def test_brake_damping_limit_with_the_current_loop_against_probes():
                          batch={"K": Ks}, events=False, keep_series=False)
             worst = np.minimum(worst, np.asarray(r.min_operator_work, float))
     assert worst[0] >= -1e-9 and worst[1] < -1e-6, (K_p, worst)
+
+
+def test_bounds_names_the_controllers_k_lim_beside_the_drag_one():
+    """The header's k_lim takes b with the brake's drag (140); the stiffness-bounding run takes [device] b (120):
+    the text must give both, and the second must be what the simulator used."""
+    from stabkit.analysis.bounds import spec_bounds
+    from stabkit.validation.run import run_scenario
+
+    spec = load_spec(ROOT / "analyses" / "pedal1k_untuned.toml")
+    run = run_scenario(spec, spec.scenarios["stiffness-bounding"], keep_series=False)
+    used = float(np.ravel(run.params["k_lim"])[0])
+    text = spec_bounds(spec).as_text()
+    line = next(l for l in text.splitlines() if l.startswith("k_lim"))
+    assert f"({used:.6g} N m/rad)" in line and "140 N m/rad" in line, line

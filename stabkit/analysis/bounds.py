@@ -170,6 +170,9 @@ class DeviceBounds(Result):
             elif key == "k_lim_delay":
                 label = f"k_lim = {self.k_lim_formula}"
                 text = f"{_num(value)} {unit}" + (" (pure spring, the device's delay)" if self.delay or frac else "")
+                if self.brake_viscous:  # the controllers' default k_lim reads [device] b alone
+                    text += (f"; with the brake's drag in b: the stiffness-bounding controllers' default k_lim "
+                             f"takes the mechanism's b alone ({_num(_mechanism_k_lim(self))} {unit})")
             elif key == "passive_K_max" and value is None:
                 text = "none (no K >= 0 is passive with this B)"
             elif key == "passive_K_max" and value == 0:
@@ -365,3 +368,10 @@ def tf_bounds(H: TFLike, device: Device) -> TFBounds:
     num, den = as_tf(H, device.T)
     r = colgate_schenkel((num, den), device.T, delay=device.delay, b=device.b)
     return TFBounds(device.b, device.T, device.delay, device.k_lim, r.b_min, bool(r.passive), r.omega_worst)
+
+
+def _mechanism_k_lim(r: Any) -> float:
+    """The controllers' default k_lim for the device of ``r`` (its b without the brake's drag)."""
+    from .limits import default_k_lim
+
+    return float(default_k_lim(r.b - r.brake_viscous, r.T, r.delay, r.fractional_delay))
