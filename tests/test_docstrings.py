@@ -24,19 +24,6 @@ SKIP_MODULES = ("kernel_",)
 
 # Not documented yet. The simulation package is being rewritten by another change.
 PENDING = {
-    "stabkit.analysis.bounds.TFBounds.as_text",
-    "stabkit.analysis.limit_cycles.LoopModel.frd",
-    "stabkit.analysis.limit_cycles.wall_coulomb_loop",
-    "stabkit.analysis.limit_cycles.wall_loop",
-    "stabkit.analysis.limit_cycles.wall_saturation_loop",
-    "stabkit.analysis.regions.RegionsResult.as_dict",
-    "stabkit.analysis.stability.StabilityResult.poles",
-    "stabkit.analysis.stability.closed_form_interval",
-    "stabkit.analysis.stability.closed_loop_poles",
-    "stabkit.analysis.stability.is_stable",
-    "stabkit.analysis.stability.spectral_radius",
-    "stabkit.analysis.zwidth.ZWidthResult.dynamic_range_db",
-    "stabkit.analysis.zwidth.hold_factor",
     "stabkit.models.environment.high_stiffness_wall",
     "stabkit.models.operator.ImpedanceOperator.initial_state",
     "stabkit.simulation.linear.propagators",

@@ -336,7 +336,20 @@ class TFBounds(Result):
     _units = {"b": "N m s/rad", "T": "s", "delay": "samples", "k_lim": "N m/rad", "b_min": "N m s/rad", "omega_worst": "rad/s"}
 
     def as_text(self, units: Units | None = None) -> str:
-        """The CLI's table, in the axis' units (rotary by default)."""
+        """The CLI's table, in the axis' units (rotary by default).
+
+        Parameters
+        ----------
+        units : Units, optional
+            As in :meth:`DeviceBounds.as_text`.
+
+        Returns
+        -------
+        str
+            Four lines: the device (b, T, delay), ``b_min`` of Colgate & Schenkel
+            (1997, eq. 15) [N m s/rad], its worst frequency [rad/s] and the
+            verdict ``b >= b_min``.
+        """
         verdict = "PASSIVE" if self.passive else "NOT passive"
         return (units or Units()).text("\n".join(
             [

@@ -110,7 +110,20 @@ class LoopModel:
         return np.asarray(self.response(np.asarray(omega, dtype=float)), dtype=complex)
 
     def frd(self, omega: Any) -> Any:
-        """The response as a ``control.FrequencyResponseData`` at ``omega`` [rad/s]."""
+        """The response as a ``control.FrequencyResponseData`` at ``omega`` [rad/s].
+
+        Parameters
+        ----------
+        omega : array_like
+            Frequencies [rad/s], 1-D (python-control wants them ascending).
+
+        Returns
+        -------
+        control.FrequencyResponseData
+            ``L(omega)`` (complex) at ``omega``. Its ``dt`` is python-control's
+            default (0, continuous time) even for a sampled loop: ``T`` is not
+            passed on.
+        """
         import control
 
         w = np.asarray(omega, dtype=float)
@@ -182,11 +195,29 @@ def wall_loop(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int
     ``1 + L(e^{jwT}) = 0`` is the linear loop of the paper's sec. 2 with no
     operator (Z0 = 0).
 
+    Parameters
+    ----------
+    J, b, T : float
+        Device inertia [kg m^2] > 0, viscous damping [N m s/rad] >= 0 and
+        sampling period [s] > 0.
+    K, B : float
+        Wall stiffness [N m/rad] and damping [N m s/rad] (any sign).
+    delay : int
+        Computational delay d [samples], >= 0.
+    current_lag, fractional_delay : float
+        The motor's current-loop time constant [s] (0: ideal torque source)
+        and a computational delay below one sample [s], 0 <= value < T.
+
     Returns
     -------
     LoopModel
         With ``system`` the discrete transfer function (dt = T) and no
-        nonlinearity attached.
+        nonlinearity attached; its input is the angle theta [rad].
+
+    Raises
+    ------
+    InputError
+        A device or wall parameter out of range.
     """
     import control
 
@@ -279,9 +310,24 @@ def wall_saturation_loop(
     ``L = H(z) G_d(z)`` (same as :func:`wall_loop`). A is a torque amplitude
     [N m]; ``theta_per_output = G_d`` converts to position.
 
+    Parameters
+    ----------
+    J, b, T, K, B, delay, current_lag, fractional_delay
+        As in :func:`wall_loop` ([kg m^2], [N m s/rad], [s], [N m/rad],
+        [N m s/rad], [samples], [s], [s]).
+    tau_max : float
+        The motor's torque limit [N m], > 0 (default: the paper's bench motor).
+
     Returns
     -------
     LoopModel
+        ``nonlinearity = "saturation"`` with ``params = {"limit": tau_max,
+        "slope": 1.0}``; its input is the commanded torque [N m].
+
+    Raises
+    ------
+    InputError
+        ``tau_max <= 0``, or a device or wall parameter out of range.
     """
     tm = positive("tau_max", tau_max)
     base = wall_loop(J, b, T, K, B, delay, current_lag=current_lag, fractional_delay=fractional_delay)
@@ -321,9 +367,25 @@ def wall_coulomb_loop(
     ``b + B < KT/2`` roughly (Colgate & Schenkel), and is then unstable: it
     is the amplitude above which the oscillation grows.
 
+    Parameters
+    ----------
+    J, b, T, K, B, delay, current_lag, fractional_delay
+        As in :func:`wall_loop` ([kg m^2], [N m s/rad], [s], [N m/rad],
+        [N m s/rad], [samples], [s], [s]).
+    coulomb : float
+        Coulomb friction torque f_c of the shaft [N m], > 0.
+
     Returns
     -------
     LoopModel
+        ``nonlinearity = "coulomb"`` with ``params = {"f_c": coulomb}``; its
+        input is the angle theta [rad]; ``system`` is None (``L`` is not
+        rational: it holds the continuous plant and the hold's ``Z_h``).
+
+    Raises
+    ------
+    InputError
+        ``coulomb <= 0``, or a device or wall parameter out of range.
     """
     J, b, T, K, B, d = _check_device(J, b, T, K, B, delay)
     fc = positive("coulomb", coulomb)

@@ -202,6 +202,15 @@ class RegionsResult(Result):
     }
 
     def as_dict(self) -> dict[str, Any]:
+        """Scalar fields as a plain dict, plus the complex ``first_contact_point``.
+
+        Returns
+        -------
+        dict
+            mode, J, b, T, delay, intersects, contact_gain,
+            first_contact_omega and first_contact_point [rad/(N m)] (arrays
+            left out).
+        """
         out = super().as_dict()
         out["first_contact_point"] = self.first_contact_point
         return out

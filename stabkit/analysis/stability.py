@@ -217,13 +217,56 @@ def _extras(current_lag: float, fractional_delay: float, velocity_filter_hz: flo
 
 def closed_loop_poles(J: float, b: float, T: float, K: float, B: float = 0.0,
                       delay: int = 0, operator: Any = None, **extras: Any) -> np.ndarray:
-    """Roots of :func:`characteristic_polynomial` (same parameters)."""
+    """Roots of :func:`characteristic_polynomial` (same parameters).
+
+    Parameters
+    ----------
+    J, b, T, K, B, delay, operator
+        As in :func:`characteristic_polynomial` ([kg m^2], [N m s/rad], [s],
+        [N m/rad], [N m s/rad], [samples]).
+    **extras
+        ``current_lag`` [s], ``fractional_delay`` [s], ``velocity_filter_hz``
+        [Hz], passed on to :func:`characteristic_polynomial`.
+
+    Returns
+    -------
+    ndarray of complex
+        The closed-loop poles in the z-plane (``numpy.roots``), d + 3 of
+        them for the paper's loop.
+
+    Raises
+    ------
+    InputError
+        A parameter out of range.
+
+    Examples
+    --------
+    Without damping nothing is stable: the bench (J = 1e-4 kg m^2,
+    T = 200 us) with b = 0 and K = 1 N m/rad has a pair just outside the
+    unit circle.
+
+    >>> z = closed_loop_poles(J=1e-4, b=0.0, T=2e-4, K=1.0)
+    >>> z.shape, bool(abs(z).max() > 1)
+    ((3,), True)
+    """
     return np.roots(characteristic_polynomial(J, b, T, K, B, delay, operator, **extras))
 
 
 def spectral_radius(J: float, b: float, T: float, K: float, B: float = 0.0,
                     delay: int = 0, operator: Any = None, **extras: Any) -> float:
-    """Largest closed-loop pole modulus (same parameters)."""
+    """Largest closed-loop pole modulus (same parameters).
+
+    Parameters
+    ----------
+    J, b, T, K, B, delay, operator, **extras
+        As in :func:`closed_loop_poles`.
+
+    Returns
+    -------
+    float
+        ``max |z|`` over the roots of :func:`characteristic_polynomial`; the
+        loop is asymptotically stable when it is below 1.
+    """
     return float(np.max(np.abs(closed_loop_poles(J, b, T, K, B, delay, operator, **extras))))
 
 
@@ -233,6 +276,31 @@ def is_stable(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int
 
     With k_h = 0 the loop's slowest pole is ~ 1 - K T/(b + B) for small K,
     so K below ~ tol (b + B)/T is reported unstable (marginal).
+
+    Parameters
+    ----------
+    J, b, T, K, B, delay, operator, **extras
+        As in :func:`closed_loop_poles`.
+    tol : float
+        Margin below the unit circle, >= 0 (default :data:`STABLE_TOL`).
+
+    Returns
+    -------
+    bool
+        ``spectral_radius(...) < 1 - tol``.
+
+    Raises
+    ------
+    InputError
+        ``tol < 0`` or a loop parameter out of range.
+
+    Examples
+    --------
+    The bench (J = 1e-4 kg m^2, b = 2.5e-3 N m s/rad, T = 200 us), whose
+    stability limit is 25.02 N m/rad, just above 2b/T = 25 (paper eq. 1):
+
+    >>> is_stable(1e-4, 2.5e-3, 2e-4, K=20.0), is_stable(1e-4, 2.5e-3, 2e-4, K=30.0)
+    (True, False)
     """
     tol = nonnegative("tol", tol)
     return spectral_radius(J, b, T, K, B, delay, operator, **extras) < 1.0 - tol
@@ -514,11 +582,37 @@ def closed_form_interval(J: float, b: float, T: float, B: float = 0.0, delay: in
     (affine for d = 0, at most quadratic for d = 1: closed form); the
     conditions themselves decide which intervals between them are stable.
     Independent of the frequency-sweep method of :func:`stability_boundary`.
+    For d = 0, B = 0 and no operator it is Gil et al. (2004)'s closed form
+    (module docstring).
+
+    Parameters
+    ----------
+    J, b, T, B, operator
+        As in :func:`characteristic_polynomial` ([kg m^2], [N m s/rad], [s],
+        [N m s/rad]); no current loop, fractional delay or velocity filter.
+    delay : int
+        Computational delay d [samples]: 0 or 1.
 
     Returns
     -------
     list of (K_lo, K_hi)
+        Stable stiffness intervals [N m/rad], ascending and merged where
+        they touch; the first starts at 0 and the last may end at ``inf``.
         Empty when no K > 0 stabilises the loop.
+
+    Raises
+    ------
+    InputError
+        ``delay > 1`` (no closed form), or a parameter out of range.
+
+    Examples
+    --------
+    The bench, d = 0: the same limit as :func:`stability_boundary`'s sweep.
+
+    >>> [(lo, round(hi, 4)) for lo, hi in closed_form_interval(1e-4, 2.5e-3, 2e-4)]
+    [(0.0, 25.0209)]
+    >>> round(stability_boundary(1e-4, 2.5e-3, 2e-4).K_max, 4)
+    25.0209
     """
     J, b, T, B, d, op = _inputs(J, b, T, B, delay, operator)
     if d > 1:
@@ -706,7 +800,21 @@ class StabilityResult(Result):
         return (self.m_h, self.b_h, self.k_h)
 
     def poles(self, K: float | None = None) -> np.ndarray:
-        """Closed-loop poles at K (default K_max)."""
+        """Closed-loop poles at K (default K_max), with this result's loop.
+
+        Parameters
+        ----------
+        K : float, optional
+            Virtual stiffness [N m/rad]; ``None``: ``K_max`` (a pole on the
+            unit circle when the boundary is finite).
+
+        Returns
+        -------
+        ndarray of complex
+            Roots of :func:`characteristic_polynomial` for the result's J, b,
+            T, B, delay, operator, current lag, fractional delay and velocity
+            filter.
+        """
         K = self.K_max if K is None else K
         return closed_loop_poles(self.J, self.b, self.T, K, self.B, self.delay, self.operator,
                                  **_extras(self.current_lag, self.fractional_delay, self.velocity_filter_hz))

@@ -156,6 +156,22 @@ class ZWidthResult(Result):
         """``20 log10(z_upper / z_min)`` for ``which`` in motor / brake / hybrid [dB].
 
         All nan when the device lacks that configuration.
+
+        Parameters
+        ----------
+        which : {"motor", "brake", "hybrid"}
+            The configuration whose upper edge is compared with ``z_min``.
+
+        Returns
+        -------
+        ndarray
+            Dynamic range [dB] at each of ``omega`` (the paper's Fig. 1 reads
+            as the gap between the edges on its log axes).
+
+        Raises
+        ------
+        InputError
+            ``which`` is not one of the three.
         """
         if which not in _EDGES:
             raise InputError("which", f"expected one of {', '.join(_EDGES)}, got {which!r}")
@@ -213,6 +229,12 @@ def hold_factor(omega: Any, T: float, delay: int = 0) -> np.ndarray:
         Sampling period [s].
     delay : int
         Samples of delay d.
+
+    Returns
+    -------
+    ndarray of complex
+        The factor at each ``omega``, same shape; it tends to 1 as w -> 0,
+        but w = 0 itself gives nan (0/0).
     """
     w = np.asarray(omega, dtype=float)
     x = w * T
