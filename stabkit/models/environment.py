@@ -126,7 +126,28 @@ class UnilateralWall:
 
 
 def high_stiffness_wall(K: float = 85.0, theta_w: float = 0.26, B: float = 0.0) -> UnilateralWall:
-    """The paper's high-stiffness wall (Fig. 6b, Fig. 9): K = 85 N m/rad at 0.26 rad."""
+    """The paper's high-stiffness wall (Fig. 6b, Fig. 9): K = 85 N m/rad at 0.26 rad.
+
+    Parameters
+    ----------
+    K : float
+        Wall stiffness [N m/rad], >= 0 (the paper's 85, above the motor's
+        k_lim = 25 of sec. 5.2).
+    theta_w : float
+        Wall position [rad] (the paper's 0.26).
+    B : float
+        Wall damping [N m s/rad] (any sign; the paper's wall has none).
+
+    Returns
+    -------
+    UnilateralWall
+        ``side = +1``: the wall occupies ``theta > theta_w``.
+
+    Raises
+    ------
+    InputError
+        ``K < 0`` or a value that is not a finite number.
+    """
     return UnilateralWall(K=K, B=B, theta_w=theta_w, side=1)
 
 

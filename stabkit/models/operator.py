@@ -225,6 +225,14 @@ class ImpedanceOperator:
             object.__setattr__(self, "omega0", as_float("omega0", self.omega0))
 
     def initial_state(self) -> tuple[float, float]:
+        """The state the device is released from: ``theta0``, ``omega0`` or the intention at t = 0.
+
+        Returns
+        -------
+        (float, float)
+            ``(theta0, omega0)`` [rad], [rad/s]; each not given is the
+            trajectory's ``theta_d(0)`` or ``omega_d(0)``.
+        """
         th, om = self.trajectory(np.array([0.0]))
         return (float(th[0]) if self.theta0 is None else self.theta0,
                 float(om[0]) if self.omega0 is None else self.omega0)

@@ -56,8 +56,18 @@ def system_matrices(Jt, bt, kh, a):
     Parameters
     ----------
     Jt, bt, kh, a : ndarray, shape (n,)
-        Total inertia, total viscous damping, operator stiffness, current
-        loop rate 1/lag (0 = ideal torque source).
+        Total inertia [kg m^2] (J + m_h), total viscous damping [N m s/rad]
+        (b + b_h + the brake's viscous part), operator stiffness [N m/rad],
+        current loop rate 1/lag [1/s] (0 = ideal torque source).
+
+    Returns
+    -------
+    M : ndarray, shape (n, NZ, NZ)
+        ``dz/dt = M z`` of the augmented state (module docstring) while
+        sliding.
+    Ms : ndarray, shape (n, NZ, NZ)
+        The same with the rows of theta and omega zeroed: the shaft stuck
+        (the current loop and the feed-forward still evolve).
     """
     n = Jt.shape[0]
     M = np.zeros((n, NZ, NZ))
@@ -78,6 +88,22 @@ def propagators(M, h):
     """Exact ``Phi = expm(M h)`` and ledger weights ``W`` (n, 3, NZ, NZ).
 
     Van Loan's method (see module docstring); scipy's batched ``expm``.
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, NZ, NZ)
+        System matrices (:func:`system_matrices`).
+    h : float
+        Step [s] (a sub-step T / N, or T for the whole-sample path).
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, NZ, NZ)
+        ``z(h) = Phi z(0)``.
+    W : ndarray, shape (n, 3, NZ, NZ)
+        Symmetric weights with ``z0^T W[:, j] z0`` the integrals over
+        [0, h] of omega^2 [rad^2/s], tau_m omega and f omega [J] for
+        j = 0, 1, 2 (Van Loan 1978, ``W = F22^T F12``).
     """
     n = M.shape[0]
     Phi = scipy.linalg.expm(M * h)
@@ -96,7 +122,21 @@ def propagators(M, h):
 
 
 def taylor_coeffs(M, z0):
-    """Coefficients ``v_k = M^k z0 / k!``, shape (n, N_TAYLOR+1, NZ)."""
+    """Coefficients ``v_k = M^k z0 / k!``, shape (n, N_TAYLOR+1, NZ).
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, NZ, NZ)
+        System matrices (:func:`system_matrices`) [1/s].
+    z0 : ndarray, shape (n, NZ)
+        State at the start of the step.
+
+    Returns
+    -------
+    ndarray, shape (n, N_TAYLOR + 1, NZ)
+        ``z(t) = sum_k v[:, k] t^k`` (t [s]); accurate to rounding while
+        ``|eig(M)| t <= 0.5`` (:func:`spectral_step`).
+    """
     n = z0.shape[0]
     v = np.empty((n, N_TAYLOR + 1, NZ))
     v[:, 0] = z0
@@ -106,7 +146,20 @@ def taylor_coeffs(M, z0):
 
 
 def taylor_eval(v, t):
-    """z(t) from Taylor coefficients; ``t`` shape (n,) or (n, m) -> (n, [m,] NZ)."""
+    """z(t) from Taylor coefficients; ``t`` shape (n,) or (n, m) -> (n, [m,] NZ).
+
+    Parameters
+    ----------
+    v : ndarray, shape (n, N_TAYLOR + 1, NZ)
+        Coefficients from :func:`taylor_coeffs`.
+    t : array_like, shape (n,) or (n, m)
+        Times from the start of the step [s], one (or m) per member.
+
+    Returns
+    -------
+    ndarray, shape (n, NZ) or (n, m, NZ)
+        The state at ``t`` (Horner's scheme).
+    """
     t = np.asarray(t, dtype=float)
     if t.ndim == 1:
         out = v[:, -1].copy()
@@ -123,7 +176,24 @@ def taylor_omega_root(v, h, sign):
     """First time t in (0, h] where omega(t) reaches 0 (bisection on the series).
 
     ``sign`` is the sign of omega at t = 0; omega(h) must have the other sign
-    (or be 0).
+    (or be 0). Bisection keeps a bracket whose ends differ in sign, so the
+    root found is the first one only when omega changes sign once in (0, h]
+    (which the sub-step choice, ``|eig(M)| h <= 0.5``, makes the usual case).
+
+    Parameters
+    ----------
+    v : ndarray, shape (n, N_TAYLOR + 1, NZ)
+        Coefficients from :func:`taylor_coeffs`.
+    h : float or ndarray, shape (n,)
+        End of the interval [s].
+    sign : ndarray, shape (n,)
+        Sign of omega at t = 0 (+1 or -1).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The upper end of the bracket after 60 halvings [s]: omega has left
+        ``sign``'s side there (or is 0), within ``h 2^-60`` of the root.
     """
     n = v.shape[0]
     lo = np.zeros(n)
@@ -139,7 +209,24 @@ def taylor_omega_root(v, h, sign):
 
 
 def taylor_integrals(v, t):
-    """Ledger integrals (int w^2, int tau_m w, int f w) over [0, t], shape (n, 3)."""
+    """Ledger integrals (int w^2, int tau_m w, int f w) over [0, t], shape (n, 3).
+
+    Gauss-Legendre quadrature with N_TAYLOR + 2 nodes, exact for the
+    products of the degree-N_TAYLOR polynomials.
+
+    Parameters
+    ----------
+    v : ndarray, shape (n, N_TAYLOR + 1, NZ)
+        Coefficients from :func:`taylor_coeffs`.
+    t : ndarray, shape (n,)
+        End of the partial step [s], per member.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        ``int omega^2 dt`` [rad^2/s], ``int tau_m omega dt`` [J] and
+        ``int f omega dt`` [J] (f: the operator's feed-forward torque).
+    """
     s = 0.5 * (_GL_X + 1.0)[None, :] * t[:, None]  # (n, m)
     z = taylor_eval(v, s)  # (n, m, NZ)
     wgt = 0.5 * _GL_W[None, :] * t[:, None]
@@ -152,7 +239,20 @@ def taylor_integrals(v, t):
 
 
 def spectral_step(M, h):
-    """Largest ``|eigenvalue| h`` over the batch (validity of the Taylor series)."""
+    """Largest ``|eigenvalue| h`` over the batch (validity of the Taylor series).
+
+    Parameters
+    ----------
+    M : ndarray, shape (n, NZ, NZ)
+        System matrices [1/s] (any batch of square matrices).
+    h : float
+        Step [s].
+
+    Returns
+    -------
+    float
+        ``max |eig(M)| h`` (dimensionless); 0 for an empty batch.
+    """
     if not M.size:
         return 0.0
     return float(np.max(np.abs(np.linalg.eigvals(M))) * h)

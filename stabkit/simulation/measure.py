@@ -20,6 +20,28 @@ def growth_rate(theta: np.ndarray, window: int = 256, skip: float = 0.5) -> floa
     ``1 - skip`` of the record; its logarithm is fitted by a straight line.
     Positive: growing (unstable); negative: decaying. For a linear loop this
     is log(spectral radius) once the faster modes have died out.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N,)
+        One member's angle, one value per sample [rad].
+    window : int
+        Samples per envelope window (longer than the oscillation's period).
+    skip : float
+        Fraction of the record left out at the start (transients), 0 <= skip < 1.
+
+    Returns
+    -------
+    float
+        Slope of ln(peak |theta|) against the sample index [1/sample]; -inf
+        when every window's peak is 0, +inf when some peak is 0 or not
+        finite (also for a motion that decays to exactly 0 in its last
+        windows).
+
+    Raises
+    ------
+    ValueError
+        Fewer than 3 windows after ``skip``.
     """
     x = np.abs(np.asarray(theta, dtype=float))
     start = int(skip * x.size)
@@ -35,7 +57,19 @@ def growth_rate(theta: np.ndarray, window: int = 256, skip: float = 0.5) -> floa
 
 
 def first_event_times(events: Sequence[tuple[float, str]]) -> dict[str, float]:
-    """Time of the first occurrence of every event name."""
+    """Time of the first occurrence of every event name.
+
+    Parameters
+    ----------
+    events : sequence of (float, str)
+        One member's events ``(t [s], name)`` in time order
+        (:meth:`SimResult.member_events <stabkit.simulation.result.SimResult.member_events>`).
+
+    Returns
+    -------
+    dict of str to float
+        Name -> time [s] of its first occurrence; names that never occur are absent.
+    """
     out: dict[str, float] = {}
     for t, name in events:
         out.setdefault(name, float(t))
@@ -43,7 +77,22 @@ def first_event_times(events: Sequence[tuple[float, str]]) -> dict[str, float]:
 
 
 def first_after(events: Sequence[tuple[float, str]], name: str, t0: float) -> float:
-    """Time of the first ``name`` event at or after ``t0`` (inf if none)."""
+    """Time of the first ``name`` event at or after ``t0`` (inf if none).
+
+    Parameters
+    ----------
+    events : sequence of (float, str)
+        One member's events ``(t [s], name)`` in time order.
+    name : str
+        Event name (``models.codes.EVENT_NAMES``, e.g. ``"release"``).
+    t0 : float
+        Earliest time [s].
+
+    Returns
+    -------
+    float
+        Its time [s], or ``math.inf`` when there is none.
+    """
     for t, n in events:
         if n == name and t >= t0:
             return float(t)
@@ -68,6 +117,14 @@ class StiffnessFit:
     theta_saturation: float
 
     def as_dict(self) -> dict[str, float]:
+        """Every field as a plain dict.
+
+        Returns
+        -------
+        dict of str to float
+            motor, brake, total, brake_after_saturation [N m/rad];
+            theta_contact, theta_saturation [rad].
+        """
         return dataclasses.asdict(self)
 
 
@@ -83,6 +140,29 @@ def wall_stiffness(t: np.ndarray, m: Mapping[str, np.ndarray], events: Sequence[
     samples of computational delay the torques at sample k answer the angle
     measured at k - delay, and are fitted against it. Returns None without
     contact.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times [s].
+    m : mapping of str to ndarray
+        One member's series (:meth:`SimResult.member
+        <stabkit.simulation.result.SimResult.member>`): ``theta_q`` [rad],
+        ``tau_m`` and ``tau_b`` [N m] are read.
+    events : sequence of (float, str)
+        That member's events; the fit runs from the first ``contact`` to the
+        ``reversal`` after it (or the end), split at ``motor_saturated``.
+    brake_tau_max : float, optional
+        The brake's torque limit [N m]; ``None``: the ranges are not cut at it.
+    delay : int
+        Computational delay d [samples], >= 0.
+
+    Returns
+    -------
+    StiffnessFit or None
+        The slopes [N m/rad] (nan where a range has fewer than 3 samples or
+        a constant angle) and the angles [rad] at contact and at motor
+        saturation; None when there is no contact event.
     """
     ev = first_event_times(events)
     if "contact" not in ev:
@@ -121,7 +201,23 @@ def wall_stiffness(t: np.ndarray, m: Mapping[str, np.ndarray], events: Sequence[
 
 
 def oscillation_ptp(t: np.ndarray, theta: np.ndarray, t0: float, t1: float) -> float:
-    """Peak-to-peak of ``theta`` between t0 and t1 (after removing a linear trend) [rad]."""
+    """Peak-to-peak of ``theta`` between t0 and t1 (after removing a linear trend) [rad].
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times [s].
+    theta : ndarray, shape (N,)
+        Angle [rad].
+    t0, t1 : float
+        The window [s], both ends included.
+
+    Returns
+    -------
+    float
+        Peak-to-peak of the residual of a least-squares line [rad]; nan with
+        fewer than 3 samples in the window.
+    """
     sel = (t >= t0) & (t <= t1)
     if np.count_nonzero(sel) < 3:
         return math.nan
@@ -136,6 +232,24 @@ def highpass_ptp(t: np.ndarray, theta: np.ndarray, t0: float, t1: float, window_
 
     The moving average over ``window_s`` removes the operator's slow motion
     (a push, a ramp) and keeps an oscillation faster than 1/window_s.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times [s], uniformly spaced.
+    theta : array_like, shape (N,)
+        Angle [rad].
+    t0, t1 : float
+        The window [s], both ends included; samples within half a moving
+        window of the record's ends are left out.
+    window_s : float
+        Length of the moving average [s].
+
+    Returns
+    -------
+    float
+        Peak-to-peak [rad]; nan when the record is shorter than three moving
+        windows or fewer than 3 samples remain.
     """
     theta = np.asarray(theta, dtype=float)
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
@@ -154,7 +268,21 @@ def highpass_ptp(t: np.ndarray, theta: np.ndarray, t0: float, t1: float, window_
 
 
 def contact_phase(events: Sequence[tuple[float, str]], t_end: float) -> tuple[float, float] | None:
-    """(first contact, release after the last contact or ``t_end``); bouncing counts as contact."""
+    """(first contact, release after the last contact or ``t_end``); bouncing counts as contact.
+
+    Parameters
+    ----------
+    events : sequence of (float, str)
+        One member's events ``(t [s], name)`` in time order.
+    t_end : float
+        End of the record [s], the phase's end when no release follows the
+        last contact.
+
+    Returns
+    -------
+    (float, float) or None
+        Start and end of the contact phase [s]; None without a contact event.
+    """
     contacts = [t for t, n in events if n == "contact"]
     if not contacts:
         return None
@@ -164,7 +292,23 @@ def contact_phase(events: Sequence[tuple[float, str]], t_end: float) -> tuple[fl
 
 def contact_oscillation(t: np.ndarray, theta: np.ndarray, events: Sequence[tuple[float, str]],
                         window_s: float = 0.025) -> float:
-    """Oscillation (high-passed peak-to-peak) in the middle half of the contact phase [rad]."""
+    """Oscillation (high-passed peak-to-peak) in the middle half of the contact phase [rad].
+
+    Parameters
+    ----------
+    t, theta : ndarray, shape (N,)
+        Sample times [s] and angle [rad], as in :func:`highpass_ptp`.
+    events : sequence of (float, str)
+        That member's events (:func:`contact_phase` reads them).
+    window_s : float
+        Moving-average window of :func:`highpass_ptp` [s].
+
+    Returns
+    -------
+    float
+        :func:`highpass_ptp` over the middle half of the contact phase
+        [rad]; 0.0 without contact, nan when the phase is too short.
+    """
     phase = contact_phase(events, float(t[-1]))
     if phase is None:
         return 0.0

@@ -154,6 +154,15 @@ class SimResult(Result):
         return bool(np.all(self.stable))
 
     def as_dict(self) -> dict[str, Any]:
+        """The scalar fields plus counts over the members.
+
+        Returns
+        -------
+        dict
+            T, duration [s], substeps, controller, fractional_delay [s];
+            n_members, n_stable, n_passive, n_passive_unknown (members whose
+            passivity was not judged) and max_ledger_error [J].
+        """
         d = super().as_dict()
         d["n_members"] = self.n_members
         d["n_stable"] = int(np.sum(self.stable))
@@ -164,7 +173,26 @@ class SimResult(Result):
         return d
 
     def member(self, index) -> dict:
-        """Series and ledger of one member (``index`` into batch_shape) as 1-D arrays."""
+        """Series and ledger of one member (``index`` into batch_shape) as 1-D arrays.
+
+        Parameters
+        ----------
+        index : int or tuple of int
+            Flat index (C order) or multi-index into ``batch_shape``; ignored
+            for a scalar run (one member).
+
+        Returns
+        -------
+        dict of str to ndarray
+            Every name of ``SERIES`` (theta [rad], omega [rad/s], tau_* [N m],
+            E [J], P [W], ...) and of ``LEDGER`` [J], each of shape (n_rec,),
+            plus ``"t"`` [s].
+
+        Raises
+        ------
+        StabkitError
+            The run kept summaries only (``keep_series=False``).
+        """
         if self.series is None:
             raise StabkitError("this SimResult kept summaries only (keep_series=False)")
         if not self.batch_shape:  # a scalar run has one member: its series are 1-D already
@@ -179,7 +207,24 @@ class SimResult(Result):
         return out
 
     def member_events(self, index=0) -> list:
-        """Events ``[(t, name), ...]`` of one member (flat index)."""
+        """Events ``[(t, name), ...]`` of one member (flat index).
+
+        Parameters
+        ----------
+        index : int or tuple of int
+            Flat index (C order), or a multi-index into ``batch_shape``.
+
+        Returns
+        -------
+        list of (float, str)
+            That member's events in time order: time [s] and a name of
+            ``models.codes.EVENT_NAMES``.
+
+        Raises
+        ------
+        StabkitError
+            Events were not recorded (``events=False``).
+        """
         if self.events is None:
             raise StabkitError("events were not recorded (events=False)")
         return self.events[int(np.ravel_multi_index(index, self.batch_shape)) if isinstance(index, tuple) else int(index)]
