@@ -24,17 +24,6 @@ SKIP_MODULES = ("kernel_",)
 
 # Not documented yet. The simulation package is being rewritten by another change.
 PENDING = {
-    "stabkit.spec.schema.describe_value",
-    "stabkit.spec.study.build_controller",
-    "stabkit.spec.study.build_environment",
-    "stabkit.spec.study.build_operator",
-    "stabkit.spec.study.build_scenarios",
-    "stabkit.spec.study.check_duration",
-    "stabkit.testing.ValidationResult.as_dict",
-    "stabkit.testing.ValidationResult.summary",
-    "stabkit.testing.assert_validates",
-    "stabkit.testing.spec_bounds",
-    "stabkit.testing.validate_spec",
     "stabkit.validation.applicability.not_applicable_verdicts",
     "stabkit.validation.linear_checks.growth_rates",
     "stabkit.validation.linear_checks.simulated_stability_limit",

@@ -35,7 +35,20 @@ SECTIONS = tuple(HARDWARE_FIELDS) + COLLECTIONS + (REPORT_SECTION,)
 
 
 def describe_value(value: Any) -> str:
-    """A TOML value as an error message names it: "the string 'x'", "a table"..."""
+    """A TOML value as an error message names it: "the string 'x'", "a table"...
+
+    Parameters
+    ----------
+    value : object
+        A value read from a TOML file (bool, str, int, float, dict, list, ...).
+
+    Returns
+    -------
+    str
+        "the boolean true", "the string 'x'", "a table", "an array", "an
+        integer of N digits" (16 digits or more), else the type's name and
+        the repr ("float 0.5").
+    """
     if isinstance(value, bool):
         return f"the boolean {str(value).lower()}"
     if isinstance(value, str):

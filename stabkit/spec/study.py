@@ -214,6 +214,26 @@ def check_duration(field: str, duration: float, T: float) -> float:
     """``duration`` [s] between one and :data:`MAX_DURATION_SAMPLES` samples of period ``T``.
 
     ``field`` is how the caller names the value (``"duration"``, ``"--duration"``).
+
+    Parameters
+    ----------
+    field : str
+        Name of the value in the error.
+    duration : float
+        Simulated time [s].
+    T : float
+        Sampling period [s], > 0.
+
+    Returns
+    -------
+    float
+        ``duration``, unchanged.
+
+    Raises
+    ------
+    InputError
+        ``duration <= 0``, more than ``MAX_DURATION_SAMPLES`` samples, or
+        ``round(duration / T) < 1``.
     """
     if not duration > 0:
         raise InputError(field, f"must be > 0, got {duration:g}")
@@ -281,7 +301,29 @@ def _required(ctx: _Ctx, table: Mapping[str, Any], names: tuple[str, ...]) -> No
 
 
 def build_operator(source: str, name: str, table: Mapping[str, Any]) -> Any:
-    """``[operators.NAME]`` -> NoOperator / ImpedanceOperator / TorqueOperator."""
+    """``[operators.NAME]`` -> NoOperator / ImpedanceOperator / TorqueOperator.
+
+    Parameters
+    ----------
+    source : str
+        The spec's file name, for error messages.
+    name : str
+        The table's NAME.
+    table : mapping
+        The table as read from TOML: ``type`` ("none", "impedance" or
+        "torque") and that type's fields (an impedance operator's
+        ``trajectory``: "push-release" by default, "sinusoid" or "samples").
+
+    Returns
+    -------
+    NoOperator, ImpedanceOperator or TorqueOperator
+
+    Raises
+    ------
+    SpecError
+        A missing or unknown type or trajectory, an unknown or missing field,
+        or a value the model refuses, named ``source: [operators.NAME]: field``.
+    """
     ctx = _Ctx(source, f"operators.{name}")
     kind = _type_of(ctx, table, _OPERATOR_TYPES)
     if kind == "none":
@@ -313,7 +355,25 @@ def build_operator(source: str, name: str, table: Mapping[str, Any]) -> Any:
 
 
 def build_environment(source: str, name: str, table: Mapping[str, Any]) -> Any:
-    """``[environments.NAME]`` -> an environment model object."""
+    """``[environments.NAME]`` -> an environment model object.
+
+    Parameters
+    ----------
+    source, name, table
+        As in :func:`build_operator`; ``table["type"]`` is one of ``ENVIRONMENT_TYPES``.
+
+    Returns
+    -------
+    object
+        The model of ``stabkit.models.environment`` that the type names
+        (``SpringDamperWall``, ``UnilateralWall``, ``ActiveSpring``, ...).
+
+    Raises
+    ------
+    SpecError
+        A missing or unknown type, an unknown or missing field, or a value
+        the model refuses, named ``source: [environments.NAME]: field``.
+    """
     ctx = _Ctx(source, f"environments.{name}")
     kind = _type_of(ctx, table, ENVIRONMENT_TYPES)
     factory, fields, required = _ENVIRONMENTS[kind]
@@ -323,7 +383,24 @@ def build_environment(source: str, name: str, table: Mapping[str, Any]) -> Any:
 
 
 def build_controller(source: str, name: str, table: Mapping[str, Any]) -> Any:
-    """``[controllers.NAME]`` -> a controller dataclass."""
+    """``[controllers.NAME]`` -> a controller dataclass.
+
+    Parameters
+    ----------
+    source, name, table
+        As in :func:`build_operator`; ``table["type"]`` is one of ``CONTROLLER_TYPES``.
+
+    Returns
+    -------
+    object
+        The dataclass of ``stabkit.models.controllers`` that the type names.
+
+    Raises
+    ------
+    SpecError
+        A missing or unknown type, an unknown field, or a value the
+        controller refuses, named ``source: [controllers.NAME]: field``.
+    """
     ctx = _Ctx(source, f"controllers.{name}")
     kind = _type_of(ctx, table, CONTROLLER_TYPES)
     factory, fields = _CONTROLLERS[kind]
@@ -343,6 +420,30 @@ def build_scenarios(
 
     ``T`` (the device's sampling period [s]) bounds each ``duration`` to
     between one and :data:`MAX_DURATION_SAMPLES` samples.
+
+    Parameters
+    ----------
+    source : str
+        The spec's file name, for error messages (as in :func:`build_operator`).
+    tables : mapping of str to mapping
+        The ``[scenarios.NAME]`` tables as read from TOML.
+    operators, environments, controllers : mapping of str to object
+        The built study tables (:func:`build_operator` ...), by name; a
+        scenario without ``operator`` gets ``NoOperator()``.
+    T : float, optional
+        Sampling period [s]; ``None``: only ``duration > 0`` is checked.
+
+    Returns
+    -------
+    dict of str to Scenario
+        By name, in the tables' order.
+
+    Raises
+    ------
+    SpecError
+        An unknown or missing field, a reference to an undefined table, or
+        a duration, ``quantizer``, ``velocity_filter_hz`` or ``substeps`` out
+        of range, named ``source: [scenarios.NAME]: field``.
     """
     out: dict[str, Scenario] = {}
     for name, table in tables.items():
