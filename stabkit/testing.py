@@ -12,7 +12,8 @@ A pytest plugin (registered through the ``pytest11`` entry point
   :class:`ValidationResult`; ``summary()`` lists the disagreeing verdicts.
 * ``stabkit_bounds(spec, K=None, B=0.0)`` returns the analytic
   :func:`stabkit.analysis.bounds.device_bounds` of the spec's device (what
-  ``stabkit bounds`` prints), e.g. to assert that a wall stays below
+  ``stabkit bounds`` prints for a device without brake drag or current lag:
+  :func:`spec_bounds`), e.g. to assert that a wall stays below
   ``stable_K_max``.
 * :func:`assert_validates` does the same as the first outside fixtures,
   raising ``AssertionError`` with the summary.
@@ -85,6 +86,17 @@ class ValidationResult:
         Each verdict shows its name, predicted and measured value (with the
         relative difference when both are numbers), the tolerance and how it
         was measured. ``verbose`` lists the agreeing verdicts too.
+
+        Parameters
+        ----------
+        verbose : bool
+            List every verdict, not only the disagreeing ones.
+
+        Returns
+        -------
+        str
+            The header names the spec and counts the disagreements among the
+            applicable verdicts (or summarises them when all agree).
         """
         from .validation.formatting import verdict_summary
 
@@ -97,7 +109,14 @@ class ValidationResult:
         return "\n".join([head] + [_verdict_text(v) for v in shown])
 
     def as_dict(self) -> dict[str, Any]:
-        """The JSON form of ``stabkit validate --json``."""
+        """The JSON form of ``stabkit validate --json``.
+
+        Returns
+        -------
+        dict
+            :meth:`ValidationRun.as_dict <stabkit.validation.run.ValidationRun.as_dict>`:
+            spec, all_agree, n_verdicts, n_disagree and the verdict rows.
+        """
         return self.run.as_dict()
 
     def _repr_html_(self) -> str:
@@ -179,10 +198,17 @@ def validate_spec(spec: SpecLike, *, base: str | os.PathLike[str] | None = None,
         Reuse an earlier result of the same spec in this process; False runs
         the checks again (and caches the new result).
 
+    Returns
+    -------
+    ValidationResult
+        The verdicts (``all_agree``, ``disagreements``, ``summary()``).
+
     Raises
     ------
     SpecError
         The file is missing or not a valid spec.
+    TypeError
+        ``spec`` is neither a Spec nor a path.
     """
     if base is None:
         base = _caller_folder(1)
@@ -212,6 +238,16 @@ def assert_validates(spec: SpecLike, *, base: str | os.PathLike[str] | None = No
     file's folder unless ``base`` is given). Returns the result when every
     verdict agrees.
 
+    Parameters
+    ----------
+    spec, base, cache
+        As in :func:`validate_spec`.
+
+    Returns
+    -------
+    ValidationResult
+        Only when every verdict agrees.
+
     Raises
     ------
     AssertionError
@@ -232,7 +268,34 @@ def spec_bounds(spec: SpecLike, K: float | None = None, B: float = 0.0, *,
     """The analytic limits of the spec's device and encoder (``stabkit bounds``).
 
     ``K`` and ``B`` are the wall of :func:`stabkit.analysis.bounds.device_bounds`
-    (``K`` only for ``b_min`` and ``brake_damping_min``).
+    (``K`` only for ``b_min`` and ``brake_damping_min``). It passes the
+    ``[device]`` and ``[encoder]`` as written: unlike ``stabkit bounds``
+    (:func:`stabkit.analysis.bounds.spec_bounds`) it leaves out the brake's
+    viscous drag and the motor's ``current_lag``, and the result has no
+    ``configurations``; the numbers agree for a spec without those.
+
+    Parameters
+    ----------
+    spec : Spec or path
+        A relative path is taken relative to ``base``.
+    K : float, optional
+        Wall stiffness [N m/rad].
+    B : float
+        Wall damping [N m s/rad], any sign.
+    base : path, optional
+        Folder for relative paths; default: the folder of the calling file.
+
+    Returns
+    -------
+    DeviceBounds
+        ``passive_K_max``, ``stable_K_max`` [N m/rad], ``b_min`` [N m s/rad]...
+
+    Raises
+    ------
+    SpecError
+        The file is missing or not a valid spec.
+    InputError
+        ``K`` or ``B`` out of range.
     """
     from .analysis.bounds import device_bounds
 
