@@ -18,7 +18,21 @@ def _has(spec: Spec, controllers: tuple[type, ...], environment: type) -> bool:
 
 
 def not_applicable_verdicts(spec: Spec) -> list[Verdict]:
-    """One row per verdict group that ``validation_tasks`` skips for ``spec``."""
+    """One row per verdict group that ``validation_tasks`` skips for ``spec``.
+
+    Parameters
+    ----------
+    spec : Spec
+        Its hardware sections and scenarios decide which groups apply.
+
+    Returns
+    -------
+    list of Verdict
+        Rows with ``status = "not_applicable"``, each with the reason (a
+        missing ``[motor]``, ``[brake]`` or ``[encoder]``, Coulomb friction,
+        no scenario of the kind the paper's experiments need); empty when
+        every group applies.
+    """
     dev = spec.device
     out: list[Verdict] = []
     if spec.motor is None and spec.brake is not None:

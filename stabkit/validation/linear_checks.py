@@ -150,7 +150,35 @@ def forced_response_verdict(device: Device, K: float, B: float = 0.0, delay: int
 
 def growth_rates(dev: Device, B: float, Ks: np.ndarray, n: int, motor: Motor | None = None,
                  brake: Brake | None = None, velocity_filter_hz: float | None = None) -> np.ndarray:
-    """Growth rate per sample of the released linear loop for each K (inf if it diverged)."""
+    """Growth rate per sample of the released linear loop for each K (inf if it diverged).
+
+    One batched run of the motor-only wall ``SpringDamperWall(K, B)``, the
+    device released from theta = 0 at omega = 1 rad/s, no encoder, no
+    operator; each member's angle goes through
+    :func:`~stabkit.simulation.measure.growth_rate`.
+
+    Parameters
+    ----------
+    dev : Device
+        The linear device (:func:`linear_hardware`).
+    B : float
+        Wall damping [N m s/rad].
+    Ks : ndarray, shape (m,)
+        Wall stiffnesses [N m/rad].
+    n : int
+        Samples per run (at least 6 windows of 256: the fit needs 3 after
+        skipping half).
+    motor, brake : Motor, Brake, optional
+        The linear hardware; without a motor one that never saturates.
+    velocity_filter_hz : float, optional
+        Low-pass on the velocity estimate [Hz].
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Growth rate [1/sample] per K: > 0 growing, < 0 decaying; inf where
+        the member diverged.
+    """
     motor = motor if motor is not None else Motor(tau_max=_IDEAL_TAU_MAX)
     res = simulate(dev, motor, brake, None, NoOperator(0.0, 1.0), SpringDamperWall(K=1.0, B=B),
                    MotorOnly(), duration=n * dev.T, batch={"K": Ks}, events=False,
@@ -180,6 +208,29 @@ def simulated_stability_limit(device: Device, B: float, delay: int, n_coarse: in
     interpolant is the measured limit. Returns nan if nothing is unstable in the
     scanned range. ``motor``, ``brake``, ``velocity_filter_hz``: as in
     :func:`forced_response_verdict`.
+
+    Parameters
+    ----------
+    device : Device
+        The spec's device (made linear by :func:`linear_hardware`).
+    B : float
+        Wall damping [N m s/rad].
+    delay : int
+        Computational delay [samples], replacing ``device.delay``.
+    n_coarse, n_fine : int
+        Points of the geometric scan and of each of the two linear scans.
+    samples : int
+        Samples per run of the linear scans (the coarse scan runs a sixth).
+    motor, brake, velocity_filter_hz
+        As in :func:`forced_response_verdict`.
+
+    Returns
+    -------
+    float
+        The measured limit [N m/rad]; nan when no scanned K grows, or when a
+        finer scan does not reproduce the coarser bracket (none of its
+        points grows, or its first one already does); the bracket's
+        midpoint when the unstable end diverged (growth rate inf).
     """
     dev, mot, brk = linear_hardware(device, delay, motor, brake)
 

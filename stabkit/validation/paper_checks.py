@@ -31,7 +31,22 @@ FIG8_ORDER = ("contact", "motor_saturated", "brake_on", "reversal", "brake_off",
 
 
 def fig8_sequence(events: Sequence[tuple[float, str]]) -> list[tuple[str, float]]:
-    """The paper's A..E milestones, each the first occurrence after the previous one."""
+    """The paper's A..E milestones, each the first occurrence after the previous one.
+
+    Parameters
+    ----------
+    events : sequence of (float, str)
+        One member's events ``(t [s], name)`` in time order.
+
+    Returns
+    -------
+    list of (str, float)
+        ``(name, time [s])`` for each name of ``FIG8_ORDER`` (contact,
+        motor_saturated, brake_on, reversal, brake_off, observer_negative,
+        observer_nonnegative), each the first at or after the previous
+        milestone found (at or after t = 0 for the first); ``inf`` when it
+        never comes, and the next one is then searched after the last found.
+    """
     out: list[tuple[str, float]] = []
     t = -math.inf
     for name in FIG8_ORDER:
@@ -43,7 +58,23 @@ def fig8_sequence(events: Sequence[tuple[float, str]]) -> list[tuple[str, float]
 
 
 def one_sample_bound(tau_max: float, omega_hat: np.ndarray, T: float) -> float:
-    """Largest observer drop of one sample: tau_max max|omega_hat| T [J] (eq. 11)."""
+    """Largest observer drop of one sample: tau_max max|omega_hat| T [J] (eq. 11).
+
+    Parameters
+    ----------
+    tau_max : float
+        The motor's torque limit [N m].
+    omega_hat : array_like
+        The run's estimated velocity series [rad/s].
+    T : float
+        Sampling period [s].
+
+    Returns
+    -------
+    float
+        The bound [J], >= 0: the sec. 4.1 observer loses at most this much in
+        the sample it turns negative, after which eq. 11 stops the motor.
+    """
     return float(tau_max * np.max(np.abs(omega_hat)) * T)
 
 
@@ -57,6 +88,30 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, 
     later, so the observer may fall by ``1 + delay (+ 1)`` samples' cost.
     That floor is the paper's observer's (``observer = "paper"``); the
     displacement form's row is not applicable (:func:`_fig8_energy_verdicts`).
+
+    Parameters
+    ----------
+    eb : SimResult
+        The energy-bounding run on the active spring (series and events kept).
+    ps : SimResult or None
+        The power-sharing run of the same motion; None: its rows are left out.
+    tau_max : float
+        The motor's torque limit [N m].
+    T : float
+        Sampling period [s].
+    delay : int
+        Computational delay [samples].
+    fractional_delay : float
+        Delay below one sample [s]; > 0 adds one sample to the floor.
+    observer : str
+        The controller's observer form, ``"paper"`` or ``"displacement"``.
+
+    Returns
+    -------
+    list of Verdict
+        The event order (not applicable when the motor never saturates while
+        compressing, k1 x_max < tau_max), the observer's floor, the
+        operator's passivity and, with ``ps``, the power-sharing rows.
     """
     out: list[Verdict] = []
     seq = fig8_sequence(eb.member_events(0))

@@ -63,6 +63,21 @@ def random_motions(device: Device, n: int, seed: int = 0) -> list[tuple[Impedanc
     1/T - f beats with the motion), then 20 % of rest. The hand is a critically
     damped grip, 3 to 5 times faster than the sampling rate, so the device
     follows the intention closely. Returns (operator, duration) pairs.
+
+    Parameters
+    ----------
+    device : Device
+        Its ``J`` and ``T`` set the hand's mass (up to J) and the frequencies.
+    n : int
+        Number of motions.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    list of (ImpedanceOperator, float)
+        Each operator (at rest at 0, amplitude 10^-3.5 to 10^-2 rad) and its
+        duration [s].
     """
     rng = np.random.default_rng(seed)
     out = []
@@ -245,6 +260,31 @@ def passivity_verdicts(device: Device, B: float = 0.0, n_motions: int = 12, marg
     ``K_p`` is :func:`~stabkit.analysis.passivity.passive_K_max` for the device as given: the
     ``motor``'s current lag, ``device.fractional_delay``, and ``device.b`` plus the ``brake``'s
     viscous part (module docstring).
+
+    Parameters
+    ----------
+    device : Device
+        The spec's device (run without Coulomb friction, ideal encoder).
+    B : float
+        Wall damping [N m s/rad].
+    n_motions : int
+        Random operators (:func:`random_motions`); with a current lag or a
+        fractional delay the worst-case intersample motions are added.
+    margin : float
+        Relative distance of the two test stiffnesses from ``K_p``.
+    seed : int
+        Seed of the random motions.
+    motor, brake : Motor, Brake, optional
+        The spec's actuators (the motor's current lag, the brake's viscous
+        drag are kept; no saturation, no residual).
+
+    Returns
+    -------
+    list of Verdict
+        ``[below, above]``: ``min_t W_operator >= -1e-9`` of the dissipated
+        energy at ``(1 - margin) K_p``, and ``< -1e-9`` of it at
+        ``(1 + margin) K_p`` for some motion (Colgate & Schenkel 1997, paper
+        eq. 1); empty when ``K_p`` is not finite and positive.
     """
     dev, sim_motor, sim_brake, lag = _hardware(device, motor, brake)
     b = dev.b + (sim_brake.viscous if sim_brake is not None else 0.0)

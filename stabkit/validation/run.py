@@ -72,6 +72,15 @@ class ValidationRun:
         return verdicts_html(self.verdicts, f"ValidationRun of {self.spec.source}")
 
     def as_dict(self) -> dict[str, Any]:
+        """The JSON of ``stabkit validate --json``.
+
+        Returns
+        -------
+        dict
+            ``spec`` (its source), ``all_agree``, ``n_verdicts``,
+            ``n_disagree`` and ``verdicts`` (:meth:`Verdict.as_dict
+            <stabkit.validation.verdict.Verdict.as_dict>` rows).
+        """
         return {
             "spec": self.spec.source,
             "all_agree": self.all_agree,
@@ -124,7 +133,20 @@ def _paper_groups(spec: Spec) -> tuple[list[tuple[Scenario, Scenario | None]], l
 
 
 def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], list[Verdict]]]]:
-    """The verdict groups the spec supports, as (label, thunk) pairs; thunks fill ``runs``."""
+    """The verdict groups the spec supports, as (label, thunk) pairs; thunks fill ``runs``.
+
+    Parameters
+    ----------
+    spec : Spec
+        Its hardware and scenarios decide the groups (module docstring).
+
+    Returns
+    -------
+    list of (str, callable)
+        ``thunk(runs)`` computes the group's verdicts (a list of Verdict);
+        ``runs`` is a dict of scenario simulations by name, which a thunk
+        reads and adds to, so that scenarios are simulated once.
+    """
     dev = spec.device
     d = dev.delay
     tasks: list[tuple[str, Callable[[dict[str, Any]], list[Verdict]]]] = []
@@ -324,6 +346,16 @@ def check_practical(spec: Spec) -> None:
     The rule: at most :data:`VALIDATE_MAX_SUBSTEPS` sub-steps per sample,
     i.e. ``|eig| T <= 32`` (``(b + brake viscous) T / J <= 32`` and
     ``T / current_lag <= 32``); the validation's work grows with it.
+
+    Parameters
+    ----------
+    spec : Spec
+        Its device, the motor's current lag and the brake's viscous part.
+
+    Raises
+    ------
+    SpecError
+        More than ``VALIDATE_MAX_SUBSTEPS`` sub-steps per sample.
     """
     N, rho = _substeps_needed(spec)
     if N > VALIDATE_MAX_SUBSTEPS:

@@ -86,7 +86,21 @@ class Study:
         return np.convolve(x, k, mode="same") / np.convolve(np.ones_like(x), k, mode="same")
 
     def run(self, controller_type: type, environment_type: type) -> tuple[str, Any] | None:
-        """The first simulated scenario with this controller and environment type."""
+        """The first simulated scenario with this controller and environment type.
+
+        Parameters
+        ----------
+        controller_type : type
+            A controller class (exact type, e.g. ``StiffnessBounding``).
+        environment_type : type
+            An environment class (``isinstance``, e.g. ``UnilateralWall``).
+
+        Returns
+        -------
+        (str, SimResult) or None
+            The scenario's name and run, in the order the validation ran
+            them; None when no run matches.
+        """
         for name, res in self.validation.runs.items():
             sc = self.spec.scenarios[name]
             if type(sc.controller) is controller_type and isinstance(sc.environment, environment_type):
@@ -115,7 +129,29 @@ def damped_device(spec: Spec) -> Any:
 
 
 def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validation_progress: bool = False) -> Study:
-    """Compute every analysis, simulation and verdict of the report for ``spec``."""
+    """Compute every analysis, simulation and verdict of the report for ``spec``.
+
+    Parameters
+    ----------
+    spec : Spec
+    progress : callable, optional
+        Called with a short label before each stage ("analytic bounds",
+        "Nyquist regions", ..., "validation").
+    validation_progress : bool
+        Show the validation's progress bar on stderr.
+
+    Returns
+    -------
+    Study
+        Everything :mod:`stabkit.report` lays out.
+
+    Raises
+    ------
+    SpecError
+        A device the validation refuses (:func:`~stabkit.validation.run.check_practical`,
+        or a simulation over the memory limit or the work budget:
+        :func:`~stabkit.validation.run.validate`).
+    """
     from . import warmup
 
     say = progress or (lambda _msg: None)
@@ -190,6 +226,15 @@ def paper_scenarios(spec: Spec) -> frozenset[str]:
     has a scenario of the same name with the same operator, environment,
     controller and duration. Only those are captioned "after the paper's
     Fig. 8/9"; on any other device the report names the scenario instead.
+
+    Parameters
+    ----------
+    spec : Spec
+
+    Returns
+    -------
+    frozenset of str
+        Empty when the hardware differs from the bench's.
     """
     from ..spec import load_default
 
