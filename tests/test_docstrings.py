@@ -4,9 +4,8 @@ After python-control's ``docstrings_test.py``: walk the public modules of the
 library, take each public function, class and method defined there, and
 check that its docstring has a ``Parameters`` section when it takes
 arguments and a ``Returns`` (or ``Yields``) section when it returns
-something. ``PENDING`` lists what is not documented yet; it may only shrink
-(an entry that is now documented fails the test too, so it gets removed).
-The examples in the docstrings of the main entry points run as doctests.
+something. Every public callable is held to it: a new one without those
+sections fails the test. The examples in the docstrings of the main entry points run as doctests.
 """
 from __future__ import annotations
 
@@ -21,24 +20,6 @@ PACKAGES = ["stabkit.analysis", "stabkit.simulation", "stabkit.spec", "stabkit.m
             "stabkit.testing"]
 # numba kernels and private modules are not public API
 SKIP_MODULES = ("kernel_",)
-
-# Not documented yet. The simulation package is being rewritten by another change.
-PENDING = {
-    "stabkit.validation.applicability.not_applicable_verdicts",
-    "stabkit.validation.linear_checks.growth_rates",
-    "stabkit.validation.linear_checks.simulated_stability_limit",
-    "stabkit.validation.paper_checks.energy_bounding_verdicts",
-    "stabkit.validation.paper_checks.fig8_sequence",
-    "stabkit.validation.paper_checks.one_sample_bound",
-    "stabkit.validation.passivity_checks.passivity_verdicts",
-    "stabkit.validation.passivity_checks.random_motions",
-    "stabkit.validation.run.ValidationRun.as_dict",
-    "stabkit.validation.run.check_practical",
-    "stabkit.validation.run.validation_tasks",
-    "stabkit.validation.study.Study.run",
-    "stabkit.validation.study.paper_scenarios",
-    "stabkit.validation.study.run_study",
-}
 
 
 def _modules():
@@ -91,14 +72,36 @@ def _all_problems() -> dict[str, list[str]]:
 
 
 def test_public_api_has_numpydoc_docstrings():
-    found = _all_problems()
-    new = {q: p for q, p in found.items() if q not in PENDING}
-    assert new == {}, "document these (numpydoc: Parameters, Returns)"
+    assert _all_problems() == {}, "document these (numpydoc: Parameters, Returns)"
 
 
-def test_pending_list_only_shrinks():
-    found = _all_problems()
-    assert sorted(q for q in PENDING if q not in found) == [], "documented now: remove from PENDING"
+def _summary_only(x: float) -> float:
+    """A one-line summary, no sections."""
+    return x
+
+
+def _documented(x: float) -> float:
+    """Twice x.
+
+    Parameters
+    ----------
+    x : float
+
+    Returns
+    -------
+    float
+    """
+    return 2 * x
+
+
+def _no_doc() -> None:
+    pass
+
+
+def test_the_check_flags_missing_sections():
+    assert _problems(_summary_only) == ["no Parameters", "no Returns"]
+    assert _problems(_no_doc) == ["no docstring"]
+    assert _problems(_documented) == []
 
 
 def test_the_walk_sees_the_main_entry_points():
