@@ -113,7 +113,8 @@ def test_the_walk_sees_the_main_entry_points():
 
 
 DOCTEST_MODULES = ["stabkit.analysis.passivity", "stabkit.analysis.stability", "stabkit.analysis.brake_damping",
-                   "stabkit.analysis.bounds", "stabkit.models.transfer", "stabkit.spec.loader",
+                   "stabkit.analysis.bounds", "stabkit.analysis.limit_cycles", "stabkit.models.transfer",
+                   "stabkit.simulation.measure", "stabkit.spec.loader",
                    "stabkit.validation.formatting", "stabkit.validation.verdict"]
 
 

@@ -218,6 +218,19 @@ def wall_loop(J: float, b: float, T: float, K: float, B: float = 0.0, delay: int
     ------
     InputError
         A device or wall parameter out of range.
+
+    Examples
+    --------
+    Closing the bench's loop at K = 20 N m/rad gives the poles of
+    :func:`~stabkit.analysis.stability.closed_loop_poles`:
+
+    >>> import control
+    >>> from stabkit.analysis.stability import closed_loop_poles
+    >>> L = wall_loop(J=1e-4, b=2.5e-3, T=2e-4, K=20.0)
+    >>> p_loop = np.sort_complex(control.poles(control.feedback(L.system, 1)))
+    >>> p_chi = np.sort_complex(closed_loop_poles(1e-4, 2.5e-3, 2e-4, 20.0))
+    >>> bool(np.allclose(p_loop, p_chi, atol=1e-9))
+    True
     """
     import control
 

@@ -597,8 +597,9 @@ def closed_form_interval(J: float, b: float, T: float, B: float = 0.0, delay: in
     -------
     list of (K_lo, K_hi)
         Stable stiffness intervals [N m/rad], ascending and merged where
-        they touch; the first starts at 0 and the last may end at ``inf``.
-        Empty when no K > 0 stabilises the loop.
+        they touch (the first starts at 0 when small K are stable; the last
+        ends at ``inf`` if the largest K tested is stable). Empty when no
+        K > 0 stabilises the loop.
 
     Raises
     ------

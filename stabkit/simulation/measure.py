@@ -42,6 +42,15 @@ def growth_rate(theta: np.ndarray, window: int = 256, skip: float = 0.5) -> floa
     ------
     ValueError
         Fewer than 3 windows after ``skip``.
+
+    Examples
+    --------
+    A sinusoid decaying by a factor 0.999 per sample:
+
+    >>> n = np.arange(4096)
+    >>> rate = growth_rate(0.999 ** n * np.sin(0.3 * n))
+    >>> bool(abs(rate - np.log(0.999)) < 1e-5)
+    True
     """
     x = np.abs(np.asarray(theta, dtype=float))
     start = int(skip * x.size)
