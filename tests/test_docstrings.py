@@ -4,9 +4,8 @@ After python-control's ``docstrings_test.py``: walk the public modules of the
 library, take each public function, class and method defined there, and
 check that its docstring has a ``Parameters`` section when it takes
 arguments and a ``Returns`` (or ``Yields``) section when it returns
-something. ``PENDING`` lists what is not documented yet; it may only shrink
-(an entry that is now documented fails the test too, so it gets removed).
-The examples in the docstrings of the main entry points run as doctests.
+something. Every public callable is held to it: a new one without those
+sections fails the test. The examples in the docstrings of the main entry points run as doctests.
 """
 from __future__ import annotations
 
@@ -21,69 +20,6 @@ PACKAGES = ["stabkit.analysis", "stabkit.simulation", "stabkit.spec", "stabkit.m
             "stabkit.testing"]
 # numba kernels and private modules are not public API
 SKIP_MODULES = ("kernel_",)
-
-# Not documented yet. The simulation package is being rewritten by another change.
-PENDING = {
-    "stabkit.analysis.bounds.TFBounds.as_text",
-    "stabkit.analysis.limit_cycles.LoopModel.frd",
-    "stabkit.analysis.limit_cycles.wall_coulomb_loop",
-    "stabkit.analysis.limit_cycles.wall_loop",
-    "stabkit.analysis.limit_cycles.wall_saturation_loop",
-    "stabkit.analysis.regions.RegionsResult.as_dict",
-    "stabkit.analysis.stability.StabilityResult.poles",
-    "stabkit.analysis.stability.closed_form_interval",
-    "stabkit.analysis.stability.closed_loop_poles",
-    "stabkit.analysis.stability.is_stable",
-    "stabkit.analysis.stability.spectral_radius",
-    "stabkit.analysis.zwidth.ZWidthResult.dynamic_range_db",
-    "stabkit.analysis.zwidth.hold_factor",
-    "stabkit.models.environment.high_stiffness_wall",
-    "stabkit.models.operator.ImpedanceOperator.initial_state",
-    "stabkit.simulation.linear.propagators",
-    "stabkit.simulation.linear.spectral_step",
-    "stabkit.simulation.linear.system_matrices",
-    "stabkit.simulation.linear.taylor_coeffs",
-    "stabkit.simulation.linear.taylor_eval",
-    "stabkit.simulation.linear.taylor_integrals",
-    "stabkit.simulation.linear.taylor_omega_root",
-    "stabkit.simulation.measure.StiffnessFit.as_dict",
-    "stabkit.simulation.measure.contact_oscillation",
-    "stabkit.simulation.measure.contact_phase",
-    "stabkit.simulation.measure.first_after",
-    "stabkit.simulation.measure.first_event_times",
-    "stabkit.simulation.measure.growth_rate",
-    "stabkit.simulation.measure.highpass_ptp",
-    "stabkit.simulation.measure.oscillation_ptp",
-    "stabkit.simulation.measure.wall_stiffness",
-    "stabkit.simulation.result.SimResult.as_dict",
-    "stabkit.simulation.result.SimResult.member",
-    "stabkit.simulation.result.SimResult.member_events",
-    "stabkit.spec.schema.describe_value",
-    "stabkit.spec.study.build_controller",
-    "stabkit.spec.study.build_environment",
-    "stabkit.spec.study.build_operator",
-    "stabkit.spec.study.build_scenarios",
-    "stabkit.spec.study.check_duration",
-    "stabkit.testing.ValidationResult.as_dict",
-    "stabkit.testing.ValidationResult.summary",
-    "stabkit.testing.assert_validates",
-    "stabkit.testing.spec_bounds",
-    "stabkit.testing.validate_spec",
-    "stabkit.validation.applicability.not_applicable_verdicts",
-    "stabkit.validation.linear_checks.growth_rates",
-    "stabkit.validation.linear_checks.simulated_stability_limit",
-    "stabkit.validation.paper_checks.energy_bounding_verdicts",
-    "stabkit.validation.paper_checks.fig8_sequence",
-    "stabkit.validation.paper_checks.one_sample_bound",
-    "stabkit.validation.passivity_checks.passivity_verdicts",
-    "stabkit.validation.passivity_checks.random_motions",
-    "stabkit.validation.run.ValidationRun.as_dict",
-    "stabkit.validation.run.check_practical",
-    "stabkit.validation.run.validation_tasks",
-    "stabkit.validation.study.Study.run",
-    "stabkit.validation.study.paper_scenarios",
-    "stabkit.validation.study.run_study",
-}
 
 
 def _modules():
@@ -136,14 +72,36 @@ def _all_problems() -> dict[str, list[str]]:
 
 
 def test_public_api_has_numpydoc_docstrings():
-    found = _all_problems()
-    new = {q: p for q, p in found.items() if q not in PENDING}
-    assert new == {}, "document these (numpydoc: Parameters, Returns)"
+    assert _all_problems() == {}, "document these (numpydoc: Parameters, Returns)"
 
 
-def test_pending_list_only_shrinks():
-    found = _all_problems()
-    assert sorted(q for q in PENDING if q not in found) == [], "documented now: remove from PENDING"
+def _summary_only(x: float) -> float:
+    """A one-line summary, no sections."""
+    return x
+
+
+def _documented(x: float) -> float:
+    """Twice x.
+
+    Parameters
+    ----------
+    x : float
+
+    Returns
+    -------
+    float
+    """
+    return 2 * x
+
+
+def _no_doc() -> None:
+    pass
+
+
+def test_the_check_flags_missing_sections():
+    assert _problems(_summary_only) == ["no Parameters", "no Returns"]
+    assert _problems(_no_doc) == ["no docstring"]
+    assert _problems(_documented) == []
 
 
 def test_the_walk_sees_the_main_entry_points():
@@ -155,7 +113,8 @@ def test_the_walk_sees_the_main_entry_points():
 
 
 DOCTEST_MODULES = ["stabkit.analysis.passivity", "stabkit.analysis.stability", "stabkit.analysis.brake_damping",
-                   "stabkit.analysis.bounds", "stabkit.models.transfer", "stabkit.spec.loader",
+                   "stabkit.analysis.bounds", "stabkit.analysis.limit_cycles", "stabkit.models.transfer",
+                   "stabkit.simulation.measure", "stabkit.spec.loader",
                    "stabkit.validation.formatting", "stabkit.validation.verdict"]
 
 
