@@ -9,6 +9,7 @@ motor's 1 ms current loop, driven by windowed sinusoids through a stiff hand ove
 the sampled brake loses (0.05/T to 0.49/T): no motion extracts energy at 0.95 of the printed
 limit, some does at 1.10 (the probes find the edge near 970, 1.5 % above the ideal damper's).
 """
+import re
 from pathlib import Path
 
 import numpy as np
@@ -59,3 +60,27 @@ def test_bounds_names_the_controllers_k_lim_beside_the_drag_one():
     text = spec_bounds(spec).as_text()
     line = next(l for l in text.splitlines() if l.startswith("k_lim"))
     assert f"({used:.6g} N m/rad)" in line and "140 N m/rad" in line, line
+
+
+def test_the_report_names_each_brake_damping_number_for_what_it_is():
+    """The headline's 'why' quotes the commanded brake's worst-sinusoid bound (commanded_brake_bound, not the
+    configuration's binding limit, which the current loop sets here) and the current loop's."""
+    import types
+
+    from stabkit.analysis.brake_commanded import commanded_brake_bound
+    from stabkit.analysis.zwidth import zwidth
+    from stabkit.report.build import headline_box
+    from stabkit.validation.headline import headline
+
+    spec = load_spec(ROOT / "analyses" / "pedal1k_untuned.toml")
+    h = headline(spec, None, None, None, zwidth(spec.device, spec.motor, spec.brake), [])
+    box = headline_box(types.SimpleNamespace(headline=h, spec=spec))
+    why = next(x.why for x in box.lines if x.name == "with the brake's damping")
+    d = spec.device
+    cmd = commanded_brake_bound(d.b + spec.brake.viscous, spec.controllers["brake-damping"].B_brake, d.T, d.delay)
+    conf = {c.name: c for c in configuration_limits(spec)}["with the brake's damping"]
+    m = re.search(r"velocity: ([0-9.]+)(×10([⁰¹²³⁴⁵⁶⁷⁸⁹]))? N m/rad against the worst sinusoid", why)
+    assert m, why
+    quoted = float(m.group(1)) * 10 ** ("⁰¹²³⁴⁵⁶⁷⁸⁹".index(m.group(3)) if m.group(3) else 0)
+    assert quoted == pytest.approx(cmd.K_max, rel=5e-3), why
+    assert "current loop" in why and conf.passive_K_max < 0.9 * cmd.K_max

@@ -69,13 +69,16 @@ def _headline_line(c: Any, h: Any, u: Units) -> HeadlineLine:
         value += f" · {n(c.K_max, K)} over ±{th0}"
     why = [f"the motor reaches τ_max = {n(f['tau_max'], u.torque)} at {n(f['theta_linear'], u.position)}"]
     if "B_brake" in f:
-        ideal = next(x.value for x in c.candidates if x.name == "brake as ideal damper")
+        value_of = {x.name: x.value for x in c.candidates}
+        lag = (f"; with the motor's current loop, beside the brake as an ideal damper: "
+               f"{n(value_of['current loop'], K)}" if "current loop" in value_of else "")
         why.insert(0, f"B_brake = {n(f['B_brake'], u.damping)} ({u.text(c.reason)}), which the brake supplies up to "
                       f"{n(f['omega_max'], u.velocity)}; as an ideal damper (paper sec. 2) it would allow "
-                      f"{n(ideal, K)}, but the controller commands a held, delayed friction limit from the "
-                      f"backward-difference velocity: {n(c.passive_K_max, K)} against the worst sinusoid, "
+                      f"{n(value_of['brake as ideal damper'], K)}, but the controller commands a held, delayed "
+                      f"friction limit from the backward-difference velocity: "
+                      f"{n(value_of['brake as commanded (sinusoidal motions)'], K)} against the worst sinusoid, "
                       f"{n(f['K_max_commanded_sampled_linear'], K)} against sampled-linear motions, "
-                      f"{n(f['K_max_commanded_lower'], K)} (the motor alone's) for any motion")
+                      f"{n(f['K_max_commanded_lower'], K)} (the motor alone's, as an ideal torque source) for any motion{lag}")
     text = "; ".join(why) + "."
     return HeadlineLine(c.name, True, value, binds, text[0].upper() + text[1:])
 
