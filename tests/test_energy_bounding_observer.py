@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from stabkit.errors import InputError, SpecError
-from stabkit.models.actuators import Device, Encoder, Motor
+from stabkit.models.actuators import Encoder, Motor
 from stabkit.models.controllers import EnergyBounding, EnergyStiffnessBounding
 from stabkit.models.environment import ActiveSpring
 from stabkit.models.operator import ImpedanceOperator, PushRelease
@@ -31,6 +31,7 @@ from stabkit.simulation import simulate
 from stabkit.simulation._jit import HAVE_NUMBA
 from stabkit.spec import default_spec_text, load_default, parse_spec
 from stabkit.sweep import run_sweep
+from devices import BENCH
 
 #: the soft-hand corners of ``stabkit sweep --scenario energy-bounding --param environment.k2=10:1000:4
 #: --param operator.stiffness=5:40:4``
@@ -75,7 +76,7 @@ def test_paper_observer_misses_the_port_energy_with_a_soft_hand():
 def test_displacement_observer_motor_term_is_minus_the_motor_work():
     """No brake (nothing credited), ideal encoder, ideal motor: E = -W_motor at every sample, to rounding,
     with an integer delay too; the paper's form is off by more than 0.5 % of the motor's work (1.4 %)."""
-    dev = Device(J=1e-4, b=2.5e-3, T=2e-4, delay=1)
+    dev = dataclasses.replace(BENCH, delay=1)
     op = ImpedanceOperator(PushRelease(0.0, 0.4, 0.0, 0.1, 0.0, 0.1), m_h=1e-4, b_h=0.2, k_h=5.0)
     env = ActiveSpring(k1=1.0, k2=100.0, theta_w=0.05)
     out = {}
@@ -150,7 +151,7 @@ def _short_push(cls, delay, tf, engine, observer="displacement"):
     """A short soft-hand push into a stiff active spring (the brake engages, the observer credits it)."""
     from stabkit.models.actuators import Brake
 
-    dev = Device(J=1e-4, b=2.5e-3, T=2e-4, delay=delay, fractional_delay=tf)
+    dev = dataclasses.replace(BENCH, delay=delay, fractional_delay=tf)
     op = ImpedanceOperator(PushRelease(0.0, 0.4, 0.0, 0.08, 0.0, 0.08), m_h=1e-4, b_h=0.2, k_h=5.0)
     env = ActiveSpring(k1=1.0, k2=300.0, theta_w=0.05)
     return simulate(dev, Motor(0.302), Brake(2.0), Encoder(2000), op, env, cls(observer=observer), 0.2,

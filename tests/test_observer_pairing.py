@@ -10,6 +10,8 @@ ledger (Van Loan integrals of tau_m omega), whatever the delay. Paired with the
 law's own previous command instead, the observer misses the delay's energy and
 the controller lets the wall oscillate by radians.
 """
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -19,6 +21,7 @@ from stabkit.models.environment import SpringDamperWall, UnilateralWall
 from stabkit.models.operator import NoOperator
 from stabkit.simulation import simulate
 from stabkit.simulation._jit import HAVE_NUMBA
+from devices import BENCH
 
 ENGINES = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not HAVE_NUMBA, reason="numba"))]
 STIFF = dict(J=5e-5, b=1e-4, T=2e-4)  # a light, barely damped device on a 20 N m/rad wall
@@ -71,7 +74,7 @@ def test_passivity_observer_counts_the_fractional_mix(engine):
 def test_energy_bounding_observer_uses_the_applied_torque():
     """Sec. 4.1 observer, E(k+1) = E(k) - tau_m(k) omega_hat(k) T, with tau_m(k) the torque the motor
     holds from kT: with d = 2 that is the command of k - 2, recomputed here from the series."""
-    dev = Device(J=1e-4, b=2.5e-3, T=2e-4, delay=2)
+    dev = dataclasses.replace(BENCH, delay=2)
     res = simulate(dev, MOTOR, None, Encoder(2000), NoOperator(theta0=0.01), UnilateralWall(K=30.0),
                    EnergyBounding(), 0.05, engine="numpy")
     om, tm, E = res.series["omega_hat"], res.series["tau_m"], res.series["E"]
@@ -85,7 +88,7 @@ def test_kim_ryu_renders_a_spring_released_at_rest(engine):
     """Released at rest 0.01 rad inside a 20 N m/rad spring, the Kim-Ryu law must push (Kim & Ryu 2004:
     with no displacement the ZOH generates no energy, so the torque change is allowed); it used to keep
     tau = 0 for ever because dtheta = 0 blocked every growth of |tau|."""
-    dev = Device(J=1e-4, b=2.5e-3, T=2e-4)
+    dev = BENCH
     for enc in (None, Encoder(2000)):
         res = simulate(dev, MOTOR, None, enc, NoOperator(theta0=0.01), WALL, KimRyuEnergyBounding(), 0.05,
                        engine=engine)

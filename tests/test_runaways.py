@@ -6,6 +6,7 @@ saturated motor), never with numbers stabkit printed.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -17,16 +18,17 @@ import pytest
 from stabkit.analysis.passivity import colgate_schenkel
 from stabkit.cli.main import main
 from stabkit.errors import InputError
-from stabkit.models.actuators import Device, Motor
+from stabkit.models.actuators import Motor
 from stabkit.models.controllers import MotorOnly
 from stabkit.models.environment import LTIEnvironment, SpringDamperWall, UnilateralWall, high_stiffness_wall
 from stabkit.models.operator import ImpedanceOperator, NoOperator, Sinusoid, TorqueOperator
 from stabkit.simulation import simulate
+from devices import BENCH
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH_TOML = (ROOT / "analyses" / "rossa2013.toml").read_text()
 T = 2e-4  # the bench's sampling period (analyses/rossa2013.toml)
-DEV = Device(J=1e-4, b=2.5e-3, T=T)  # the bench
+DEV = dataclasses.replace(BENCH, T=T)  # the bench (at this file's T)
 MOTOR = Motor(0.302)
 
 

@@ -7,10 +7,12 @@
     balance J_t d omega = (tau_m + tau_z - b omega + tau_brake) dt from the recorded series;
 (d) the verdict can fail: a wrong unloading prediction disagrees.
 """
+import dataclasses
+
 import numpy as np
 import pytest
 
-from stabkit.models.actuators import Brake, Device, Encoder, Motor
+from stabkit.models.actuators import Brake, Encoder, Motor
 from stabkit.models.controllers import StiffnessBounding
 from stabkit.models.environment import high_stiffness_wall
 from stabkit.models.operator import ImpedanceOperator, PushRelease
@@ -19,6 +21,7 @@ from stabkit.simulation.shaft import shaft_stiffness
 from stabkit.spec import load_default
 from stabkit.validation.paper_checks import stiffness_bounding_verdicts
 from stabkit.validation.run import run_scenario
+from devices import BENCH
 
 SPEC = load_default()
 HAND = ImpedanceOperator(PushRelease(0.2, 0.30, 0.05, 0.4, 0.2, 0.4), m_h=1e-4, b_h=0.2, k_h=50.0)
@@ -31,7 +34,7 @@ def bench():
 
 def _other(engine="auto", controller=StiffnessBounding()):
     """A device unlike the bench: one sample of delay, a brake of 0.8 N m, a motor of 1 N m."""
-    dev = Device(J=1e-4, b=2.5e-3, T=2e-4, delay=1)
+    dev = dataclasses.replace(BENCH, delay=1)
     return simulate(dev, Motor(1.0), Brake(0.8), Encoder(2000), HAND, high_stiffness_wall(), controller, 1.2,
                     velocity_filter_hz=50.0, engine=engine), dev
 
