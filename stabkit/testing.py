@@ -10,11 +10,11 @@ A pytest plugin (registered through the ``pytest11`` entry point
 * ``stabkit_validate(spec)`` runs :func:`stabkit.validation.run.validate`
   (the checks of ``stabkit validate``, no progress bar) and returns a
   :class:`ValidationResult`; ``summary()`` lists the disagreeing verdicts.
-* ``stabkit_bounds(spec, K=None, B=0.0)`` returns the analytic
-  :func:`stabkit.analysis.bounds.device_bounds` of the spec's device (what
-  ``stabkit bounds`` prints for a device without brake drag or current lag:
-  :func:`spec_bounds`), e.g. to assert that a wall stays below
-  ``stable_K_max``.
+* ``stabkit_bounds(spec, K=None, B=0.0)`` returns the analytic limits
+  ``stabkit bounds`` prints (:func:`spec_bounds`, which calls
+  :func:`stabkit.analysis.bounds.spec_bounds`: the brake's drag, the delays
+  and the motor's current loop included), e.g. to assert that a wall stays
+  below ``stable_K_max``.
 * :func:`assert_validates` does the same as the first outside fixtures,
   raising ``AssertionError`` with the summary.
 
@@ -265,14 +265,15 @@ def assert_validates(spec: SpecLike, *, base: str | os.PathLike[str] | None = No
 
 def spec_bounds(spec: SpecLike, K: float | None = None, B: float = 0.0, *,
                 base: str | os.PathLike[str] | None = None) -> "DeviceBounds":
-    """The analytic limits of the spec's device and encoder (``stabkit bounds``).
+    """The analytic limits of the spec, as ``stabkit bounds`` prints them.
 
-    ``K`` and ``B`` are the wall of :func:`stabkit.analysis.bounds.device_bounds`
-    (``K`` only for ``b_min`` and ``brake_damping_min``). It passes the
-    ``[device]`` and ``[encoder]`` as written: unlike ``stabkit bounds``
-    (:func:`stabkit.analysis.bounds.spec_bounds`) it leaves out the brake's
-    viscous drag and the motor's ``current_lag``, and the result has no
-    ``configurations``; the numbers agree for a spec without those.
+    :func:`stabkit.analysis.bounds.spec_bounds` of the loaded spec: the
+    ``[device]`` with the brake's always-on viscous drag added to ``b``, its
+    whole and fractional delay, the motor's ``current_lag``, the encoder, and
+    the ``configurations`` headline (``stabkit bounds --json`` is its
+    ``as_dict()`` plus those configurations). ``K`` and ``B`` are the wall
+    (``K`` only for ``b_min``, ``brake_damping_min`` and the wall the brake's
+    damping is sized for).
 
     Parameters
     ----------
@@ -288,7 +289,8 @@ def spec_bounds(spec: SpecLike, K: float | None = None, B: float = 0.0, *,
     Returns
     -------
     DeviceBounds
-        ``passive_K_max``, ``stable_K_max`` [N m/rad], ``b_min`` [N m s/rad]...
+        ``passive_K_max``, ``stable_K_max`` [N m/rad], ``b_min`` [N m s/rad]...,
+        ``configurations``.
 
     Raises
     ------
@@ -297,12 +299,12 @@ def spec_bounds(spec: SpecLike, K: float | None = None, B: float = 0.0, *,
     InputError
         ``K`` or ``B`` out of range.
     """
-    from .analysis.bounds import device_bounds
+    from .analysis import bounds
 
     if base is None:
         base = _caller_folder(1)
-    loaded = _load(spec, base)
-    return device_bounds(loaded.device, loaded.encoder, K=K, B=B)
+    # the CLI's own entry point, so the helper cannot drift from `stabkit bounds` again
+    return bounds.spec_bounds(_load(spec, base), K=K, B=B)
 
 
 # ----------------------------------------------------------------------------- pytest plugin
@@ -338,7 +340,7 @@ def stabkit_validate(request: pytest.FixtureRequest) -> Callable[..., Validation
 
 @pytest.fixture
 def stabkit_bounds(request: pytest.FixtureRequest) -> Callable[..., "DeviceBounds"]:
-    """``stabkit_bounds(spec, K=None, B=0.0)``: the analytic limits of the spec's device."""
+    """``stabkit_bounds(spec, K=None, B=0.0)``: the analytic limits ``stabkit bounds`` prints (:func:`spec_bounds`)."""
     folder = request.path.parent
 
     def _bounds(spec: SpecLike, K: float | None = None, B: float = 0.0) -> "DeviceBounds":
