@@ -326,7 +326,31 @@ def spec_bounds(spec: Any, K: float | None = None, B: float = 0.0) -> DeviceBoun
 
 @dataclasses.dataclass(frozen=True)
 class TFBounds(Result):
-    """Colgate-Schenkel passivity of an arbitrary H(z) on a device."""
+    """Colgate-Schenkel passivity of an arbitrary H(z) on a device.
+
+    Attributes
+    ----------
+    b, T, delay
+        The device's damping [N m s/rad], period [s] and whole samples of delay.
+    k_lim : float
+        2b/T [N m/rad], the limit without delay (as :attr:`DeviceBounds.k_lim`).
+    b_min : float
+        Least physical damping making H passive [N m s/rad], with the device's
+        delays and the current loop (:func:`.passivity.colgate_schenkel`).
+    passive : bool
+        ``b >= b_min``.
+    omega_worst : float
+        Frequency of ``b_min`` [rad/s].
+    fractional_delay : float
+        The device's delay below one sample [s], in ``b_min``.
+    current_lag : float
+        The motor's current-loop time constant [s], in ``b_min``.
+    k_lim_delay : float
+        Passive limit of a pure spring with the device's delays [N m/rad]
+        (:func:`.limits.spring_limit`, as :attr:`DeviceBounds.k_lim_delay`).
+    k_lim_formula : str
+        Its formula, d filled in ("2b/T", "2b/(3T)", ...).
+    """
 
     b: float
     T: float
@@ -335,8 +359,13 @@ class TFBounds(Result):
     b_min: float
     passive: bool
     omega_worst: float
+    fractional_delay: float = 0.0
+    current_lag: float = 0.0
+    k_lim_delay: float = math.nan
+    k_lim_formula: str = "2b/T"
 
-    _units = {"b": "N m s/rad", "T": "s", "delay": "samples", "k_lim": "N m/rad", "b_min": "N m s/rad", "omega_worst": "rad/s"}
+    _units = {"b": "N m s/rad", "T": "s", "delay": "samples", "k_lim": "N m/rad", "b_min": "N m s/rad",
+              "omega_worst": "rad/s", "fractional_delay": "s", "current_lag": "s", "k_lim_delay": "N m/rad"}
 
     def as_text(self, units: Units | None = None) -> str:
         """The CLI's table, in the axis' units (rotary by default).
@@ -349,14 +378,18 @@ class TFBounds(Result):
         Returns
         -------
         str
-            Four lines: the device (b, T, delay), ``b_min`` of Colgate & Schenkel
-            (1997, eq. 15) [N m s/rad], its worst frequency [rad/s] and the
-            verdict ``b >= b_min``.
+            Five lines: the device (b, T, delays, current loop), the pure
+            spring's ``k_lim`` with the device's delays, ``b_min`` of Colgate &
+            Schenkel (1997, eq. 15) [N m s/rad], its worst frequency [rad/s] and
+            the verdict ``b >= b_min``.
         """
         verdict = "PASSIVE" if self.passive else "NOT passive"
+        frac = f" + {self.fractional_delay:g} s" if self.fractional_delay else ""
+        lag = f", current loop {self.current_lag:g} s" if self.current_lag else ""
         return (units or Units()).text("\n".join(
             [
-                f"device: b = {self.b:g} N m s/rad, T = {self.T:g} s, delay = {self.delay} samples",
+                f"device: b = {self.b:g} N m s/rad, T = {self.T:g} s, delay = {self.delay} samples{frac}{lag}",
+                f"{'k_lim = ' + self.k_lim_formula:<44} {_num(self.k_lim_delay)} N m/rad (pure spring)",
                 f"{'b_min (Colgate-Schenkel)':<44} {_num(self.b_min)} N m s/rad",
                 f"{'  worst frequency':<44} {_num(self.omega_worst)} rad/s",
                 f"{'verdict':<44} {verdict} (b {'>=' if self.passive else '<'} b_min)",
@@ -364,7 +397,7 @@ class TFBounds(Result):
         ))
 
 
-def tf_bounds(H: TFLike, device: Device) -> TFBounds:
+def tf_bounds(H: TFLike, device: Device, *, current_lag: float = 0.0) -> TFBounds:
     """Colgate-Schenkel b_min and the passive verdict of H(z) on ``device``.
 
     Parameters
@@ -372,15 +405,23 @@ def tf_bounds(H: TFLike, device: Device) -> TFBounds:
     H : control.TransferFunction or (num, den)
         The environment's impedance H(z) (see :func:`~stabkit.models.transfer.as_tf`).
     device : Device
-        Its ``b``, ``T`` and ``delay`` are used.
+        Its ``b``, ``T``, ``delay`` and ``fractional_delay`` are used.
+    current_lag : float
+        The motor's current-loop time constant [s] (``Motor.current_lag``; 0: none).
 
     Returns
     -------
     TFBounds
     """
     num, den = as_tf(H, device.T)
-    r = colgate_schenkel((num, den), device.T, delay=device.delay, b=device.b)
-    return TFBounds(device.b, device.T, device.delay, device.k_lim, r.b_min, bool(r.passive), r.omega_worst)
+    current_lag = nonnegative("current_lag", as_float("current_lag", current_lag))
+    # the same torque path as device_bounds: the fractional delay and the lag change b_min
+    r = colgate_schenkel((num, den), device.T, delay=device.delay, b=device.b, current_lag=current_lag,
+                         fractional_delay=device.fractional_delay)
+    k_spring, _, k_formula = spring_limit(device.b, device.T, device.delay, device.fractional_delay)
+    return TFBounds(device.b, device.T, device.delay, device.k_lim, r.b_min, bool(r.passive), r.omega_worst,
+                    fractional_delay=device.fractional_delay, current_lag=current_lag, k_lim_delay=k_spring,
+                    k_lim_formula=k_formula)
 
 
 def _mechanism_k_lim(r: Any) -> float:
