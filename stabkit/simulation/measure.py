@@ -12,6 +12,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from .._checks import as_float, positive_int
+from ..errors import InputError
+
 
 def growth_rate(theta: np.ndarray, window: int = 256, skip: float = 0.5) -> float:
     """Exponential growth rate per sample of an oscillation (log-envelope slope).
@@ -33,15 +36,18 @@ def growth_rate(theta: np.ndarray, window: int = 256, skip: float = 0.5) -> floa
     Returns
     -------
     float
-        Slope of ln(peak |theta|) against the sample index [1/sample]; -inf
-        when every window's peak is 0, +inf when some peak is 0 or not
-        finite (also for a motion that decays to exactly 0 in its last
-        windows).
+        Slope of ln(peak |theta|) against the sample index [1/sample]. Where
+        a window's peak is exactly 0 the logarithm has no value: -inf when
+        the last window's peak is 0 (the motion is at rest at the end: it
+        decayed to exactly 0, or never moved), +inf when the motion starts
+        again from an exact 0 (a zero peak followed by a non-zero one at the
+        end) or when some peak is not finite (it diverged).
 
     Raises
     ------
-    ValueError
-        Fewer than 3 windows after ``skip``.
+    InputError
+        Fewer than 3 windows after ``skip``, ``window`` not an integer >= 1,
+        or ``skip`` outside [0, 1).
 
     Examples
     --------
@@ -52,14 +58,21 @@ def growth_rate(theta: np.ndarray, window: int = 256, skip: float = 0.5) -> floa
     >>> bool(abs(rate - np.log(0.999)) < 1e-5)
     True
     """
+    window = positive_int("window", window)
+    skip = as_float("skip", skip)
+    if not 0 <= skip < 1:
+        raise InputError("skip", f"must be in [0, 1), got {skip!r}")
     x = np.abs(np.asarray(theta, dtype=float))
     start = int(skip * x.size)
     n_win = (x.size - start) // window
     if n_win < 3:
-        raise ValueError("record too short for a growth-rate fit")
+        raise InputError("theta", f"record too short for a growth-rate fit: {x.size} samples give {n_win} "
+                                  f"windows of {window} after skipping {skip:g} of it (3 needed)")
     peaks = x[start : start + n_win * window].reshape(n_win, window).max(axis=1)
-    if np.any(peaks <= 0) or not np.all(np.isfinite(peaks)):
-        return -math.inf if np.all(peaks == 0) else math.inf
+    if not np.all(np.isfinite(peaks)):
+        return math.inf
+    if np.any(peaks == 0):  # ln 0: the sign is whether the motion ends at rest
+        return -math.inf if peaks[-1] == 0 else math.inf
     centres = start + window * (np.arange(n_win) + 0.5)
     slope = np.polyfit(centres, np.log(peaks), 1)[0]
     return float(slope)
@@ -209,14 +222,15 @@ def wall_stiffness(t: np.ndarray, m: Mapping[str, np.ndarray], events: Sequence[
     )
 
 
-def oscillation_ptp(t: np.ndarray, theta: np.ndarray, t0: float, t1: float) -> float:
+def oscillation_ptp(t: Sequence[float] | np.ndarray, theta: Sequence[float] | np.ndarray, t0: float,
+                    t1: float) -> float:
     """Peak-to-peak of ``theta`` between t0 and t1 (after removing a linear trend) [rad].
 
     Parameters
     ----------
-    t : ndarray, shape (N,)
+    t : array_like, shape (N,)
         Sample times [s].
-    theta : ndarray, shape (N,)
+    theta : array_like, shape (N,)
         Angle [rad].
     t0, t1 : float
         The window [s], both ends included.
@@ -227,6 +241,7 @@ def oscillation_ptp(t: np.ndarray, theta: np.ndarray, t0: float, t1: float) -> f
         Peak-to-peak of the residual of a least-squares line [rad]; nan with
         fewer than 3 samples in the window.
     """
+    t, theta = np.asarray(t, dtype=float), np.asarray(theta, dtype=float)  # lists too
     sel = (t >= t0) & (t <= t1)
     if np.count_nonzero(sel) < 3:
         return math.nan
@@ -408,8 +423,10 @@ def sustained_oscillation(theta: np.ndarray, T: float, quantum: float | None = N
     """
     x = np.asarray(theta, dtype=float).ravel()
     n = max(int(round(tail * x.size)), 4)
-    if x.size < 8 or not 0 < tail <= 1:
-        raise ValueError("sustained_oscillation needs at least 8 samples and 0 < tail <= 1")
+    if x.size < 8:
+        raise InputError("theta", f"sustained_oscillation needs at least 8 samples, got {x.size}")
+    if not 0 < tail <= 1:
+        raise InputError("tail", f"must be in (0, 1], got {tail!r}")
     if not np.all(np.isfinite(x)):
         return SustainedOscillation(math.inf, math.nan, 0, math.nan, math.nan, True)
     w = x[-n:]
