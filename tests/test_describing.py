@@ -314,3 +314,15 @@ def test_loop_models_and_plot():
     assert ax.get_xlabel() == "Re"
     assert r.as_dict()["n_cycles"] == 1
     assert "LimitCycleResult" in r._repr_html_()
+
+
+def test_frd_of_a_sampled_loop_is_sampled():
+    """LoopModel.frd keeps the loop's T: python-control's own FRD of the same system has dt = T."""
+    loop = wall_loop(J, b, T, 20.0, delay=1, current_lag=T / 2)
+    w = np.geomspace(1.0, 0.999 * np.pi / T, 200)
+    frd = loop.frd(w)
+    ref = control.frd(loop.system, w)  # python-control evaluates the dt = T transfer function itself
+    assert frd.dt == ref.dt == T and control.isdtime(frd, strict=True)
+    assert np.allclose(frd.eval(w).ravel(), ref.eval(w).ravel(), rtol=1e-12, atol=0)
+    cont = LoopModel(lambda om: 1.0 / (1j * om + 1.0), None)  # a continuous loop stays continuous
+    assert cont.frd(w).dt == 0 and control.isctime(cont.frd(w), strict=True)

@@ -120,14 +120,14 @@ class LoopModel:
         Returns
         -------
         control.FrequencyResponseData
-            ``L(omega)`` (complex) at ``omega``. Its ``dt`` is python-control's
-            default (0, continuous time) even for a sampled loop: ``T`` is not
-            passed on.
+            ``L(omega)`` (complex) at ``omega``, with ``dt = T`` for a sampled
+            loop (0, continuous time, when ``T`` is None), as ``system`` has.
         """
         import control
 
         w = np.asarray(omega, dtype=float)
-        return control.frd(self(w), w)
+        # without dt python-control would mark a sampled loop continuous (dt = 0)
+        return control.frd(self(w), w, dt=0 if self.T is None else self.T)
 
 
 def _plant(J: float, b: float, T: float, current_lag: float = 0.0, fractional_delay: float = 0.0):
