@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from ..analysis.stability import plant_stability_boundary
+from ..errors import SimulationError
 from ..models import Brake, Device, Motor
 from ..models.controllers import MotorOnly
 from ..models.environment import SpringDamperWall
@@ -197,6 +198,24 @@ def _scan(dev: Device, B: float, delay: int, n: int) -> np.ndarray:
     return k_ref * np.geomspace(1e-2, 1e2, n)
 
 
+class ScanBracketError(SimulationError):
+    """A finer K scan of :func:`simulated_stability_limit` does not reproduce the coarser bracket.
+
+    The message says which end failed and gives the growth rates. Attributes:
+    ``lo``, ``hi`` (the bracket scanned [N m/rad]), ``K`` and ``rates`` (the
+    scan's stiffnesses [N m/rad] and growth rates [1/sample]).
+    """
+
+    def __init__(self, lo: float, hi: float, K: np.ndarray, rates: np.ndarray):
+        self.lo, self.hi, self.K, self.rates = float(lo), float(hi), K, rates
+        if rates[0] > 0:
+            why = f"its first point K = {K[0]:.6g} already grows ({rates[0]:.3g}/sample)"
+        else:
+            why = f"none of its {K.size} points grows (largest growth rate {np.max(rates):.3g}/sample)"
+        super().__init__(f"the finer scan of K in [{lo:.6g}, {hi:.6g}] N m/rad does not reproduce the coarser "
+                         f"bracket: {why}")
+
+
 def simulated_stability_limit(device: Device, B: float, delay: int, n_coarse: int = 32, n_fine: int = 12,
                               samples: int = 30000, *, motor: Motor | None = None, brake: Brake | None = None,
                               velocity_filter_hz: float | None = None) -> float:
@@ -206,8 +225,9 @@ def simulated_stability_limit(device: Device, B: float, delay: int, n_coarse: in
     the first K whose run grows; a finer linear scan inside the bracket gives
     growth rates that are linear in K near the boundary, and the zero of their
     interpolant is the measured limit. Returns nan if nothing is unstable in the
-    scanned range. ``motor``, ``brake``, ``velocity_filter_hz``: as in
-    :func:`forced_response_verdict`.
+    scanned range, and raises :class:`ScanBracketError` when a finer scan
+    contradicts the coarser one. ``motor``, ``brake``, ``velocity_filter_hz``:
+    as in :func:`forced_response_verdict`.
 
     Parameters
     ----------
@@ -227,10 +247,15 @@ def simulated_stability_limit(device: Device, B: float, delay: int, n_coarse: in
     Returns
     -------
     float
-        The measured limit [N m/rad]; nan when no scanned K grows, or when a
-        finer scan does not reproduce the coarser bracket (none of its
-        points grows, or its first one already does); the bracket's
-        midpoint when the unstable end diverged (growth rate inf).
+        The measured limit [N m/rad]; nan when no scanned K grows; the
+        bracket's midpoint when the unstable end diverged (growth rate inf).
+
+    Raises
+    ------
+    ScanBracketError
+        A finer scan does not reproduce the coarser bracket: none of its
+        points grows, or its first one already does (e.g. every K grows,
+        K = 0 included, when b + B < 0).
     """
     dev, mot, brk = linear_hardware(device, delay, motor, brake)
 
@@ -249,8 +274,8 @@ def simulated_stability_limit(device: Device, B: float, delay: int, n_coarse: in
         Kf = np.linspace(lo, hi, n_fine)
         gf = rates(Kf, samples)
         j = int(np.argmax(gf > 0))
-        if gf[j] <= 0 or j == 0:
-            return math.nan
+        if gf[j] <= 0 or j == 0:  # not a measurement failure to hide behind "nothing grows"
+            raise ScanBracketError(lo, hi, Kf, gf)
         lo, hi = Kf[j - 1], Kf[j]
         g_lo, g_hi = gf[j - 1], gf[j]
     if math.isinf(g_hi):
@@ -284,6 +309,13 @@ def stability_limit_verdict(device: Device, B: float = 0.0, delay: int | None = 
         return Verdict(name, "no K > 0 is stable", f"{n_grow} of {Ks.size} scanned K grow",
                        "every scanned K grows", bool(n_grow == Ks.size), "",
                        f"K from {Ks[0]:.3g} to {Ks[-1]:.3g} N m/rad, batched linear runs")
-    measured = simulated_stability_limit(dev, B, d, motor=mot, brake=brk, velocity_filter_hz=velocity_filter_hz)
-    return relative_verdict(name, boundary.K_max, measured, 5e-3, unit="N m/rad",
-                            detail="batched linear runs, growth rate of the log-envelope, zero crossing in K")
+    detail = "batched linear runs, growth rate of the log-envelope, zero crossing in K"
+    try:
+        measured = simulated_stability_limit(dev, B, d, motor=mot, brake=brk, velocity_filter_hz=velocity_filter_hz)
+    except ScanBracketError as exc:  # the row says why there is no number
+        measured, detail = math.nan, f"{detail}; no limit measured: {exc}"
+    else:
+        if math.isnan(measured):
+            Ks = _scan(dev, B, d, 32)
+            detail += f"; no limit measured: no scanned K from {Ks[0]:.3g} to {Ks[-1]:.3g} N m/rad grows"
+    return relative_verdict(name, boundary.K_max, measured, 5e-3, unit="N m/rad", detail=detail)
