@@ -182,8 +182,10 @@ def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, del
     out.append(Verdict(
         name="energy bounding keeps the operator passive on the active spring",
         predicted="passive",
-        measured=f"net operator work {float(eb.final_ledger['W_operator']):.4g} J",
-        tolerance="min_t W_operator >= 0 (exact ledger)",
+        measured=f"min operator work {float(np.min(eb.min_operator_work)):.4g} J "
+                 f"(net {float(eb.final_ledger['W_operator']):.4g} J)",
+        # SimResult.passive: the operator may take back the kinetic energy it started with, not more
+        tolerance="min_t W_operator >= -KE(0) - 1e-9 of the ledger's scale (exact ledger, SimResult.passive)",
         agree=bool(np.all(eb.passive)),
         detail="the spring creates (k2 - k1) x^2 / 2; the brake must dissipate it",
     ))
@@ -295,7 +297,7 @@ def _power_sharing_gain_verdict(ps: Any, side: int = 1) -> Verdict:
         name=name,
         predicted="not passive",
         measured=f"min operator work {float(ps.min_operator_work):.4g} J",
-        tolerance="min_t W_operator < 0",
+        tolerance="min_t W_operator < -KE(0) - 1e-9 of the ledger's scale (exact ledger, not SimResult.passive)",
         agree=bool(not np.all(ps.passive)),
         detail=f"the active spring (k1 = {k1:.4g}, k2 = {k2:.4g}) is not passive (paper sec. 5.1, E_ve < 0); one push can "
                f"return up to W_ret - W_in - losses = {w_ret - w_in - lost:.4g} J",
