@@ -34,7 +34,7 @@ import dataclasses
 import math
 from typing import Any, Callable, Mapping
 
-from .._checks import within
+from .._checks import positive, within
 from ..errors import InputError, SpecError
 from ..models import controllers as C
 from .schema import describe_value
@@ -462,13 +462,13 @@ def build_scenarios(
             if ref not in pool:
                 valid = ", ".join(sorted(pool)) or f"none defined: add a [{field}s.NAME] table"
                 raise ctx.error(f"{field}: unknown {field} {ref!r} (expected one of: {valid})")
-        if not kw["duration"] > 0:
-            raise ctx.error(f"duration: must be > 0, got {kw['duration']:g}")
-        if T is not None:
-            try:
+        try:  # without T only the sign can be checked
+            if T is None:
+                positive("duration", kw["duration"])
+            else:
                 check_duration("duration", kw["duration"], T)
-            except InputError as exc:
-                raise ctx.error(f"duration: {exc.message}") from None
+        except InputError as exc:
+            raise ctx.error(f"duration: {exc.message}") from None
         options = {k: kw[k] for k in ("velocity_filter_hz", "quantizer", "substeps") if k in kw}
         if "quantizer" in options and options["quantizer"] not in ("round", "floor"):
             raise ctx.error(f"quantizer: expected 'round' or 'floor', got {options['quantizer']!r}")
