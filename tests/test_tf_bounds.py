@@ -92,3 +92,19 @@ def test_k_lim_keys_are_those_of_device_bounds():
     assert tf_bounds((NUM, DEN), dataclasses.replace(dev, fractional_delay=0.0, delay=2)).k_lim_delay == \
         pytest.approx(2 * dev.b / (5 * T), rel=1e-12)
     assert "2b/(5T)" in tf_bounds((NUM, DEN), Device(J=1e-3, b=0.02, T=T, delay=2)).as_text()
+
+
+def test_cli_tf_takes_the_specs_current_loop_and_brake_drag(tmp_path, capsys):
+    """``stabkit bounds SPEC --tf``: the device's loop as simulated (drag in b, the motor's current loop)."""
+    import json
+
+    from stabkit.cli.main import main
+
+    T, d, lag, b, drag = 5e-4, 1, 5e-4, 0.02, 0.005
+    spec = tmp_path / "lagged.toml"
+    spec.write_text(f"[device]\nJ = 1e-3\nb = {b}\nT = {T}\ndelay = {d}\n[motor]\ntau_max = 1.0\ncurrent_lag = {lag}\n"
+                    f"[brake]\ntau_max = 1.0\nviscous = {drag}\n")
+    assert main(["bounds", str(spec), "--tf", "10,0", "1,-0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["b_min"] == pytest.approx(sweep_b_min(NUM, DEN, T, d, 0.0, lag), rel=1e-5)
+    assert out["b"] == pytest.approx(b + drag)

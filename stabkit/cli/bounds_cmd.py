@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 from ..errors import InputError
@@ -70,7 +71,10 @@ def run(args: argparse.Namespace) -> int:
         den = _coefficients("--tf DEN", args.tf[1])
         try:
             split_gain(*as_tf((num, den), field="--tf"), field="--tf")  # refuse here, named as the user wrote it
-            result = tf_bounds((num, den), spec.device)
+            # the loop the simulator integrates: the brake's always-on drag adds to b, the motor's current loop lags
+            drag = spec.brake.viscous if spec.brake is not None else 0.0
+            device = dataclasses.replace(spec.device, b=spec.device.b + drag) if drag else spec.device
+            result = tf_bounds((num, den), device, current_lag=spec.motor.current_lag if spec.motor else 0.0)
         except InputError as exc:  # H(z) came from --tf, the device from the spec or the flags
             flag = {"--tf numerator": "--tf NUM", "--tf denominator": "--tf DEN"}.get(exc.field, exc.field)
             raise (InputError(flag, exc.message) if flag.startswith("--") else locate(exc, spec, args=args)) from None
