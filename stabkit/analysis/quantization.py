@@ -170,6 +170,9 @@ def quantization_bound(
     B: float = 0.0,
     resolution: Optional[float] = None,
     delay: int = 0,
+    *,
+    current_lag: float = 0.0,
+    fractional_delay: float = 0.0,
 ) -> QuantizationResult:
     """Largest passive virtual-wall stiffness with sampling and quantization.
 
@@ -197,6 +200,11 @@ def quantization_bound(
         Colgate-Schenkel bound with delay,
         :func:`~stabkit.analysis.passivity.passive_K_max` (``2b/((2d+1)T)``
         for B = 0), instead of ``2 (b - |B|)/T``.
+    current_lag, fractional_delay : float, optional
+        The motor's current-loop time constant and a delay below one sample
+        [s]: with either, the sampling term is the exact passive limit of
+        that loop (:func:`~stabkit.analysis.passivity.passive_K_max`, as
+        ``stabkit bounds`` prints it). The quantization term does not change.
 
     Returns
     -------
@@ -207,12 +215,13 @@ def quantization_bound(
     f_c = nonnegative("coulomb", coulomb)
     B = as_float("B", B)
     d = delay_samples(delay)
-    if d == 0:
+    lag, t_f = nonnegative("current_lag", current_lag), nonnegative("fractional_delay", fractional_delay)
+    if d == 0 and lag == 0 and t_f == 0:
         k_s = 2.0 * (b - abs(B)) / T
     else:
         from .passivity import passive_K_max
 
-        k_s = passive_K_max(b, B, T, d) if b > 0 else 0.0
+        k_s = passive_K_max(b, B, T, d, current_lag=lag, fractional_delay=t_f) if b > 0 else 0.0
     passive_possible = k_s > 0
     k_s = max(k_s, 0.0)
     if counts_per_rev is not None and resolution is not None:
