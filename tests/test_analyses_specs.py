@@ -115,9 +115,18 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
     "linear3k_untuned": [
         (r"^energy-bounding observer never below 3 samples' cost",
          "a real finding on an untuned device: the observer goes to -0.025 J against the floor of 3 samples' "
-         "cost (-0.006 J) with Coulomb friction, brake residual and a fractional delay; the same observer lets "
-         "the bench's operator get energy back with a soft hand (it pairs the torques held after kT with the "
-         "velocity before kT: analyses/softhand_bench.toml)"),
+         "cost (-0.006 J). The 20 um scale at 3 kHz gives omega_hat = 0 in 66 % of the samples; there P = 0, "
+         "so eq. 11 leaves the motor on between the counts of the restoring motion and the observer pays the "
+         "held torque times a count at each count. With a 2 um scale (-0.003 J) or a 100 Hz velocity filter "
+         "(-0.0033 J) the floor holds"),
+    ],
+    "pedal1k_untuned": [
+        (r"^energy-bounding observer never below 3 samples' cost",
+         "a real finding on an untuned device, the same as linear3k_untuned's: the 2000-count encoder at 1 kHz "
+         "reads omega_hat = 0 in most samples of the release, eq. 11 leaves the motor on where P = 0, and the "
+         "observer falls to -0.251 J against 3 samples' cost at the reference torque (-0.079 J). With 20000 "
+         "counts (-0.019 J against -0.033) or a 50 Hz velocity filter (-0.015 against -0.037) the floor holds; "
+         "the operator stays passive"),
     ],
     "softhand_bench": [
         (r"^energy bounding keeps the operator passive on the active spring$",

@@ -149,17 +149,42 @@ def _fig8_order_verdict(measured: str, in_order: bool, brake_with_sat: bool, bra
     )
 
 
-def _observer_floor_verdict(eb: Any, bound: float, what: str, n_late: int) -> Verdict:
-    """The paper's observer never falls below ``n_late`` samples' cost (eq. 11 turns the motor off at E < 0)."""
+def _observer_floor_verdict(eb: Any, bound: float, what: str, n_late: int, by_reference: bool = False) -> Verdict:
+    """The paper's observer never falls below ``n_late`` samples' cost (eq. 11 turns the motor off at E < 0).
+
+    A sample costs at most the motor's command times ``|omega_hat| T``; the command is at most
+    ``tau_max``, and at most ``max|tau_h|`` (``by_reference``: the smaller, where the reference stays
+    below the limit).
+    """
+    torque = "min(tau_max, max|tau_h|)" if by_reference else "tau_max"
     return Verdict(
         name=f"energy-bounding observer never below {what}",
         predicted=-bound,
         measured=float(eb.min_observer),
-        tolerance=f">= -{n_late} tau_max max|omega_hat| T" if n_late > 1 else ">= -tau_max max|omega_hat| T",
+        tolerance=f">= -{n_late} {torque} max|omega_hat| T" if n_late > 1 else f">= -{torque} max|omega_hat| T",
         agree=bool(eb.min_observer >= -bound * (1 + 1e-9)),
         unit="J",
-        detail="eq. 11: with E < 0 the motor is off while the interface restores energy",
+        detail="eq. 11: with E < 0 the motor is off while the interface restores energy" + _zero_velocity_note(eb),
     )
+
+
+def _zero_velocity_note(eb: Any) -> str:
+    """Where the velocity estimate is 0 in most samples (a coarse encoder, no filter), say what that does.
+
+    With omega_hat = 0 the power P = -tau_h omega_hat is 0, not negative, so eq. 11 leaves the motor on
+    between the counts of a restoring motion, and the observer pays the held torque times one count at
+    each count (analyses/pedal1k_untuned.toml, analyses/linear3k_untuned.toml: the floor holds with a
+    ten times finer encoder or a velocity filter).
+    """
+    om_hat = np.asarray(eb.series["omega_hat"]).reshape(-1)
+    om = np.abs(np.asarray(eb.series["omega"]).reshape(-1))
+    moving = om > 0.05 * float(np.max(om)) if om.size else om > 0
+    share = float(np.mean(om_hat[moving] == 0.0)) if np.any(moving) else 0.0
+    if share < 0.3:
+        return ""
+    return (f"; omega_hat = 0 in {100 * share:.0f} % of the samples where the shaft moves: P = 0 there, so eq. 11 "
+            "leaves the motor on "
+            "between the counts of a restoring motion (a finer encoder or `velocity_filter_hz` keeps the floor)")
 
 
 def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int,
@@ -167,7 +192,10 @@ def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, del
     """The Fig. 8 group's energy rows: the observer's floor, the operator's passivity, power sharing alone."""
     out: list[Verdict] = []
     n_late = 1 + int(delay) + (1 if fractional_delay > 0 else 0)
-    bound = n_late * one_sample_bound(tau_max, eb.series["omega_hat"], T)
+    # the motor's command is S tau_h (eq. 10-11, 0 <= S <= 1) clipped at tau_max: one sample costs at most
+    # min(tau_max, max|tau_h|) |omega_hat| T, tighter than tau_max where the motor never nears its limit
+    tau_cmd = min(tau_max, float(np.max(np.abs(eb.series["tau_h"]))))
+    bound = n_late * one_sample_bound(tau_cmd, eb.series["omega_hat"], T)
     what = "one sample's cost" if n_late == 1 else f"{n_late} samples' cost (the command is {delay} samples" + (
         " and a fraction" if fractional_delay > 0 else "") + " late)"
     if observer != "paper":
@@ -178,7 +206,7 @@ def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, del
                                   "cost is the paper's observer's (sec. 4.1); the operator's passivity is checked "
                                   "below"))
     else:
-        out.append(_observer_floor_verdict(eb, bound, what, n_late))
+        out.append(_observer_floor_verdict(eb, bound, what, n_late, tau_cmd < tau_max))
     out.append(Verdict(
         name="energy bounding keeps the operator passive on the active spring",
         predicted="passive",
