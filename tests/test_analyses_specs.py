@@ -120,6 +120,12 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
          "held torque times a count at each count. With a 2 um scale (-0.003 J) or a 100 Hz velocity filter "
          "(-0.0033 J) the floor holds"),
     ],
+    "gripper2k5_untuned": [
+        (r"^energy-bounding observer never below 2 samples' cost",
+         "the coarse-velocity cause of pedal1k_untuned's row, on a second untuned device: 4096 counts at "
+         "2.5 kHz give omega_hat = 0 in 66 % of the moving samples; the observer reaches -0.66 mJ against "
+         "-0.067 mJ; the operator stays passive"),
+    ],
     "pedal1k_untuned": [
         (r"^energy-bounding observer never below 3 samples' cost",
          "a real finding on an untuned device, the same as linear3k_untuned's: the 2000-count encoder at 1 kHz "

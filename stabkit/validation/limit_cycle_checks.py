@@ -167,7 +167,9 @@ def coulomb_limit_cycle_verdicts(device: Device, K: float | None = None, coulomb
     oscillation grows.
 
     Measurement: ``n_releases`` releases at rest at ``geomspace(*span)``
-    times the predicted amplitude, ``periods`` predicted periods; a release
+    times the predicted amplitude (below the stable cycle next above the
+    threshold, where one is predicted: a release above it shrinks to it),
+    ``periods`` predicted periods; a release
     *grew* if the largest |theta - theta_w| over the last predicted period
     exceeds its initial value. The measured threshold is the geometric mean
     of the largest release that decayed and the smallest that grew (nan if
@@ -232,6 +234,12 @@ def coulomb_limit_cycle_verdicts(device: Device, K: float | None = None, coulomb
         return _no_threshold(name, dev, sim_motor, encoder, K, B, fc, tm, periods)
     c = unstable[0]
     period = 2 * math.pi / c.omega
+    # a release above the stable cycle next above the threshold shrinks to it: it grew from the threshold but
+    # not from where it started, so the releases stay below that cycle (still above the threshold)
+    above = [s.amplitude for s in cycles if s.stable and s.amplitude > c.amplitude]
+    if above and hi * c.amplitude >= min(above):
+        hi = max(0.95 * min(above) / c.amplitude, math.sqrt(min(above) / c.amplitude))
+        lo = min(lo, 0.5 * hi)
     factors = np.geomspace(lo, hi, n_releases)
     r = _sim(dev, sim_motor, encoder, K, B, periods * period, factors * c.amplitude)
     last = r.t >= r.t[-1] - period
