@@ -181,25 +181,34 @@ def _general_runner(s, red):
     return run
 
 
-def _wall_runner(s, wallC, MC, maxev):
-    """A function of a member slice that runs the dedicated wall kernel on it."""
+def _wall_runner(s, wallC, MC, maxev, ledger=True):
+    """A function of a member slice that runs the dedicated wall kernel on it (``ledger``: see :func:`run`)."""
     m = 0 if s.lti is None else s.lti[1].shape[1]
 
     def run(sl, whole):
         return KW.run_wall(wallC if whole else wallC[sl], s.n_steps, s.delay, _qmode(s), s.record_every, maxev,
                            s.keep_series, s.T, s.q, s.a_f, s.theta_limit, s.omega_limit, m, s.n_rec,
                            s.ekind == EnvKind.UNILATERAL, s.side, None if MC is None else (MC if whole else MC[sl]),
-                           s.frac_step / s.substeps)
+                           s.frac_step / s.substeps, ledger)
     return run
 
 
-def run(s):
+def run(s, ledger=True):
     """Simulate the run described by ``s`` (a :class:`~stabkit.simulation.setup.SimSetup`) on a JIT kernel.
 
     Parameters
     ----------
     s : SimSetup
         The validated, discretised run (:func:`stabkit.simulation.setup.build_setup`).
+    ledger : bool
+        False: the released-wall sweep's run (:func:`stabkit.sweep.run.run_chunk`), on the dedicated
+        wall kernel without series or events only. The kernel then skips the energy ledger but the
+        motor's work, the observer and the penetration (:func:`stabkit.simulation.kernel_wall._kernel_sweep`):
+        ``stable``, ``diverged_at``, ``tail_ptp``, ``final_ledger`` ``W_motor`` and ``KE`` and
+        ``wall_measures`` are those of ``ledger=True`` to the bit; ``min_motor_energy``, ``min_observer``,
+        ``max_penetration``, ``ledger_error`` and ``final_ledger`` ``D_brake``, ``D_viscous`` are NaN,
+        and passivity (which needs the whole ledger) is not judged (``passive`` and ``passive_known`` False).
+        :func:`stabkit.simulation.simulate` always runs ``ledger=True``.
 
     Returns
     -------
@@ -218,14 +227,28 @@ def run(s):
                              "(this run is not of that shape); pass wall_measures=False and keep_series=True and "
                              "measure the series")
         MC = _measure_coefficients(s.p, s.Jt, s.T)
-    runner = (_wall_runner(s, wallC, MC, s.max_events if events_on else 0) if wallC is not None
+    if not ledger and (wallC is None or events_on or s.keep_series):
+        raise InputError("ledger", "a run without the energy ledger is a summaries-only run (no series, no "
+                         "events) of the dedicated wall kernel")
+    runner = (_wall_runner(s, wallC, MC, s.max_events if events_on else 0, ledger) if wallC is not None
               else _general_runner(s, red))
     outs = []
     with parallel(_use_threads(s)):
         for s0 in range(0, s.nb, chunk):
             sl = slice(s0, min(s.nb, s0 + chunk))
             outs.append(runner(sl, sl.start == 0 and sl.stop == s.nb))
-    return _unpack(s, outs, events_on, MC is not None)
+    res = _unpack(s, outs, events_on, MC is not None)
+    return res if ledger else _not_judged(res)
+
+
+def _not_judged(res):
+    """``res`` of a run without the ledger: passivity not judged (the NaN ledger terms are no verdict)."""
+    rs = (lambda a: a) if res.batch_shape else (lambda a: a.reshape(())[()])
+    no = np.zeros(res.batch_shape, bool)
+    note = "passivity not judged: this run computed no energy ledger (a sweep's summaries)"
+    r = np.asarray(res.reason, dtype=object)
+    reason = np.array([f"{x}; {note}" if x else note for x in r.reshape(-1).tolist()], dtype=object)
+    return dataclasses.replace(res, passive=rs(no), passive_known=rs(no.copy()), reason=rs(reason.reshape(r.shape)))
 
 
 def _unpack(s, outs, events_on, measured):

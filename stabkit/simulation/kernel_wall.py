@@ -53,6 +53,13 @@ two flags are constants: their code, never taken, otherwise stays in the
 sample loop and costs it registers. (Blocks of members advanced together
 in one loop, their state in small arrays, were not faster either: the
 loop is bound by its work per sample, not by the chain of one member.)
+The released-wall sweep enters through :func:`_kernel_sweep`, where a third
+constant, ``ledger`` False, also drops what its measurement never reads
+(:mod:`stabkit.sweep.lean`): the observer, the ``int omega^2`` form and the
+dissipation it weighs, the ledger residual, the minimum of the motor's port
+energy and the penetration. It keeps the motor's work (the runaway test of
+:func:`stabkit.simulation.result.verdicts` reads it) and takes the kinetic
+energy once, at the end.
 
 The kernel can also take, every ``record_every`` samples, the measurements
 of a released device that the sweep's ``measure_released`` would otherwise
@@ -183,8 +190,12 @@ def _member_coefs(C, i):
 
 
 @njit(inline="always", **_JIT)
-def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm):
-    """Member i: the whole sample loop, state in scalars; the general kernel's phases, its own integration."""
+def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm, ledger):
+    """Member i: the whole sample loop, state in scalars; the general kernel's phases, its own integration.
+
+    ``ledger`` False (a constant of :func:`_kernel_sweep`): only what the released-wall sweep reads is
+    computed (module docstring); the summaries it skips are stored as NaN.
+    """
     (n_steps, d, rec_every, maxev, tail_start, m, uni, meas, frac, T, q, a_f, th_lim, om_lim, side, w_old, w_new,
      noquant, rnd, qinv) = _run_config(cfg, fcfg)
     c, cf = _coefs(C, i, W_P00), _coefs(C, i, W_FP00)  # the sample (or [t_f, T)); [0, t_f) of a fractional delay
@@ -216,13 +227,14 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
         else:
             tm_o = tm
             um_s = clip(tm, -tmax, tmax)
-        E = E - um_s * om_hat * T
-        res = ledger_residual(KE, KE0, 0.0, Wm, Db, Dv, 0.0)
-        if not abs(res) <= lerr:  # a NaN residual stays visible, as in the general kernel
-            lerr = abs(res)
-        min_Em = min(min_Em, -Wm)
-        min_E = min(min_E, E)
-        max_pen = max(max_pen, side * (th - thw))
+        if ledger:
+            E = E - um_s * om_hat * T
+            res = ledger_residual(KE, KE0, 0.0, Wm, Db, Dv, 0.0)
+            if not abs(res) <= lerr:  # a NaN residual stays visible, as in the general kernel
+                lerr = abs(res)
+            min_Em = min(min_Em, -Wm)
+            min_E = min(min_E, E)
+            max_pen = max(max_pen, side * (th - thw))
         if k >= tail_start:
             tlo = min(tlo, th)
             thi = max(thi, th)
@@ -273,8 +285,13 @@ def _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, w
             div_at, alive = (k + 1) * T, False
             if events:
                 event(ev_t, ev_c, ev_n, i, (k + 1) * T, EV.DIVERGED, maxev)
-        else:
+        elif ledger:
             th, om, Wm, Dv, Db, KE = n_th, n_om, Wm + q1, Dv + bv * q0, Db + visc * q0, hJt * (n_om * n_om)
+        else:  # W_motor for the runaway test; the kinetic energy is taken once, at the end
+            th, om, Wm = n_th, n_om, Wm + q1
+    if not ledger:  # the same product of the same final omega as the per-sample update
+        KE, nan = hJt * (om * om), np.nan
+        min_Em = min_E = max_pen = lerr = Db = Dv = nan
     store(summ, fled, i, alive, div_at, 0.0, min_Em, min_E, max_pen, tlo, thi, lerr, KE0, why, xpre, wm_t, 0.0,
           0.0, Wm, Db, Dv, 0.0, KE, 0.0)
     if meas:
@@ -287,7 +304,7 @@ def _kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
     keep = cfg[G_KEEP] != 0
     events = cfg[G_MAXEV] > 0
     for i in prange(nb):
-        _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm)
+        _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, keep, events, MC, wm, True)
 
 
 @njit(parallel=True, **_JIT)
@@ -296,11 +313,21 @@ def _kernel_summaries(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
     compiler drops the recording and the event calls from the sample loop."""
     nb = C.shape[0]
     for i in prange(nb):
-        _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, False, False, MC, wm)
+        _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, False, False, MC, wm, True)
+
+
+@njit(parallel=True, **_JIT)
+def _kernel_sweep(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
+    """:func:`_kernel_summaries` without the energy ledger, the observer and the penetration (the
+    released-wall sweep's run, :func:`run_wall` ``ledger=False``): the sample loop keeps only the state,
+    the divergence test, the tail's range, the runaway test's W_motor and the measurements."""
+    nb = C.shape[0]
+    for i in prange(nb):
+        _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, False, False, MC, wm, False)
 
 
 def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_limit, omega_limit, m, n_rec,
-             unilateral=False, side=1, MC=None, fractional=0.0):
+             unilateral=False, side=1, MC=None, fractional=0.0, ledger=True):
     """Allocate the outputs (the general kernel's layout) and run the wall kernel.
 
     Parameters
@@ -324,6 +351,11 @@ def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_l
         t_f / T of a fractional delay (0: none): the ``W_FP*``, ``W_FA*``, ``W_FB*`` columns
         propagate [kT, kT + t_f) under the previous command, the ``W_P*``,
         ``W_A*``, ``W_B*`` columns the rest of the sample under the new one.
+    ledger : bool
+        False (no series, no events only): skip what the released-wall sweep
+        does not read (:func:`_kernel_sweep`); the summaries ``S_MINEM``,
+        ``S_MINE``, ``S_MAXPEN``, ``S_LEDERR`` and the final ``L_DB``, ``L_DV``
+        are NaN, every other output is the same to the bit.
 
     Returns
     -------
@@ -341,6 +373,8 @@ def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_l
     C = np.ascontiguousarray(C, dtype=np.float64)
     MCa = np.ascontiguousarray(MC, dtype=np.float64) if meas else np.zeros((0, N_MC))
     wm = np.empty((N_M, nb)) if meas else np.empty((N_M, 0))
-    kernel = _kernel if (keep or maxev > 0) else _kernel_summaries
+    if not ledger and (keep or maxev > 0):
+        raise ValueError("ledger=False is a summaries-only run (keep=False, maxev=0)")
+    kernel = _kernel if (keep or maxev > 0) else (_kernel_summaries if ledger else _kernel_sweep)
     kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MCa, wm)
     return summ, fled, rec, ev_t, ev_c, ev_n, (wm if meas else None)

@@ -34,6 +34,7 @@ from ..simulation.simulate import BATCH_PARAMS, estimate_memory, simulate
 from . import executors as X
 from ..spec.grid import Axis, Grid, make_grid
 from .result import SweepResult
+from .lean import lean_applies, summaries_run
 from .plan import make_groups, plan_axes
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
@@ -191,7 +192,7 @@ def run_chunk(setup: Any, points: Mapping[str, np.ndarray], duration: float,
         args = (setup.device, setup.motor, setup.brake, setup.encoder, setup.operator,
                 setup.environment, setup.controller, duration)
         try:
-            res = simulate(*args, batch=batch, **opts)
+            res = summaries_run(args, batch, opts) if lean_applies(setup, opts) else simulate(*args, batch=batch, **opts)
         except InputError as exc:
             # The in-kernel measurements need the dedicated wall kernel; swept
             # values (e.g. a tiny J that needs sub-steps) can rule it out: measure
