@@ -29,14 +29,19 @@ first-call JIT start-up, setup, kernel, SimResult. Then the full hybrid loop
 
 Product path: ``stabkit sweep --scenario virtual-wall --param K=0:100:100
 --param B=-0.01:0.05:100 --duration 5 --json`` timed around the whole command
-(a fresh process: interpreter start, imports, spec, worker pool, numba cache
-load in each worker, the in-kernel measurements, the analytic predictions,
+(a fresh process: interpreter start, imports, spec, one worker process running
+the grid's chunks in batches on all cores' numba threads (the grid shares one
+setup, :mod:`stabkit.sweep.run`), its numba cache load, the wall
+kernel without the energy ledger (:mod:`stabkit.sweep.lean`) with the
+in-kernel measurements, the imposed-motion probes, the analytic predictions,
 the JSON on stdout); the wall sweep's target of 5e7 scenario-steps/s applies
 to this number, and it is printed as a ratio to the one-core hand-written
 compiled loop (``sweep end-to-end / one-core compiled loop``, target 1.6 on
 2 cores). The fresh-process child also times the virtual-wall scenario's
 analytic predictions of the same grid (``predict``, imports included), which
-the command computes in its parent while the workers simulate.
+the command computes in its parent while the worker simulates. The "one
+simulate call" row runs the whole ledger (``simulate`` itself), which the
+command's kernel skips.
 
 In-process timings are the best of ``REPEAT`` = 3 runs; the two fresh-process
 sweeps run once.
@@ -291,13 +296,13 @@ def main(argv=None):
           f"= {steps / sw['t_lin']:.3g} steps/s; end to end {sw['t_e2e']:.2f} s = {steps / sw['t_e2e']:.3g} steps/s "
           f"(imports {sw['t_import']:.2f} s, first-call JIT start-up {sw['t_jit']:.2f} s); "
           f"{sw['n_stable']} of {n * n} did not diverge")
-    print(f"  stabkit sweep CLI (measurements + predictions + JSON, {cli_workers} workers): end to end "
+    print(f"  stabkit sweep CLI (measurements + predictions + JSON, {cli_workers} cores): end to end "
           f"{cli_wall:.2f} s = {cli_sps:.3g} steps/s (target 5e7 on 100x100 x 5 s; pool phase alone {cli_pool:.3g}) "
           f"= {cli_sps / (2 * compiled):.3g} x two cores of the hand-written compiled loop, "
           f"{cli_sps / ref:.3g} x python-control, {cli_sps / rows[3][1]:.3g} x the plain Python loop")
     print(f"  sweep end-to-end / one-core compiled loop = {cli_sps / compiled:.2f} (target >= 1.6 on this 2-core "
           f"machine; the CLI's predictions alone take {sw['t_pred']:.2f} s in a fresh process, beside the workers, "
-          f"and the grid's imposed-motion probes {sw['t_probe']:.2f} s on one core, in the workers)")
+          f"and the grid's imposed-motion probes {sw['t_probe']:.2f} s on one core, in the worker)")
     print(f"  where the sweep command's time goes: one core of the compiled loop would take {steps / compiled:.2f} s; "
           f"the same grid as one simulate call (both cores) {sw['t_lin']:.2f} s; the command {cli_wall:.2f} s, of "
           f"which its pool phase {steps / cli_pool:.2f} s")

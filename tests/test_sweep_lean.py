@@ -11,6 +11,7 @@ does not compute must be NaN, its passivity not judged.
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 import pytest
@@ -125,3 +126,50 @@ def test_other_measures_keep_the_full_run(monkeypatch):
     pts = {"K": np.array([5.0, 40.0]), "B": np.array([0.0, 0.01])}
     run_chunk(setup, pts, 0.05)
     assert seen and np.all(np.isfinite(seen[0].ledger_error)) and seen[0].passive_known.all()
+
+
+def test_batched_worker_equals_the_chunked_simulate_path(monkeypatch):
+    """One worker on both threads runs the chunks in batches (the parallel form: the grid's 2.2e7 member-steps
+    exceed engine_numba's threshold); each chunk's columns equal those of simulate() chunk by chunk."""
+    from stabkit.simulation import engine_numba as EN
+    from stabkit.sweep.run import iter_sweep
+
+    setup = virtual_wall_scenario(BENCH_SPEC)
+    params = ["K=0:400:120", "B=-0.05:0.05:120"]
+    kw = dict(duration=0.3, simulate_options={"theta_limit": 0.5})
+    assert 120 * 120 * 1500 >= EN._PARALLEL_WORK and EN.uses_threads(120 * 120 * 1500) and os.cpu_count() >= 2
+    run = iter_sweep(BENCH_SPEC, setup, params, **kw)  # the default n_workers: the sweep chooses
+    batches = run._plan.batches
+    assert batches is not None and len(batches) == 1 and len(batches[0]) == len(run._plan.slices) == 8
+    new = run_sweep(BENCH_SPEC, setup, params, **kw)
+    assert new.executor == "local" and new.n_workers == 2 and new.n_chunks == 8
+    monkeypatch.setattr(lean, "LEAN", False)
+    old = run_sweep(BENCH_SPEC, setup, params, n_workers=1, **kw)
+    _equal_columns(old, new)
+    assert new.points["diverged"].sum() >= 100 and (~new.points["diverged"]).sum() >= 100
+
+
+def test_batches_only_where_they_apply(monkeypatch):
+    """A pool of single-threaded workers stays for an explicit n_workers, grids of several setups, other
+    measures, small grids; batches hold at most what the pool's workers would have held together."""
+    from stabkit.simulation import engine_numba as EN
+    from stabkit.sweep import run as R
+
+    setup = virtual_wall_scenario(BENCH_SPEC)
+    big = ["K=0:400:120", "B=-0.05:0.05:120"]
+
+    def batches(params, s=setup, **kw):
+        return R.iter_sweep(BENCH_SPEC, s, params, duration=0.3, **kw)._plan.batches
+
+    assert os.cpu_count() >= 2 and batches(big) is not None
+    assert batches(["K=0:400:12", "B=-0.05:0.05:12"]) is None  # below the parallel form's threshold
+    assert batches(big, n_workers=2) is None and batches(big, n_workers=1) is None  # processes asked for
+    assert batches(big, s=dataclasses.replace(setup, measure=lambda r, p, s: {})) is None
+    assert R.iter_sweep(BENCH_SPEC, "virtual-wall", big + ["device.delay=0:1:2"],
+                        duration=0.3)._plan.batches is None  # two groups (a rebuilt axis)
+    monkeypatch.setattr(R, "WORKER_BASE", 0)  # no spare resident size: batches of the workers' chunks together
+    got = batches(big, chunk_size=1000)
+    assert [len(b) for b in got] == [2] * 7 + [1]  # 14400 points in chunks of 1000, two per batch
+    assert sorted(i for b in got for i in b) == list(range(15))
+    monkeypatch.setattr(EN, "_PARALLEL_WORK", 10 ** 12)
+    assert batches(big) is None

@@ -27,7 +27,7 @@ from ._jit import parallel
 from .result import LEDGER, SERIES, make_result
 from .setup import _OP_ROWS
 
-__all__ = ["run"]
+__all__ = ["run", "uses_threads"]
 
 f64 = np.float64
 
@@ -36,9 +36,15 @@ f64 = np.float64
 _PARALLEL_WORK = 20_000_000
 
 
+def uses_threads(work: int) -> bool:
+    """Whether a run of ``work`` member-sub-steps (members x samples x sub-steps) takes the kernels'
+    parallel form: numba has more than one thread and the run is large enough (:data:`_PARALLEL_WORK`)."""
+    return KN.HAVE_NUMBA and KN.numba.config.NUMBA_NUM_THREADS > 1 and work >= _PARALLEL_WORK
+
+
 def _use_threads(s):
     """Whether the run ``s`` is large enough for the parallel kernels (and numba has threads)."""
-    return KN.numba.config.NUMBA_NUM_THREADS > 1 and s.nb * s.n_steps * s.substeps >= _PARALLEL_WORK
+    return uses_threads(s.nb * s.n_steps * s.substeps)
 
 
 @dataclasses.dataclass(frozen=True)

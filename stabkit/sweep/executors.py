@@ -47,8 +47,10 @@ def progress_bar(total: int, progress: bool, desc: str):
                 leave=False, dynamic_ncols=True)
 
 
-def _size(pts: dict) -> int:
-    """Points of a chunk (the length of its first column)."""
+def _size(pts) -> int:
+    """Points of a chunk (the length of its first column), or of a list of chunks run as one task."""
+    if isinstance(pts, (list, tuple)):
+        return sum(_size(p) for p in pts)
     return len(next(iter(pts.values())))
 
 
@@ -154,11 +156,11 @@ def _single_threaded_numba() -> bool:
     return False
 
 
-def run_local(fn, tasks, duration, n_workers, bar, method, options):
+def run_local(fn, tasks, duration, n_workers, bar, method, options, threads=None):
     """Submit every chunk to a process pool now; return (results in completion order, stop).
 
     ``tasks``: one ``(setup blob, points)`` per chunk; ``fn(blob, points, duration, options)``
-    runs on a worker.
+    runs on a worker. ``threads``: numba threads per worker (default: the cores shared out).
     """
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -166,7 +168,7 @@ def run_local(fn, tasks, duration, n_workers, bar, method, options):
     ctx = mp.get_context(method)
     if method == "forkserver":
         ctx.set_forkserver_preload(["stabkit.sweep.run"])
-    threads = max(1, (os.cpu_count() or 1) // n_workers)
+    threads = max(1, (os.cpu_count() or 1) // n_workers) if threads is None else threads
     ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,))
 
     def stop(abort: bool = False) -> None:

@@ -8,7 +8,12 @@ per-point summaries (any recorded series die with the chunk). Chunks run
 * locally on a process pool, one process per core by default (``fork`` when
   this process runs no other thread, else ``forkserver``:
   :func:`stabkit.sweep.executors.start_method`;
-  workers die with the parent);
+  workers die with the parent). By default (no ``n_workers``) a released-wall
+  grid that shares one setup and is large enough for the kernels' parallel form runs instead on one
+  worker process with a numba thread per core, its chunks joined into
+  batches (:func:`run_batch`): one numba cache load and one setup per batch
+  instead of one load per worker and one setup per chunk (same results, the
+  same chunks; the parent stays free of threads, so it may fork again);
 * on an existing dask.distributed cluster (``scheduler="tcp://HOST:PORT"``),
   one task per chunk, results gathered in grid order.
 
@@ -38,7 +43,7 @@ from .lean import lean_applies, summaries_run
 from .plan import make_groups, plan_axes
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
-__all__ = ["SweepResult", "SweepRun", "SweepBlock", "run_sweep", "iter_sweep", "estimate_sweep_memory", "plan_chunks", "WORKER_BUDGET", "KINDS",
+__all__ = ["SweepResult", "SweepRun", "SweepBlock", "run_sweep", "iter_sweep", "estimate_sweep_memory", "plan_chunks", "run_batch", "WORKER_BUDGET", "KINDS",
            "flag_warnings"]
 
 #: memory one worker may use for a chunk's batched run [bytes] (sets the chunk size)
@@ -210,6 +215,59 @@ def run_chunk(setup: Any, points: Mapping[str, np.ndarray], duration: float,
         return {"__error__": f"{type(exc).__name__}: {exc}"}
 
 
+def run_batch(setup: Any, parts: Sequence[Mapping[str, np.ndarray]], duration: float,
+              options: Optional[Mapping[str, Any]] = None):
+    """Consecutive chunks of one setup as one batched run (:func:`run_chunk`): the list of their summaries.
+
+    The members of a batch evolve independently and the measurements are per
+    point, so each chunk's summaries are those :func:`run_chunk` gives it
+    alone, to the bit; one larger run takes the kernels' parallel form on all
+    the worker's threads. A failure is returned as ``{"__error__": message}``.
+    """
+    sizes = [len(next(iter(p.values()))) for p in parts]
+    points = {k: np.concatenate([np.asarray(p[k], float) for p in parts]) for k in parts[0]}
+    out = run_chunk(setup, points, duration, options)
+    if "__error__" in out:
+        return out
+    cuts = np.cumsum(sizes)[:-1]
+    split = {k: np.split(v, cuts) for k, v in out.items()}
+    return [{k: v[j] for k, v in split.items()} for j in range(len(parts))]
+
+
+def _batches(groups: Sequence[Any], slices: Sequence[tuple], duration: float, options: Mapping[str, Any],
+             local: int, chunk: int, per_member: int) -> Optional[list]:
+    """The chunks of a local sweep joined into batches for one worker on ``local`` threads, or None (a pool).
+
+    Only where it measured faster than ``local`` single-threaded workers (the
+    caller asks only when ``n_workers`` was not given): one
+    group (the grid shares one setup), the released wall's summaries-only
+    runs (:func:`stabkit.sweep.lean.lean_applies`) and a grid large enough for
+    the kernels' parallel form. A batch holds at most the points the pool's
+    workers would have held together (``local`` chunks, plus the resident
+    size of the workers not started), so the checked memory estimate holds.
+    """
+    from ..simulation.engine_numba import uses_threads
+    from ..simulation.kernel_numba import numba
+
+    if local <= 1 or len(groups) != 1 or numba is None or numba.config.NUMBA_NUM_THREADS < local:
+        return None
+    g = groups[0].setup
+    n_steps = _n_steps(g, duration)
+    if not (lean_applies(g, {**_sim_options(g, n_steps), **options})
+            and uses_threads(groups[0].index.size * n_steps)):
+        return None
+    cap = local * chunk + (local - 1) * WORKER_BASE // max(per_member, 1)
+    out: list[list[int]] = [[]]
+    held = 0
+    for i, (_, idx) in enumerate(slices):
+        if out[-1] and held + idx.size > cap:
+            out.append([])
+            held = 0
+        out[-1].append(i)
+        held += idx.size
+    return out
+
+
 # ---------------------------------------------------------------------------
 # the engine
 # ---------------------------------------------------------------------------
@@ -237,7 +295,11 @@ def iter_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | 
         ``tcp://HOST:PORT`` of a running dask.distributed scheduler; default
         local processes.
     n_workers : int, optional
-        Local processes (default ``os.cpu_count()``); 1 runs in-process.
+        Local processes (default ``os.cpu_count()``); 1 runs in-process. By
+        default a released-wall grid of one setup large enough for the
+        kernels' parallel form runs on one process with a thread per core
+        instead (module docstring); an explicit ``n_workers`` is that many
+        single-threaded processes.
     chunk_size : int, optional
         Points per batched simulation (default :func:`plan_chunks`).
     max_memory : float, optional
@@ -273,7 +335,8 @@ def iter_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | 
     for g in groups:
         if _n_steps(g.setup, duration) < 1:
             raise InputError("duration", f"must be at least one sample (T = {g.setup.device.T:g} s), got {duration:g}")
-    if n_workers is None:
+    auto = n_workers is None  # the processes are the sweep's choice (explicit n_workers: that many processes)
+    if auto:
         n_workers = os.cpu_count() or 1
     if not (isinstance(n_workers, (int, np.integer)) and n_workers >= 1):
         raise InputError("n_workers", f"expected an integer >= 1, got {n_workers!r}")
@@ -295,8 +358,10 @@ def iter_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | 
     points_of = _PointsOf(grid, planned, groups)
     tasks = [(blobs[gi] if scheduler is not None or local > 1 else groups[gi].setup, points_of(gi, idx))
              for gi, idx in slices]
+    batches = (_batches(groups, slices, duration, options, local, chunk, per_member)
+               if scheduler is None and auto else None)
     plan = _Plan(tasks, slices, groups, points_of, grid, setup, duration, n_steps, chunk, need,
-                 (scheduler, local, progress, connect_timeout, worker_timeout, options))
+                 (scheduler, local, progress, connect_timeout, worker_timeout, options), batches)
     return SweepRun(plan)
 
 
@@ -321,6 +386,7 @@ class _Plan:
     chunk: int
     need: int
     how: tuple
+    batches: Optional[list] = None  # chunk indices run together on one worker's threads (_batches)
 
 
 class SweepRun:
@@ -353,7 +419,8 @@ class SweepRun:
     def __iter__(self):
         p = self._plan
         tally = _Tally()
-        ex = _Execution(p.tasks, p.slices, p.groups, p.points_of, p.duration, self.n_points, p.setup.name)
+        ex = _Execution(p.tasks, p.slices, p.groups, p.points_of, p.duration, self.n_points, p.setup.name,
+                        p.batches)
         for idx, out, pred in ex.run(*p.how):
             block, kinds = _columns(p.grid.points_at(idx), out, pred, idx.size)
             tally.add(block, kinds)
@@ -480,10 +547,28 @@ class _Execution:
     last result), ``executor`` and ``used`` (workers).
     """
 
-    def __init__(self, tasks, slices, groups, points_of, duration: float, n: int, name: str):
+    def __init__(self, tasks, slices, groups, points_of, duration: float, n: int, name: str,
+                 batches: Optional[list] = None):
         self.tasks, self.slices, self.groups, self.points_of = tasks, slices, groups, points_of
-        self.duration, self.n, self.name = duration, n, name
+        self.duration, self.n, self.name, self.batches = duration, n, name, batches
         self.wall, self.executor, self.used = 0.0, "in-process", 1
+
+    def _local(self, local, method, bar, options):
+        """The process pool: ``local`` single-threaded workers, or one worker on ``local`` threads running
+        the batches of :func:`_batches` (each chunk's summaries then come out of its batch, in chunk order)."""
+        if self.batches is None:
+            return X.run_local(run_chunk, self.tasks, self.duration, local, bar, method, options)
+        tasks = [(self.tasks[b[0]][0], [self.tasks[i][1] for i in b]) for b in self.batches]
+        threads = local * max(1, (os.cpu_count() or 1) // local)
+        it, stop = X.run_local(run_batch, tasks, self.duration, 1, bar, method, options, threads=threads)
+
+        def fan_out():
+            try:
+                for j, outs in it:
+                    yield from zip(self.batches[j], outs)
+            finally:
+                it.close()
+        return fan_out(), stop
 
     def run(self, scheduler, local, progress, connect_timeout, worker_timeout, options):
         method = X.start_method()  # decided before any thread of ours (a dask client's) starts
@@ -502,7 +587,7 @@ class _Execution:
                 it, stop = X.run_in_process(run_chunk, self.tasks, self.duration, bar, options)
             else:
                 self.executor, self.used = "local", local
-                it, stop = X.run_local(run_chunk, self.tasks, self.duration, local, bar, method, options)
+                it, stop = self._local(local, method, bar, options)
             # the analysis runs here while the workers simulate (in-process: before the chunks)
             pred = _predictions(self.groups, self.points_of, self.n)
             for i, out in self._in_order(it):
