@@ -9,11 +9,12 @@ per-point summaries (any recorded series die with the chunk). Chunks run
   this process runs no other thread, else ``forkserver``:
   :func:`stabkit.sweep.executors.start_method`;
   workers die with the parent). By default (no ``n_workers``) a released-wall
-  grid that shares one setup and is large enough for the kernels' parallel form runs instead on one
-  worker process with a numba thread per core, its chunks joined into
-  batches (:func:`run_batch`): one numba cache load and one setup per batch
-  instead of one load per worker and one setup per chunk (same results, the
-  same chunks; the parent stays free of threads, so it may fork again);
+  grid that shares one setup and is large enough for the kernels' parallel
+  form runs instead on one worker process with a numba thread per core, its
+  chunks joined into batches (:func:`run_batch`): one numba cache load and
+  one setup per batch instead of one load per worker and one setup per chunk
+  (same results, the same chunks; the parent stays free of threads, so it may
+  fork again);
 * on an existing dask.distributed cluster (``scheduler="tcp://HOST:PORT"``),
   one task per chunk, results gathered in grid order.
 
@@ -43,8 +44,8 @@ from .lean import lean_applies, summaries_run
 from .plan import make_groups, plan_axes
 from .scenario import ScenarioBuilder, ScenarioSetup, get_scenario
 
-__all__ = ["SweepResult", "SweepRun", "SweepBlock", "run_sweep", "iter_sweep", "estimate_sweep_memory", "plan_chunks", "run_batch", "WORKER_BUDGET", "KINDS",
-           "flag_warnings"]
+__all__ = ["SweepResult", "SweepRun", "SweepBlock", "run_sweep", "iter_sweep", "estimate_sweep_memory", "plan_chunks",
+           "run_batch", "WORKER_BUDGET", "KINDS", "flag_warnings"]
 
 #: memory one worker may use for a chunk's batched run [bytes] (sets the chunk size)
 WORKER_BUDGET = 384 * 2**20
@@ -197,7 +198,8 @@ def run_chunk(setup: Any, points: Mapping[str, np.ndarray], duration: float,
         args = (setup.device, setup.motor, setup.brake, setup.encoder, setup.operator,
                 setup.environment, setup.controller, duration)
         try:
-            res = summaries_run(args, batch, opts) if lean_applies(setup, opts) else simulate(*args, batch=batch, **opts)
+            lean = lean_applies(setup, opts)  # measure_released's run: the wall kernel without the ledger
+            res = summaries_run(args, batch, opts) if lean else simulate(*args, batch=batch, **opts)
         except InputError as exc:
             # The in-kernel measurements need the dedicated wall kernel; swept
             # values (e.g. a tiny J that needs sub-steps) can rule it out: measure
