@@ -56,7 +56,8 @@ class SweepResult(Result):
     executor : str
         ``"in-process"``, ``"local"`` or the scheduler address.
     n_workers : int
-        Processes (local) or dask workers used.
+        Processes (local) or dask workers used; for a local sweep run in
+        batches on one process's threads (:mod:`stabkit.sweep.run`), its threads.
     chunk_size : int
         Points per batched simulation.
     n_chunks : int
