@@ -37,8 +37,19 @@ _PARALLEL_WORK = 20_000_000
 
 
 def uses_threads(work: int) -> bool:
-    """Whether a run of ``work`` member-sub-steps (members x samples x sub-steps) takes the kernels'
-    parallel form: numba has more than one thread and the run is large enough (:data:`_PARALLEL_WORK`)."""
+    """Whether a run of ``work`` member-sub-steps takes the kernels' parallel form.
+
+    Parameters
+    ----------
+    work : int
+        Members x samples x sub-steps of the run.
+
+    Returns
+    -------
+    bool
+        numba is installed with more than one thread and the run is large enough
+        (:data:`_PARALLEL_WORK`).
+    """
     return KN.HAVE_NUMBA and KN.numba.config.NUMBA_NUM_THREADS > 1 and work >= _PARALLEL_WORK
 
 
@@ -189,13 +200,14 @@ def _general_runner(s, red):
 
 def _wall_runner(s, wallC, MC, maxev, ledger=True):
     """A function of a member slice that runs the dedicated wall kernel on it (``ledger``: see :func:`run`)."""
-    m = 0 if s.lti is None else s.lti[1].shape[1]
+    cfg = KW.WallRun(n_steps=s.n_steps, delay=s.delay, qmode=_qmode(s), record_every=s.record_every, maxev=maxev,
+                     keep=s.keep_series, T=s.T, q=s.q, a_f=s.a_f, theta_limit=s.theta_limit,
+                     omega_limit=s.omega_limit, m=0 if s.lti is None else s.lti[1].shape[1], n_rec=s.n_rec,
+                     unilateral=s.ekind == EnvKind.UNILATERAL, side=s.side, fractional=s.frac_step / s.substeps,
+                     ledger=ledger)
 
     def run(sl, whole):
-        return KW.run_wall(wallC if whole else wallC[sl], s.n_steps, s.delay, _qmode(s), s.record_every, maxev,
-                           s.keep_series, s.T, s.q, s.a_f, s.theta_limit, s.omega_limit, m, s.n_rec,
-                           s.ekind == EnvKind.UNILATERAL, s.side, None if MC is None else (MC if whole else MC[sl]),
-                           s.frac_step / s.substeps, ledger)
+        return KW.run_wall(wallC if whole else wallC[sl], cfg, None if MC is None else (MC if whole else MC[sl]))
     return run
 
 

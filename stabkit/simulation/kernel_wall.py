@@ -69,6 +69,8 @@ of the displayed stiffness), so that a sweep needs no series at all.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..models.codes import EventKind as EV
@@ -78,7 +80,7 @@ from ._jit import HAVE_NUMBA, JIT as _JIT, clip, njit, prange, sgn
 from .kernel_step import (delay1, event, first_reading, ledger_residual, lti_short,
                           lti_start, outputs, record, sense, store, why_diverged)
 
-__all__ = ["HAVE_NUMBA", "run_wall"]
+__all__ = ["HAVE_NUMBA", "WallRun", "run_wall"]
 
 
 # integer configuration (``cfg``) and float configuration (``fcfg``)
@@ -327,8 +329,29 @@ def _kernel_sweep(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MC, wm):
         _one(i, cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, False, False, MC, wm, False)
 
 
-def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_limit, omega_limit, m, n_rec,
-             unilateral=False, side=1, MC=None, fractional=0.0, ledger=True):
+class WallRun(NamedTuple):
+    """The run-wide configuration of a wall-kernel run (:func:`run_wall`; fields as there)."""
+
+    n_steps: int
+    delay: int
+    qmode: int  # QuantizerMode
+    record_every: int
+    maxev: int
+    keep: bool
+    T: float
+    q: float
+    a_f: float
+    theta_limit: float
+    omega_limit: float
+    m: int
+    n_rec: int
+    unilateral: bool = False
+    side: int = 1
+    fractional: float = 0.0
+    ledger: bool = True
+
+
+def run_wall(C, run: WallRun, MC=None):
     """Allocate the outputs (the general kernel's layout) and run the wall kernel.
 
     Parameters
@@ -336,6 +359,12 @@ def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_l
     C : ndarray (nb, N_COEF)
         Per-member coefficients (columns ``W_*``; for a unilateral wall
         ``W_N0``, ``W_N1`` hold K and B).
+    run : WallRun
+        The run's configuration: samples ``n_steps``, delay, quantizer mode
+        (:class:`~stabkit.models.codes.QuantizerMode`) and resolution ``q``,
+        recording (``record_every``, ``keep``, ``n_rec``), ``T``, the
+        velocity filter's ``a_f``, the environment's order ``m`` and the
+        fields below.
     unilateral, side
         Unilateral wall ``-K x - B omega_hat`` while ``side x > 0`` (else the
         LTI environment of order ``m``).
@@ -365,6 +394,8 @@ def run_wall(C, n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_l
     wm : ndarray (N_M, nb) or None
         The measurements (rows ``M_*``), only when ``MC`` is given.
     """
+    (n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_limit, omega_limit, m, n_rec, unilateral, side,
+     fractional, ledger) = run
     nb = C.shape[0]
     meas = MC is not None
     cfg = np.array([n_steps, d, qmode, record_every, maxev, int(0.75 * n_steps), m, int(bool(keep)),
