@@ -309,32 +309,49 @@ def _probe_scheduler(address: str, timeout: float) -> None:
                          f"({type(exc).__name__}: {first})") from None
 
 
-@contextlib.contextmanager
-def _quiet_dask():
-    """Mute dask's loggers: a lost connection is reported once by us; dask logs it as dozens of traceback lines."""
+def _mute_dask() -> list[tuple[logging.Logger, int]]:
+    """Set dask's loggers above CRITICAL; return each with its level before."""
     # every distributed.* logger that exists (dask's logging config gives some their own level,
     # e.g. distributed.batched, so muting the parent alone is not enough), and the usual ones
     names = {n for n in logging.root.manager.loggerDict if n == "distributed" or n.startswith("distributed.")}
     names |= {"distributed", "distributed.client", "distributed.utils", "distributed.comm", "distributed.core",
               "distributed.batched", "tornado.application"}
     logs = [logging.getLogger(n) for n in sorted(names)]
-    levels = [g.level for g in logs]
+    before = [(g, g.level) for g in logs]
     for g in logs:
         g.setLevel(logging.CRITICAL + 1)
+    return before
+
+
+@contextlib.contextmanager
+def _quiet_dask():
+    """Mute dask's loggers: a lost connection is reported once by us; dask logs it as dozens of traceback lines."""
+    before = _mute_dask()
     try:
         yield
     finally:
-        for g, lv in zip(logs, levels):
+        for g, lv in before:
             g.setLevel(lv)
 
 
-def close_quietly(client) -> None:
-    """Close a dask client with dask's loggers muted (a lost scheduler's reconnect gives up while it closes)."""
-    with _quiet_dask():
-        try:
-            client.close()
-        except Exception:  # the scheduler is gone: nothing to close cleanly
-            pass
+def close_quietly(client, lost: bool = False) -> None:
+    """Close a dask client with dask's loggers muted (a lost scheduler's reconnect gives up while it closes).
+
+    ``lost``: the sweep lost its cluster. The client's own threads may then still log the broken
+    connection after ``close()`` returns (a traceback on stderr after the one-line error), so dask's
+    loggers stay muted in this process.
+    """
+    before = _mute_dask()
+    try:
+        client.close(timeout=2) if lost else client.close()
+    except Exception:  # the scheduler is gone: nothing to close cleanly
+        if lost:
+            # a close that timed out leaves the client "closing", and its __del__ at exit closes it again:
+            # another timeout and a traceback after our one-line error. Nothing is left to close.
+            client.status = "closed"
+    if not lost:
+        for g, lv in before:
+            g.setLevel(lv)
 
 
 #: default of ``--worker-timeout``: seconds a dask sweep waits with no worker before it gives up
@@ -360,34 +377,34 @@ def run_dask(fn, client, tasks, duration, bar, options, worker_timeout: float = 
         return SimulationError(f"scheduler: lost the dask scheduler at {address} in the middle of the sweep{why}",
                                field="scheduler")
 
-    with _quiet_dask():  # the scheduler may go while the chunks are being submitted
-        try:
-            futs = [client.submit(fn, blob, pts, duration, options, pure=False) for blob, pts in tasks]
-        except Exception as exc:
-            raise lost(exc) from None
+    # dask's loggers stay muted from the first submission until stop(): the scheduler may go at any time,
+    # also while this process computes the predictions between the submission and the first result
+    before = _mute_dask()
+    try:
+        futs = [client.submit(fn, blob, pts, duration, options, pure=False) for blob, pts in tasks]
+    except Exception as exc:
+        raise lost(exc) from None
     index = {f.key: i for i, f in enumerate(futs)}
 
     def stop(abort: bool = False) -> None:
-        with _quiet_dask():
-            if client.status == "running":
-                try:
-                    client.cancel(futs)
-                except Exception:  # the scheduler is gone: nothing left to cancel
-                    pass
-            if client.status != "running":  # lost: close now, while its log of the reconnection is muted
-                try:
-                    client.close(timeout=2)
-                except Exception:
-                    pass
+        if client.status == "running":
+            try:
+                client.cancel(futs)
+            except Exception:  # the scheduler is gone: nothing left to cancel
+                pass
+        if client.status != "running":  # lost: close now, while its log of the reconnection is muted
+            try:
+                client.close(timeout=2)
+            except Exception:
+                pass
+        if not abort:  # after an abort the client's threads may still log the broken connection: stay muted
+            for g, lv in before:
+                g.setLevel(lv)
 
     def n_workers() -> int:
         return len(client.run_on_scheduler(lambda dask_scheduler: list(dask_scheduler.workers)))
 
     def drain() -> Iterable[tuple[int, dict]]:
-        with _quiet_dask():
-            yield from _drain()
-
-    def _drain() -> Iterable[tuple[int, dict]]:
         pending = set(futs)
         quiet_since = time.monotonic()  # last time a worker (and the scheduler) was seen
         while pending:

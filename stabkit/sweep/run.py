@@ -604,7 +604,7 @@ class _Execution:
             if bar is not None:
                 bar.close()
             if client is not None:
-                X.close_quietly(client)
+                X.close_quietly(client, lost=aborted)
 
     def _in_order(self, it):
         """The chunks' results in chunk order (those that finish early wait, a few at a time), checked."""
