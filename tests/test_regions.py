@@ -174,3 +174,21 @@ def test_input_errors():
     with pytest.raises(InputError) as e:
         min_contact_stiffness(J, b, T, delay=-1)
     assert e.value.field == "delay"
+
+
+def test_numpy_disks_are_the_sympy_derivation():
+    # nyquist_regions evaluates R_H* without sympy: the same expressions as the derivation
+    from stabkit.analysis.regions import _active_disks, _region_closed_form
+
+    cf = _region_closed_form()
+    theta = np.concatenate([np.geomspace(1e-6, np.pi, 3000), rng.uniform(1e-3, np.pi, 500)])
+    for T_, b_ in ((T, b), (1e-3, 0.07), (5e-5, 3.0)):
+        centre, radius = _active_disks(theta, T_, b_)
+        assert np.allclose(centre.real, cf["centre_re"](theta, T_, b_), rtol=1e-14, atol=0)
+        assert np.allclose(centre.imag, cf["centre_im"](theta, T_, b_), rtol=1e-14, atol=0)
+        assert np.allclose(radius, cf["radius"](theta, T_, b_), rtol=1e-14, atol=0)
+        # and the geometry the module states: every circle passes through 0 and -T/(2b)
+        # (above theta ~ 1e-2: below, cos(theta) - 1 cancels in both forms)
+        ok = theta > 1e-2
+        assert np.allclose(np.abs(centre[ok]), radius[ok], rtol=1e-9)
+        assert np.allclose(np.abs(-T_ / (2 * b_) - centre[ok]), radius[ok], rtol=1e-9)

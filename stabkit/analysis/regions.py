@@ -43,7 +43,8 @@ the disk V carried through ``-c(w) = T/(e^{jwT} - 1) = e^{-jwT/2} / (j w_T)``,
 sampled position) with the hold's half-sample lag ``e^{-jwT/2}``. For small wT,
 ``-c ~ 1/(jw) - T/2``: the disk ``V/(jw)`` of the continuous loop (centred on
 the negative imaginary axis) shifted left by ``T/2`` times V: into the third
-quadrant, as the paper says. Derived with sympy (``_region_closed_form``):
+quadrant, as the paper says. Derived with sympy (``_region_closed_form``;
+``_active_disks`` evaluates the derived expressions with numpy):
 
     centre(w) = -T/(4b) - j (T/(4b)) cot(wT/2),   radius(w) = T / (4 b sin(wT/2)).
 
@@ -143,6 +144,21 @@ def _region_closed_form() -> dict[str, Any]:
             "spring_limit": spring_limit,
         },
     }
+
+
+def _active_disks(theta: np.ndarray, T: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and radii of R_H*(w) at ``theta = w T``: :func:`_region_closed_form`'s expressions in numpy.
+
+    The same expressions, written out so that a report does not import sympy
+    and simplify them (about a second); ``tests/test_regions.py`` checks them
+    against the sympy derivation.
+    """
+    theta = np.asarray(theta, dtype=float)
+    cos1 = np.cos(theta) - 1
+    centre_re = -1 / 4 * T / b
+    centre_im = (1 / 4) * T * np.sin(theta) / (b * cos1)
+    radius = (1 / 4) * T * np.sqrt(2 - 2 * np.cos(theta)) / (b * np.abs(cos1))
+    return centre_re + 1j * centre_im, radius
 
 
 @dataclasses.dataclass(frozen=True)
@@ -367,10 +383,8 @@ def nyquist_regions(
         raise InputError("mode", f"expected 'active' or 'passive', got {mode!r}")
     w = _omega_grid(T, omega)
     theta = w * T
-    cf = _region_closed_form()
     if mode == "active":
-        centre = cf["centre_re"](theta, T, b) + 1j * cf["centre_im"](theta, T, b)
-        radius = np.asarray(cf["radius"](theta, T, b), dtype=float) * np.ones_like(theta)
+        centre, radius = _active_disks(theta, T, b)
     else:
         centre = 1.0 / (2.0 * b * 1j * w)
         radius = 1.0 / (2.0 * b * w)
