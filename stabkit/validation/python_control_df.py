@@ -43,14 +43,50 @@ def python_control_discrete_cycles(system: Any, nonlinearity: Any, amplitudes: A
     """
     import control
 
+    A, w = np.asarray(amplitudes, float), np.asarray(omega, float)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            resp = control.describing_function_response(system, nonlinearity, np.asarray(amplitudes, float),
-                                                        np.asarray(omega, float), refine=refine)
-        return [(float(a), float(w)) for a, w in resp.intersections]
+            box = _crossing_box(system, nonlinearity, A, w)
+            if box is None:  # no segment pair crosses: python-control's loop would find none either
+                return []
+            resp = control.describing_function_response(system, nonlinearity, A[box[0]], w[box[1]], refine=refine)
+        return [(float(a), float(x)) for a, x in resp.intersections]
     except Exception:  # noqa: BLE001 - python-control failing is an answer too
         return []
+
+
+def _crossing_box(system: Any, nonlinearity: Any, A: np.ndarray, w: np.ndarray) -> tuple[slice, slice] | None:
+    """The amplitude and frequency index ranges holding every crossing python-control's loop would find.
+
+    ``describing_function_response`` tests every segment of ``-1/N(A)``
+    against every segment of its Nyquist curve in a Python double loop
+    (``control.descfcn._find_intersection``, 1500 x 200 pairs here: most of a
+    report's python-control time). Its contour points and ``N(A)`` are
+    computed point by point, so on the sub-grids returned here (the box of
+    the crossing pairs, one segment wider on each side) it tests the same
+    pairs in the same order and returns the same list. The test below is
+    that function's, vectorised over all pairs.
+    """
+    import control
+
+    contour = control.nyquist_response(system, w, warn_encirclements=False, warn_nyquist=False).contour
+    H = np.asarray(system(contour), complex).ravel()
+    N = -1 / np.asarray(control.describing_function(nonlinearity, A), complex)
+    L1a, L1t = N[:-1, None], np.diff(N)[:, None]
+    L2a, L2t = H[None, :-1], np.diff(H)[None, :]
+    b = L1a - L2a
+    det = L1t.imag * L2t.real - L1t.real * L2t.imag
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s1 = (L2t.imag * b.real - L2t.real * b.imag) / det
+        s2 = (L1t.imag * b.real - L1t.real * b.imag) / det
+    # written as python-control's rejections, so that a nan passes as it does there
+    hit = ~(np.abs(det) < 1e-8) & ~(s1 < 0) & ~(s1 > 1) & ~(s2 < 0) & ~(s2 > 1)
+    if not hit.any():
+        return None
+    i, j = np.nonzero(hit)
+    return (slice(max(i.min() - 1, 0), min(i.max() + 3, A.size)),
+            slice(max(j.min() - 1, 0), min(j.max() + 3, w.size)))
 
 
 def _pc_quantizer(q: float):
