@@ -191,9 +191,42 @@ def test_warmup_child_failing_leaves_the_report_to_compile(monkeypatch):
     from stabkit.validation import warmup
 
     monkeypatch.setattr(warmup, "_general_cached", lambda: False)
-    monkeypatch.setattr(warmup, "_spare_cpu", lambda: True)
+    monkeypatch.setattr(warmup, "spare_cpu", lambda: True)
     monkeypatch.setattr(warmup, "_CHILD", "raise SystemExit(3)")
     child = warmup.start()
     assert child is not None
     warmup.finish(child)
     assert child.returncode == 3  # finish returned; the validation then compiles in this process
+
+
+def test_finish_compiles_the_wall_kernel_while_the_child_runs(monkeypatch):
+    from stabkit.validation import warmup
+
+    seen = []
+    monkeypatch.setattr(warmup, "_compile_wall", lambda: seen.append("wall"))
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(3)"])
+    warmup.finish(child)
+    assert seen == ["wall"] and child.returncode == 0
+    warmup.finish(child)  # the second call (run_study's finally) has nothing left to do
+    assert seen == ["wall"]
+    done = subprocess.Popen([sys.executable, "-c", "pass"])
+    done.wait()
+    warmup.finish(done)
+    assert seen == ["wall"]
+
+
+def test_compile_wall_fills_the_specialisation_the_validation_runs(tmp_path):
+    """In an empty numba cache: _compile_wall writes the recording wall kernel; a validation wall run
+    (python-control's forced-response check of the bench) then runs on it and adds no other specialisation."""
+    code = ("import glob, sys; from stabkit.validation import warmup; warmup._compile_wall(); "
+            "n = lambda k: len(glob.glob(sys.argv[1] + f'/**/{k}._kernel_serial-*.nbc', recursive=True)); "
+            "print(n('kernel_wall')); from stabkit.spec import load_default; "
+            "from stabkit.validation.study import damped_device; "
+            "from stabkit.validation.linear_checks import forced_response_verdict; s = load_default(); "
+            "v = forced_response_verdict(damped_device(s), 20.0, motor=s.motor); "
+            "print(n('kernel_wall'), n('kernel_numba'), v.agree)")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, env=env,
+                         check=True)
+    # one wall specialisation before and after; the run was on it (the general kernel never compiled)
+    assert out.stdout.split() == ["1", "1", "0", "True"]

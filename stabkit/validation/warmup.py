@@ -7,7 +7,11 @@ general kernel is not in numba's cache yet, :func:`start` launches a child
 ``python`` that compiles it (one tiny run) into the same cache; the report goes
 on with the analyses and the wall kernel, and :func:`finish` waits for the
 child just before the validation, whose first run then loads the kernel from
-the cache. Anything unusual (numba missing, the cache already warm, no idle
+the cache. While it waits for a child that is still compiling, this process
+compiles the linear-wall kernel's recording form (the (K, B) map runs its
+summaries-only form; the validation's wall runs record series, a kernel of
+their own, about 4 s to compile), which the validation would otherwise compile
+after the wait. Anything unusual (numba missing, the cache already warm, no idle
 CPU, the child failing or too slow) just leaves the compilation to this
 process, as before.
 """
@@ -19,7 +23,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["start", "finish"]
+__all__ = ["start", "finish", "spare_cpu"]
 
 #: seconds the report waits for the child before it compiles the kernel itself
 WAIT = 600.0
@@ -39,9 +43,16 @@ def _general_cached() -> bool:
         return True
 
 
-def _spare_cpu() -> bool:
-    """Whether a CPU is free for the child: load average below the CPUs minus one (measured: on a
-    2-core machine at load 7 the child made the cold report 17 % slower, competing with this process)."""
+def spare_cpu() -> bool:
+    """Whether a CPU is free for a helper process: load average below the CPUs minus one.
+
+    Measured: on a 2-core machine at load 7 the warm-up child made the cold
+    report 17 % slower, competing with this process.
+
+    Returns
+    -------
+    bool
+    """
     try:
         return os.getloadavg()[0] < (os.cpu_count() or 1) - 1
     except OSError:  # no load average on this platform
@@ -56,7 +67,7 @@ def start() -> Any:
     subprocess.Popen or None
         The child, to pass to :func:`finish`; None when there is nothing to do.
     """
-    if os.environ.get("STABKIT_NO_WARMUP") or not _spare_cpu() or _general_cached():
+    if os.environ.get("STABKIT_NO_WARMUP") or not spare_cpu() or _general_cached():
         return None
     root = str(Path(__file__).resolve().parents[2])  # the directory holding this stabkit package
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
@@ -76,6 +87,8 @@ def finish(child: Any) -> None:
     """
     if child is None:
         return
+    if child.poll() is None:  # still compiling: use the wait for the kernel the validation needs next
+        _compile_wall()
     try:
         child.wait(timeout=WAIT)
     except subprocess.TimeoutExpired:
@@ -90,3 +103,20 @@ def _compile_general() -> None:
 
     simulate(Device(J=1e-4, b=1e-3, T=1e-3), Motor(tau_max=1.0), Brake(tau_max=1.0), duration=0.005,
              engine="numba")
+
+
+def _compile_wall() -> None:
+    """One tiny recorded run of a spring on the motor alone: the wall kernel's recording form, cached.
+
+    Any failure is left to the validation, which runs (and compiles) the same kernel itself.
+    """
+    try:
+        from ..models.actuators import Device, Motor
+        from ..models.controllers import MotorOnly
+        from ..models.environment import SpringDamperWall
+        from ..simulation import simulate
+
+        simulate(Device(J=1e-4, b=1e-3, T=1e-3), Motor(tau_max=1.0), None, None, None, SpringDamperWall(K=1.0),
+                 MotorOnly(), duration=0.005, engine="numba")
+    except Exception:  # noqa: BLE001 - an optimisation only
+        pass
