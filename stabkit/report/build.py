@@ -335,10 +335,15 @@ def footer(study: Study, command: str, date: str) -> Footer:
 
 def build_document(study: Study, command: str, date: str) -> ReportDocument:
     """Lay the study out as a report document."""
+    from .parallel import build_sections
     from .sweep_maps import sweep_section
 
-    sections = [device_section(study), bounds_section(study), regions_section(study), describing_section(study),
-                zwidth_section(study), sweep_section(study), paper_section(study)]
+    # two halves of about equal drawing time; a forked child draws the second when a CPU is idle
+    first, second = build_sections(study, [device_section, bounds_section, describing_section, zwidth_section],
+                                   [regions_section, sweep_section, paper_section])
+    device, bounds, describing, zwidth = first
+    regions, sweep, paper = second
+    sections = [device, bounds, regions, describing, zwidth, sweep, paper]
     return ReportDocument(
         title=study.spec.title,
         description="",

@@ -1,0 +1,95 @@
+"""The report's sections built in a forked child: the same page as one process, and safe fall-backs.
+
+The page made with the child (forced on) is compared with the page made in
+one process (``STABKIT_NO_FORK``), byte for byte, on the embedded bench and
+on a device without a brake; a child that raises, dies or hangs leaves the
+sections to the parent.
+"""
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from stabkit.report import make_report_html, parallel
+from stabkit.spec import load_default, parse_spec
+from stabkit.validation import warmup
+from stabkit.validation.study import run_study
+
+from devices import SMALL_DEVICE_TOML
+
+SMALL = SMALL_DEVICE_TOML + "[motor]\ntau_max = 0.5\n[encoder]\ncounts_per_rev = 4000\n"
+
+
+def _page(study, fork: bool, monkeypatch) -> str:
+    with monkeypatch.context() as m:
+        m.setattr(warmup, "spare_cpu", lambda: True)
+        if fork:
+            m.delenv("STABKIT_NO_FORK", raising=False)
+        else:
+            m.setenv("STABKIT_NO_FORK", "1")
+        return make_report_html(study, date="fixed")
+
+
+@pytest.mark.parametrize("spec", ["bench", "small"])
+def test_forked_sections_give_the_same_page(spec, monkeypatch, tmp_path):
+    s = load_default() if spec == "bench" else parse_spec(SMALL, "small.toml", "small")
+    study = run_study(s)
+    real, mark = parallel._child, tmp_path / "child-pid"
+    monkeypatch.setattr(parallel, "_child", lambda *a: (mark.write_text(str(os.getpid())), real(*a)))
+    forked = _page(study, True, monkeypatch)
+    # the sections really were built in another process
+    assert mark.exists() and int(mark.read_text()) != os.getpid()
+    assert forked == _page(study, False, monkeypatch)
+
+
+def _builders(parent: int):
+    def a(study):
+        return ("a", study)
+
+    def raising_in_child(study):
+        if os.getpid() != parent:
+            raise RuntimeError("only in the child")
+        return ("b", study)
+
+    def dying_in_child(study):
+        if os.getpid() != parent:
+            os._exit(7)
+        return ("c", study)
+
+    return a, raising_in_child, dying_in_child
+
+
+@pytest.mark.parametrize("which", [1, 2])
+def test_a_failing_child_leaves_its_sections_to_the_parent(which, monkeypatch):
+    monkeypatch.setattr(warmup, "spare_cpu", lambda: True)
+    monkeypatch.delenv("STABKIT_NO_FORK", raising=False)
+    b = _builders(os.getpid())
+    here, there = parallel.build_sections(7, [b[0]], [b[0], b[which]])
+    assert here == [("a", 7)]
+    assert there == [("a", 7), ("bc"[which - 1], 7)]
+
+
+def test_a_child_that_hangs_is_stopped(monkeypatch):
+    import time
+
+    monkeypatch.setattr(warmup, "spare_cpu", lambda: True)
+    monkeypatch.delenv("STABKIT_NO_FORK", raising=False)
+    monkeypatch.setattr(parallel, "WAIT", 0.5)
+    parent = os.getpid()
+
+    def slow(study):
+        if os.getpid() != parent:
+            time.sleep(60)
+        return study * 2
+
+    t0 = time.perf_counter()
+    assert parallel.build_sections(3, [], [slow]) == ([], [6])
+    assert time.perf_counter() - t0 < 20
+
+
+def test_no_idle_cpu_means_no_child(monkeypatch):
+    monkeypatch.setattr(warmup, "spare_cpu", lambda: False)
+    monkeypatch.setattr(parallel.multiprocessing, "get_context",
+                        lambda *a: pytest.fail("forked without an idle CPU"))
+    assert parallel.build_sections(1, [lambda s: s + 1], [lambda s: s + 2]) == ([2], [3])
