@@ -24,6 +24,8 @@ SMALL = SMALL_DEVICE_TOML + "[motor]\ntau_max = 0.5\n[encoder]\ncounts_per_rev =
 def _page(study, fork: bool, monkeypatch) -> str:
     with monkeypatch.context() as m:
         m.setattr(warmup, "spare_cpu", lambda: True)
+        # earlier tests of the session may have launched numba's thread pool; these children draw only
+        m.setattr(warmup, "_fork_safe", lambda: True)
         if fork:
             m.delenv("STABKIT_NO_FORK", raising=False)
         else:
@@ -35,8 +37,8 @@ def _page(study, fork: bool, monkeypatch) -> str:
 def test_forked_sections_give_the_same_page(spec, monkeypatch, tmp_path):
     s = load_default() if spec == "bench" else parse_spec(SMALL, "small.toml", "small")
     study = run_study(s)
-    real, mark = parallel._child, tmp_path / "child-pid"
-    monkeypatch.setattr(parallel, "_child", lambda *a: (mark.write_text(str(os.getpid())), real(*a)))
+    real, mark = warmup._forked_main, tmp_path / "child-pid"
+    monkeypatch.setattr(warmup, "_forked_main", lambda *a: (mark.write_text(str(os.getpid())), real(*a)))
     forked = _page(study, True, monkeypatch)
     # the sections really were built in another process
     assert mark.exists() and int(mark.read_text()) != os.getpid()
@@ -75,7 +77,7 @@ def test_a_child_that_hangs_is_stopped(monkeypatch):
 
     monkeypatch.setattr(warmup, "spare_cpu", lambda: True)
     monkeypatch.delenv("STABKIT_NO_FORK", raising=False)
-    monkeypatch.setattr(parallel, "WAIT", 0.5)
+    monkeypatch.setattr(warmup, "FORK_WAIT", 0.5)
     parent = os.getpid()
 
     def slow(study):
@@ -90,6 +92,69 @@ def test_a_child_that_hangs_is_stopped(monkeypatch):
 
 def test_no_idle_cpu_means_no_child(monkeypatch):
     monkeypatch.setattr(warmup, "spare_cpu", lambda: False)
-    monkeypatch.setattr(parallel.multiprocessing, "get_context",
+    monkeypatch.setattr(warmup.multiprocessing, "get_context",
                         lambda *a: pytest.fail("forked without an idle CPU"))
     assert parallel.build_sections(1, [lambda s: s + 1], [lambda s: s + 2]) == ([2], [3])
+
+
+# --------------------------------------------------------------------------- the study's analyses in a child
+def _study_page(spec, fork: bool, monkeypatch, sabotage: bool = False) -> str:
+    from stabkit.validation import study as S
+
+    with monkeypatch.context() as m:
+        m.setattr(warmup, "spare_cpu", lambda: True)
+        # earlier tests may have launched numba's thread pool; the child's (K, B) sweep runs serial kernels
+        m.setattr(warmup, "_fork_safe", lambda: True)
+        m.setattr(warmup, "start", lambda: None)  # kernels compiled: no warm-up child
+        if fork:
+            m.delenv("STABKIT_NO_FORK", raising=False)
+        else:
+            m.setenv("STABKIT_NO_FORK", "1")
+        if sabotage:  # the analyses fail in the child only: the parent computes them itself
+            parent, real = os.getpid(), S._analyses
+
+            def analyses(*a):
+                if os.getpid() != parent:
+                    raise RuntimeError("only in the child")
+                return real(*a)
+            m.setattr(S, "_analyses", analyses)
+        steps = []
+        study = run_study(spec, progress=steps.append)
+        m.setenv("STABKIT_NO_FORK", "1")  # the sections in one process: only the study differs
+        return make_report_html(study, date="fixed"), steps
+
+
+def test_analyses_in_a_child_give_the_same_study(monkeypatch, tmp_path):
+    spec = load_default()
+    one, steps_one = _study_page(spec, False, monkeypatch)
+    real, mark = warmup._forked_main, tmp_path / "child-pid"
+    monkeypatch.setattr(warmup, "_forked_main", lambda *a: (mark.write_text(str(os.getpid())), real(*a)))
+    forked, steps_forked = _study_page(spec, True, monkeypatch)
+    assert mark.exists() and int(mark.read_text()) != os.getpid()  # the analyses ran in another process
+    assert forked == one
+    assert sorted(steps_forked) == sorted(steps_one)  # the progress bar still counts every step
+    assert _study_page(spec, True, monkeypatch, sabotage=True)[0] == one
+
+
+def test_no_fork_while_another_thread_runs(monkeypatch):
+    import threading
+
+    monkeypatch.setattr(warmup, "spare_cpu", lambda: True)
+    monkeypatch.delenv("STABKIT_NO_FORK", raising=False)
+    stop = threading.Event()
+
+    class TMonitor(threading.Thread):  # what tqdm's monitor thread's class is called
+        pass
+
+    for cls, forks in ((threading.Thread, False), (TMonitor, True)):
+        t = cls(target=stop.wait, daemon=True)
+        t.start()
+        try:
+            job = warmup.fork_call(lambda: 5)
+            assert (job is not None) == forks
+            if job is not None:
+                assert job.result() == (True, 5)
+        finally:
+            stop.set()
+            t.join()
+            stop.clear()

@@ -127,12 +127,56 @@ def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validat
 
 
 def _study(spec: Spec, say: Callable[[str], None], validation_progress: bool, child: Any) -> Study:
-    """:func:`run_study`'s computation; ``child`` is :func:`warmup.start`'s (awaited before the validation)."""
+    """:func:`run_study`'s computation; ``child`` is :func:`warmup.start`'s (awaited before the validation).
+
+    With the kernels compiled (no warm-up child) and a CPU idle, the analyses
+    run in a forked child (:func:`warmup.fork_call`) while this process runs
+    the validation: they are independent, each about a second. Otherwise (and
+    if the child fails) they run here first, as the progress messages say.
+    """
     from . import warmup
 
+    job = warmup.fork_call(lambda: _analyses(spec, lambda _msg: None)) if child is None else None
+    an = _analyses(spec, say) if job is None else None
+    say("validation")
+    warmup.finish(child)
+    val = validate(spec, progress=validation_progress)
+    if job is not None:
+        ok, an = job.result()
+        if not ok:
+            an = _analyses(spec, lambda _msg: None)
+        for step in _STEPS + (("the spec's sweep",) if spec.report_sweep is not None else ()):
+            say(step)  # the progress bar counts them
+    head = headline(spec, an.bounds.quantization_K_max, an.brake_B, an.K_wall, an.zwidth, val.verdicts)
+    return Study(spec, an.K_wall, an.bounds, an.rows, an.brake_B, an.regions_active, an.regions_passive,
+                 an.limit_cycles, an.zwidth, an.kb, val, head, paper_scenarios(spec), an.sweep)
+
+
+#: the analyses' progress messages, in order
+_STEPS = ("analytic bounds", "Nyquist regions", "describing functions", "Z-width", "(K, B) plane")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Analyses:
+    """Everything of a :class:`Study` but the validation (what :func:`_analyses` returns)."""
+
+    K_wall: float | None
+    bounds: DeviceBounds
+    rows: tuple[BoundsRow, ...]
+    brake_B: float | None
+    regions_active: Any
+    regions_passive: Any
+    limit_cycles: Any
+    zwidth: Any
+    kb: KBMap
+    sweep: Any
+
+
+def _analyses(spec: Spec, say: Callable[[str], None]) -> _Analyses:
+    """The study's analytic results, the (K, B) map and the spec's sweep (no verdicts)."""
     dev = damped_device(spec)
     K_wall = _wall_stiffness(spec)
-    say("analytic bounds")
+    say(_STEPS[0])
     # the loop the simulator integrates: the brake's drag in b, the current loop, the fractional delay
     lag = spec.motor.current_lag if spec.motor is not None else 0.0
     loop = {"current_lag": lag, "fractional_delay": dev.fractional_delay}
@@ -147,32 +191,27 @@ def _study(spec: Spec, say: Callable[[str], None], validation_progress: bool, ch
         rows.append(BoundsRow(f"with the brake's damping B_brake = {brake_B:.3g} N m s/rad", b2, 0.0, dev.delay,
                               passive_K_max(b2, 0.0, dev.T, dev.delay, **loop),
                               stability_boundary(dev.J, b2, dev.T, B=0.0, delay=dev.delay, **loop).K_max))
-    say("Nyquist regions")
+    say(_STEPS[1])
     K_demo = 1.2 * dev.k_lim / (2 * dev.delay + 1)
     H = wall_tf(K_demo, 0.0, dev.T)
     regions_active = nyquist_regions(dev.J, dev.b, dev.T, H=H, delay=dev.delay, mode="active") if spec.motor else None
     regions_passive = nyquist_regions(dev.J, dev.b, dev.T, H=H, delay=dev.delay, mode="passive") if spec.brake else None
-    say("describing functions")
+    say(_STEPS[2])
     K_max = stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=dev.delay, **loop).K_max
     lc = None
     if spec.motor is not None:
         lc = predict_limit_cycles(wall_saturation_loop(dev.J, dev.b, dev.T, 1.6 * K_max, 0.0, dev.delay,
                                                        spec.motor.tau_max, **loop))
-    say("Z-width")
+    say(_STEPS[3])
     zw = zwidth(spec.device, spec.motor, spec.brake)  # it adds the brake's drag itself
-    say("(K, B) plane")
+    say(_STEPS[4])
     kb = _kb_map(spec, K_max)
     named = None
     if spec.report_sweep is not None:
-        say("the spec's sweep")
+        say("the spec's sweep")  # (also in _study's list of steps)
         rs = spec.report_sweep
         named = _sweep(spec, rs.scenario, rs.params, rs.duration)
-    say("validation")
-    warmup.finish(child)
-    val = validate(spec, progress=validation_progress)
-    head = headline(spec, bounds.quantization_K_max, brake_B, K_wall, zw, val.verdicts)
-    return Study(spec, K_wall, bounds, tuple(rows), brake_B, regions_active, regions_passive, lc, zw, kb, val,
-                 head, paper_scenarios(spec), named)
+    return _Analyses(K_wall, bounds, tuple(rows), brake_B, regions_active, regions_passive, lc, zw, kb, named)
 
 
 def _sweep(spec: Spec, scenario: str, params: Any, duration: float | None) -> Any:

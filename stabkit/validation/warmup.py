@@ -17,16 +17,19 @@ process, as before.
 """
 from __future__ import annotations
 
+import multiprocessing
 import os
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-__all__ = ["start", "finish", "spare_cpu"]
+__all__ = ["start", "finish", "spare_cpu", "Forked", "fork_call"]
 
 #: seconds the report waits for the child before it compiles the kernel itself
 WAIT = 600.0
+#: seconds :meth:`Forked.result` waits for a forked computation before the caller does it itself
+FORK_WAIT = 120.0
 
 _CHILD = "from stabkit.validation.warmup import _compile_general; _compile_general()"
 
@@ -120,3 +123,114 @@ def _compile_wall() -> None:
                  MotorOnly(), duration=0.005, engine="numba")
     except Exception:  # noqa: BLE001 - an optimisation only
         pass
+
+
+# --------------------------------------------------------------------------- forked computations
+class Forked:
+    """A function running in a forked child of this process (see :func:`fork_call`).
+
+    Parameters
+    ----------
+    proc : multiprocessing.Process
+        The started child.
+    conn : multiprocessing.connection.Connection
+        The reading end of the pipe it sends its value through.
+    """
+
+    def __init__(self, proc: Any, conn: Any) -> None:
+        self._proc, self._conn = proc, conn
+
+    def result(self) -> tuple[bool, Any]:
+        """Wait (at most :data:`FORK_WAIT` s) for the child's value, then end the child.
+
+        Returns
+        -------
+        (bool, object)
+            ``(True, value)``, or ``(False, None)`` when the child raised, died or took too long
+            (the caller then computes the value itself).
+        """
+        ok, value = False, None
+        try:
+            if self._conn.poll(FORK_WAIT):
+                status, value = self._conn.recv()
+                ok = status == "ok"
+        except (EOFError, OSError):  # the child died before it sent anything
+            ok = False
+        finally:
+            self._conn.close()
+            self._proc.join(timeout=5.0)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join()
+        return ok, (value if ok else None)
+
+
+def _forked_main(conn: Any, fn: Callable[[], Any]) -> None:
+    """The child's work: ``fn()``, sent through ``conn`` (or the error's text)."""
+    try:
+        conn.send(("ok", fn()))
+    except BaseException as exc:  # noqa: BLE001 - any failure: the parent computes it itself
+        conn.send(("error", repr(exc)))
+    finally:
+        conn.close()
+
+
+def _fork_safe() -> bool:
+    """Whether this process runs no thread a forked child could inherit a held lock from.
+
+    A child has only the forking thread; a lock another thread held at the
+    fork stays held in it (``sweep.executors.start_method`` avoids fork for
+    the same reason). Allowed: tqdm's monitor thread (the CLI's progress bar),
+    which holds tqdm's lock for microseconds every 10 s; a fork in that
+    instant would block a child that creates a (silent) bar, and
+    :meth:`Forked.result` would give up after :data:`FORK_WAIT` s, the caller
+    computing the value itself. Not allowed: any other thread, numba's
+    launched thread pool.
+    """
+    import threading
+
+    main = threading.current_thread()
+    if any(t is not main and type(t).__name__ != "TMonitor" for t in threading.enumerate()):
+        return False
+    nb = sys.modules.get("numba")
+    if nb is None:
+        return True
+    try:
+        nb.threading_layer()  # raises ValueError until the pool is launched
+    except (ValueError, AttributeError):
+        return True
+    return False
+
+
+def fork_call(fn: Callable[[], Any]) -> Forked | None:
+    """Start ``fn()`` in a forked child when that can save time: a CPU idle and fork available.
+
+    The child is a fork: it sees this process's data as it is (nothing is
+    pickled on the way in) and sends ``fn()``'s value back pickled. It must
+    not need what this process computes meanwhile. ``STABKIT_NO_FORK`` set
+    means never.
+
+    Parameters
+    ----------
+    fn : callable
+        No arguments; its value must pickle.
+
+    Returns
+    -------
+    Forked or None
+        None: not started (compute ``fn()`` here).
+    """
+    if (os.environ.get("STABKIT_NO_FORK") or "fork" not in multiprocessing.get_all_start_methods()
+            or not _fork_safe() or not spare_cpu()):
+        return None
+    ctx = multiprocessing.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_forked_main, args=(send, fn), daemon=True)
+    try:
+        proc.start()
+    except OSError:  # no fork (process limit, memory)
+        recv.close()
+        send.close()
+        return None
+    send.close()  # the child holds the only writing end: its exit ends the pipe
+    return Forked(proc, recv)
