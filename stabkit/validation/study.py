@@ -136,7 +136,10 @@ def _study(spec: Spec, say: Callable[[str], None], validation_progress: bool, ch
     """
     from . import warmup
 
-    job = warmup.fork_call(lambda: _analyses(spec, lambda _msg: None)) if child is None else None
+    job = None
+    if child is None:
+        _warm_shared(spec)  # before the fork: then neither process repeats it
+        job = warmup.fork_call(lambda: _analyses(spec, lambda _msg: None))
     an = _analyses(spec, say) if job is None else None
     say("validation")
     warmup.finish(child)
@@ -150,6 +153,17 @@ def _study(spec: Spec, say: Callable[[str], None], validation_progress: bool, ch
     head = headline(spec, an.bounds.quantization_K_max, an.brake_B, an.K_wall, an.zwidth, val.verdicts)
     return Study(spec, an.K_wall, an.bounds, an.rows, an.brake_B, an.regions_active, an.regions_passive,
                  an.limit_cycles, an.zwidth, an.kb, val, head, paper_scenarios(spec), an.sweep)
+
+
+def _warm_shared(spec: Spec) -> None:
+    """The first work the analyses and the validation share: python-control's import (about 0.5 s) and
+    the stability test's sympy derivation for the device's loop (lru-cached), done once."""
+    import control  # noqa: F401 - imported for its side effect, the module cache
+
+    dev = damped_device(spec)
+    lag = spec.motor.current_lag if spec.motor is not None else 0.0
+    stability_boundary(dev.J, dev.b, dev.T, B=0.0, delay=dev.delay, current_lag=lag,
+                       fractional_delay=dev.fractional_delay)
 
 
 #: the analyses' progress messages, in order
