@@ -141,6 +141,10 @@ def test_no_fork_while_another_thread_runs(monkeypatch):
 
     monkeypatch.setattr(warmup, "spare_cpu", lambda: True)
     monkeypatch.delenv("STABKIT_NO_FORK", raising=False)
+    monkeypatch.setattr(warmup, "_numba_pool_launched", lambda: True)
+    assert warmup.fork_call(lambda: 5) is None  # numba's thread pool: never
+    # (earlier tests of the session may have launched it: only the threads are tested below)
+    monkeypatch.setattr(warmup, "_numba_pool_launched", lambda: False)
     stop = threading.Event()
 
     class TMonitor(threading.Thread):  # what tqdm's monitor thread's class is called

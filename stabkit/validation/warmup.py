@@ -192,14 +192,19 @@ def _fork_safe() -> bool:
     main = threading.current_thread()
     if any(t is not main and type(t).__name__ != "TMonitor" for t in threading.enumerate()):
         return False
+    return not _numba_pool_launched()
+
+
+def _numba_pool_launched() -> bool:
+    """Whether numba's parallel thread pool runs in this process (it is not fork-safe)."""
     nb = sys.modules.get("numba")
     if nb is None:
-        return True
+        return False
     try:
         nb.threading_layer()  # raises ValueError until the pool is launched
     except (ValueError, AttributeError):
-        return True
-    return False
+        return False
+    return True
 
 
 def fork_call(fn: Callable[[], Any]) -> Forked | None:
