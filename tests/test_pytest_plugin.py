@@ -4,10 +4,10 @@ Each check runs pytest in a subprocess (pytester) on a small project: a
 ``device_tests/`` folder with its test file and a ``specs/`` folder next to it,
 so that relative spec paths are resolved from the test file, not the rootdir.
 
-* real validations: the desktop device of ``analyses/`` agrees; the 4 kHz knob
-  of ``tests/data/knob4khz_disagrees.toml`` honestly disagrees (its Coulomb
-  threshold is not a single amplitude, see the file), and the failure text
-  shows that verdict's name and numbers;
+* real validations: the desktop device of ``analyses/`` agrees; the 1 kHz pedal
+  of ``tests/data/pedal1k_coarse_disagrees.toml`` honestly disagrees (its
+  energy observer falls below eq. 11's floor with a coarse encoder, see the
+  file), and the failure text shows that verdict's name and numbers;
 * with ``stabkit.validation.run.validate`` stubbed by a conftest (hand-made
   verdicts, no simulation): the plugin found through its ``pytest11`` entry
   point alone, the failure text, the cache, ``assert_validates``, bad specs as
@@ -86,8 +86,8 @@ def test_desktop_agrees(stabkit_validate):
 def test_desktop_is_cached(stabkit_validate):
     assert stabkit_validate("specs/desktop1khz.toml") is FIRST[0]
 
-def test_knob_is_stable(stabkit_validate):
-    run = stabkit_validate("specs/knob.toml")
+def test_pedal_is_stable(stabkit_validate):
+    run = stabkit_validate("specs/pedal.toml")
     # what the validation itself found, for the outer test to compare with the failure text
     pathlib.Path("disagreements.json").write_text(
         json.dumps({"n": sum(v.status != "not_applicable" for v in run.verdicts), "bad": [v.as_dict() for v in run.disagreements]}))
@@ -99,18 +99,18 @@ def test_real_specs_pass_and_fail_with_the_disagreeing_verdict_shown(pytester, m
     specs = pytester.path / "device_tests" / "specs"
     specs.mkdir(parents=True)
     shutil.copy(REPO / "analyses" / "desktop1khz.toml", specs / "desktop1khz.toml")
-    shutil.copy(DATA / "knob4khz_disagrees.toml", specs / "knob.toml")
+    shutil.copy(DATA / "pedal1k_coarse_disagrees.toml", specs / "pedal.toml")
     (pytester.path / "device_tests" / "test_device.py").write_text(REAL_TESTS)
     # -p next to the (probe) entry point: the plugin must be registered once, not twice
     _with_entry_point(pytester, monkeypatch)
     result = pytester.runpytest_subprocess("-p", "stabkit.testing", "-p", "no:cacheprovider", "device_tests")
     out = result.stdout.str()
     result.assert_outcomes(passed=2, failed=1)
-    assert "test_knob_is_stable FAILED" in out or "FAILED device_tests/test_device.py::test_knob_is_stable" in out
+    assert "test_pedal_is_stable FAILED" in out or "FAILED device_tests/test_device.py::test_pedal_is_stable" in out
 
     found = json.loads((pytester.path / "disagreements.json").read_text())
-    assert found["bad"], "the knob spec no longer disagrees: pick another failing device for this test"
-    text = _section(out, "test_knob_is_stable")
+    assert found["bad"], "the pedal spec no longer disagrees: pick another failing device for this test"
+    text = _section(out, "test_pedal_is_stable")
     assert f"{len(found['bad'])} of {found['n']} verdicts disagree" in text
     for v in found["bad"]:
         # the name and tolerance verbatim (pytest prefixes each line with "E   ")

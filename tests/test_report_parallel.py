@@ -150,15 +150,20 @@ def test_no_fork_while_another_thread_runs(monkeypatch):
     class TMonitor(threading.Thread):  # what tqdm's monitor thread's class is called
         pass
 
+    main, real_enumerate = threading.current_thread(), threading.enumerate
     for cls, forks in ((threading.Thread, False), (TMonitor, True)):
         t = cls(target=stop.wait, daemon=True)
         t.start()
+        # only this thread beside the main one: threads earlier tests of the session left running (a dask
+        # client's, a pool's) would refuse the fork whatever this test starts
+        monkeypatch.setattr(threading, "enumerate", lambda t=t: [main, t])
         try:
             job = warmup.fork_call(lambda: 5)
             assert (job is not None) == forks
             if job is not None:
                 assert job.result() == (True, 5)
         finally:
+            monkeypatch.setattr(threading, "enumerate", real_enumerate)
             stop.set()
             t.join()
             stop.clear()
