@@ -167,3 +167,21 @@ def test_no_fork_while_another_thread_runs(monkeypatch):
             stop.set()
             t.join()
             stop.clear()
+
+
+@pytest.mark.parametrize("module", ["ipykernel", "zmq"])
+def test_no_fork_in_a_jupyter_kernel(monkeypatch, module):
+    """A kernel's ZeroMQ I/O threads are invisible to ``threading``: a fork there hung until FORK_WAIT
+    (examples/zwidth.ipynb took 307 s instead of 9 s)."""
+    import sys
+    import types
+
+    monkeypatch.setattr(warmup, "spare_cpu", lambda: True)
+    monkeypatch.delenv("STABKIT_NO_FORK", raising=False)
+    monkeypatch.setattr(warmup, "_numba_pool_launched", lambda: False)
+    monkeypatch.setitem(sys.modules, module, types.ModuleType(module))
+    assert warmup.fork_call(lambda: 5) is None
+    monkeypatch.delitem(sys.modules, module)
+    job = warmup.fork_call(lambda: 5)
+    if job is not None:  # the session's other threads may refuse it anyway; never the kernel's modules alone
+        assert job.result() == (True, 5)

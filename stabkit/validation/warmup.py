@@ -185,14 +185,23 @@ def _fork_safe() -> bool:
     instant would block a child that creates a (silent) bar, and
     :meth:`Forked.result` would give up after :data:`FORK_WAIT` s, the caller
     computing the value itself. Not allowed: any other thread, numba's
-    launched thread pool.
+    launched thread pool, and a Jupyter kernel or any process running ZeroMQ
+    (its I/O threads are not Python threads, so ``threading`` does not see
+    them: in a kernel a forked child hung until :data:`FORK_WAIT`, a 300 s
+    notebook cell instead of 9 s).
     """
     import threading
 
+    if any(name in sys.modules for name in _FOREIGN_THREADS):
+        return False
     main = threading.current_thread()
     if any(t is not main and type(t).__name__ != "TMonitor" for t in threading.enumerate()):
         return False
     return not _numba_pool_launched()
+
+
+#: modules whose presence means threads ``threading`` cannot see (a Jupyter kernel's ZeroMQ I/O)
+_FOREIGN_THREADS = ("ipykernel", "zmq")
 
 
 def _numba_pool_launched() -> bool:
