@@ -45,4 +45,4 @@ def test_the_power_sharing_row_tests_the_same_rule_the_other_way():
     row = rows["power-flow sharing alone: the operator gains net energy"]
     W, KE = np.ravel(ps.ledger["W_operator"]), np.ravel(ps.ledger["KE"])
     assert row.agree is bool(W.min() < -KE[0]) is True  # bench: min W_operator = -21 mJ, KE(0) = 0
-    assert "-KE(0)" in row.tolerance and "not SimResult.passive" in row.tolerance
+    assert "-KE(0)" in row.tolerance and "SimResult.passive is False" in row.tolerance

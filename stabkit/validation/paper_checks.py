@@ -5,8 +5,9 @@
     compressing, C reversal with the brake off, D observer reaching zero, E the
     brake dissipating until the observer is non-negative again), and the
     observer never goes below what one sample can cost (eq. 11: once E < 0 the
-    motor is off while restoring, so E can drop at most tau_max |omega_hat| T
-    in the sample that crosses zero). Power-flow sharing alone on the same
+    motor is off while restoring, so E can drop at most the motor's command
+    times |omega_hat| T in the sample that crosses zero, the command being at
+    most min(tau_max, max|tau_h|)). Power-flow sharing alone on the same
     motion drives the observer down by the energy the active spring creates
     (W_ret - W_in over one push) and the operator gains energy.
 (e) Stiffness bounding on the 85 N m/rad wall (paper sec. 5.2, Fig. 9), from
@@ -64,7 +65,8 @@ def one_sample_bound(tau_max: float, omega_hat: np.ndarray, T: float) -> float:
     Parameters
     ----------
     tau_max : float
-        The motor's torque limit [N m].
+        The largest motor command the observer can pay in one sample [N m]:
+        the motor's limit, or less where the reference torque stays below it.
     omega_hat : array_like
         The run's estimated velocity series [rad/s].
     T : float
@@ -264,17 +266,19 @@ def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1) -> Verdict
     Over one compression and release the motor absorbs at least ``W_in`` and returns at most
     ``W_ret`` (:func:`_one_push`), so the observer, which counts the motor's energy, ends the
     push at ``W_in - W_ret`` or above; it must come within :data:`PUSH_SHARE` of it, and not
-    below it by more than one sample's cost at the torques applied (the velocity estimate's
+    below it by more than one sample's cost at the torques commanded (the velocity estimate's
     error). With several compressions (a hand bouncing on the spring) each creates energy and the
     one-push figure is no floor: the observer must then fall below ten samples' cost at the
-    torques applied, clearly beyond what sampling alone can do.
+    torques commanded, clearly beyond what sampling alone can do.
     """
     name = "power-flow sharing alone: the observer falls by the energy the spring creates"
     x, w_in, w_ret, one_push = _one_push(ps, side)
     created = w_ret - w_in
     e_min = float(ps.min_observer)
-    tau_applied = float(np.max(np.abs(ps.series["tau_m"])))
-    sample = one_sample_bound(tau_applied, ps.series["omega_hat"], T)
+    # what the observer pays per sample is the motor's command S tau_h (eq. 10), clipped at tau_max: the
+    # shaft torque behind a current loop lags it and may peak lower
+    tau_cmd = min(float(np.ravel(ps.params["tau_max"])[0]), float(np.max(np.abs(ps.series["tau_h"]))))
+    sample = one_sample_bound(tau_cmd, ps.series["omega_hat"], T)
     detail = (f"eq. 10 without eq. 11: nothing stops the motor returning what the spring creates; one push to "
               f"x_max = {x:.4g}: W_ret - W_in = {w_ret:.4g} - {w_in:.4g} J")
     if one_push and created > 0:
@@ -286,8 +290,8 @@ def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1) -> Verdict
         return Verdict(name=name, predicted=0.0, measured=e_min, unit="J",
                        tolerance=f">= -one sample's cost ({sample:.3g} J): W_ret <= W_in, no energy created",
                        agree=bool(e_min >= -sample), detail=detail)
-    return Verdict(name=name, predicted=f"< {-10 * sample:.3g} J (10 samples' cost at the torques applied)",
-                   measured=e_min, unit="J", tolerance="below -10 max|tau_m| max|omega_hat| T",
+    return Verdict(name=name, predicted=f"< {-10 * sample:.3g} J (10 samples' cost at the torques commanded)",
+                   measured=e_min, unit="J", tolerance="below -10 min(tau_max, max|tau_h|) max|omega_hat| T",
                    agree=bool(e_min < -10 * sample),
                    detail=detail + "; several compressions in this run, so the one-push figure is no floor")
 
@@ -325,7 +329,7 @@ def _power_sharing_gain_verdict(ps: Any, side: int = 1) -> Verdict:
         name=name,
         predicted="not passive",
         measured=f"min operator work {float(ps.min_operator_work):.4g} J",
-        tolerance="min_t W_operator < -KE(0) - 1e-9 of the ledger's scale (exact ledger, not SimResult.passive)",
+        tolerance="min_t W_operator < -KE(0) - 1e-9 of the ledger's scale (exact ledger: SimResult.passive is False)",
         agree=bool(not np.all(ps.passive)),
         detail=f"the active spring (k1 = {k1:.4g}, k2 = {k2:.4g}) is not passive (paper sec. 5.1, E_ve < 0); one push can "
                f"return up to W_ret - W_in - losses = {w_ret - w_in - lost:.4g} J",
