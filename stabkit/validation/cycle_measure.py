@@ -201,3 +201,33 @@ def actuator_terms(device: Any, motor: Any) -> dict[str, float]:
     loop and the delay below one sample, as keyword arguments of the analyses."""
     return {"current_lag": motor.current_lag if motor is not None else 0.0,
             "fractional_delay": device.fractional_delay}
+
+
+def saturation_margin_reason(threshold_torque: float, tau_max: float, rel_tol: float = REL_TOL) -> str | None:
+    """Why "the motor saturates below the friction threshold, no cycle" cannot be judged, or None if it can.
+
+    Harmonic balance predicts the Coulomb threshold's amplitude to about ``rel_tol`` (the tolerance
+    of the amplitude verdicts); where the torque that threshold needs exceeds ``tau_max`` by less,
+    the motor may still reach it unsaturated and a cycle at the knee ``tau_max / K`` may live
+    (analyses/throttle5k_untuned.toml: 21.7 N needed against 20 N, a sustained 0.36 mm
+    cycle; with tau_max = 18 N, 21 % below, the release sticks as predicted).
+
+    Parameters
+    ----------
+    threshold_torque : float
+        The commanded torque amplitude of the friction-only threshold cycle [N m].
+    tau_max : float
+        The motor's limit [N m].
+    rel_tol : float
+        The harmonic balance's accuracy.
+
+    Returns
+    -------
+    str or None
+        The not-applicable reason, with the numbers.
+    """
+    if threshold_torque > (1.0 + rel_tol) * tau_max:
+        return None
+    return (f"the friction-only threshold needs {threshold_torque:.4g} N m, within {100 * rel_tol:g} % of tau_max = "
+            f"{tau_max:.4g} N m (harmonic balance's accuracy): whether the motor saturates below it is not decided")
+

@@ -48,6 +48,7 @@ from ..errors import InputError
 from ..models.actuators import Device, Encoder, Motor
 from ..simulation.measure import sustained_oscillation
 from .cycle_measure import (actuator_terms, REL_TOL, _UNSATURATED, Oscillation, _check_models, _fmt_list, _sim, _worst,
+                            saturation_margin_reason,
                             measure_oscillation)
 from .motor_alone_checks import motor_alone_verdicts
 from .python_control_df import _pc_both, _pc_summary, python_control_discrete_cycles
@@ -302,6 +303,9 @@ def _no_threshold(name: str, dev: Device, motor: Motor, encoder: Encoder | None,
                                "the linear loop is stable and every release sticks")]
     c = alone[0]
     a = 2 * c.amplitude
+    undecided = saturation_margin_reason(c.torque_amplitude, tm)
+    if undecided is not None:
+        return [not_applicable(f"{name}: no cycle, a release at 2 x the friction-only threshold sticks", undecided)]
     r = _sim(dev, motor, encoder, K, B, 4 * periods * 2 * math.pi / c.omega, [a])
     s = sustained_oscillation(r.member(0)["theta"], T, None if encoder is None else encoder.resolution)
     return [Verdict(f"{name}: no cycle, a release at 2 x the friction-only threshold sticks", "no sustained oscillation",

@@ -25,6 +25,7 @@ from ..analysis.coulomb_saturation import coulomb_saturation_cycles
 from ..analysis.stability import spectral_radius, stability_boundary
 from ..simulation.measure import sustained_oscillation
 from .cycle_measure import (actuator_terms, MAX_SAMPLES, REL_TOL, _check_models, _sim, measure_oscillation,
+                            saturation_margin_reason,
                             saturates_above_one_count)
 from .verdict import Verdict, not_applicable, relative_verdict
 
@@ -150,6 +151,10 @@ def _no_cycle(name: str, device: Any, motor: Any, brake: Any, encoder: Any, K: f
         return [not_applicable(name, "harmonic balance gives no cycle at all for this wall")]
     c = alone[0]
     a = 2 * c.amplitude
+    undecided = saturation_margin_reason(c.torque_amplitude, motor.tau_max)
+    if undecided is not None:
+        return [not_applicable(f"{name}: no cycle, a release at {a:.4g} rad (2 x the friction-only threshold) sticks",
+                               f"{pre}; {undecided}")]
     q = None if encoder is None else encoder.resolution
     r = _sim(device, motor, encoder, K, B, 60 * 2 * math.pi / c.omega, [a], brake=brake)
     s = sustained_oscillation(r.member(0)["theta"], T, q)
