@@ -82,7 +82,8 @@ def one_sample_bound(tau_max: float, omega_hat: np.ndarray, T: float) -> float:
 
 
 def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int = 0,
-                             fractional_delay: float = 0.0, observer: str = "paper", side: int = 1) -> list[Verdict]:
+                             fractional_delay: float = 0.0, observer: str = "paper", side: int = 1,
+                             ps_filter_hz: float | None = None) -> list[Verdict]:
     """Fig. 8 verdicts from the energy-bounding run ``eb`` and its power-sharing twin ``ps``.
 
     ``eb`` and ``ps`` are scalar :class:`~stabkit.simulation.SimResult` runs with series.
@@ -110,6 +111,8 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, 
         The controller's observer form, ``"paper"`` or ``"displacement"``.
     side : int
         The active spring's side (+1: it acts at theta > theta_w).
+    ps_filter_hz : float, optional
+        The power-sharing scenario's ``velocity_filter_hz`` (None: the backward difference).
 
     Returns
     -------
@@ -137,7 +140,7 @@ def energy_bounding_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, 
                                   f"{x_max:.4g} = {k1 * x_max:.4g} < tau_max = {tau_max:.4g} ({measured})"))
     else:
         out.append(_fig8_order_verdict(measured, in_order, brake_with_sat, brake_off_at_rev))
-    return out + _fig8_energy_verdicts(eb, ps, tau_max, T, delay, fractional_delay, observer, side)
+    return out + _fig8_energy_verdicts(eb, ps, tau_max, T, delay, fractional_delay, observer, side, ps_filter_hz)
 
 
 def _fig8_order_verdict(measured: str, in_order: bool, brake_with_sat: bool, brake_off_at_rev: bool) -> Verdict:
@@ -190,7 +193,8 @@ def _zero_velocity_note(eb: Any) -> str:
 
 
 def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, delay: int,
-                          fractional_delay: float, observer: str = "paper", side: int = 1) -> list[Verdict]:
+                          fractional_delay: float, observer: str = "paper", side: int = 1,
+                          ps_filter_hz: float | None = None) -> list[Verdict]:
     """The Fig. 8 group's energy rows: the observer's floor, the operator's passivity, power sharing alone."""
     out: list[Verdict] = []
     n_late = 1 + int(delay) + (1 if fractional_delay > 0 else 0)
@@ -220,7 +224,7 @@ def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, del
         detail="the spring creates (k2 - k1) x^2 / 2; the brake must dissipate it",
     ))
     if ps is not None:
-        out.append(_power_sharing_observer_verdict(ps, T, side))
+        out.append(_power_sharing_observer_verdict(ps, T, side, ps_filter_hz))
         out.append(_power_sharing_gain_verdict(ps, side))
     return out
 
@@ -260,16 +264,16 @@ def _turns(x: np.ndarray, h: float) -> int:
     return turns
 
 
-def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1) -> Verdict:
+def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1, filter_hz: float | None = None) -> Verdict:
     """Power sharing alone (eq. 8-10 without eq. 11): the observer falls by the energy the spring creates.
 
     Over one compression and release the motor absorbs at least ``W_in`` and returns at most
     ``W_ret`` (:func:`_one_push`), so the observer, which counts the motor's energy, ends the
     push at ``W_in - W_ret`` or above; it must come within :data:`PUSH_SHARE` of it, and not
     below it by more than one sample's cost at the torques commanded (the velocity estimate's
-    error). With several compressions (a hand bouncing on the spring) each creates energy and the
-    one-push figure is no floor: the observer must then fall below ten samples' cost at the
-    torques commanded, clearly beyond what sampling alone can do.
+    error; with a velocity filter, :func:`_filter_slop` samples more). With several compressions (a hand bouncing on the spring) each creates energy and the
+    one-push figure is no floor: the observer must then fall ten samples' cost at the torques
+    commanded beyond the estimate's error, clearly more than sampling alone can do.
     """
     name = "power-flow sharing alone: the observer falls by the energy the spring creates"
     x, w_in, w_ret, one_push = _one_push(ps, side)
@@ -278,22 +282,43 @@ def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1) -> Verdict
     # what the observer pays per sample is the motor's command S tau_h (eq. 10), clipped at tau_max: the
     # shaft torque behind a current loop lags it and may peak lower
     tau_cmd = min(float(np.ravel(ps.params["tau_max"])[0]), float(np.max(np.abs(ps.series["tau_h"]))))
-    sample = one_sample_bound(tau_cmd, ps.series["omega_hat"], T)
+    s0, slop = one_sample_bound(tau_cmd, ps.series["omega_hat"], T), _filter_slop(ps, T, filter_hz, tau_cmd)
+    sample = s0 * (1.0 + slop)  # the velocity estimate's worst error over the run: one sample, and the filter's
     detail = (f"eq. 10 without eq. 11: nothing stops the motor returning what the spring creates; one push to "
               f"x_max = {x:.4g}: W_ret - W_in = {w_ret:.4g} - {w_in:.4g} J")
     if one_push and created > 0:
         return Verdict(name=name, predicted=-created, measured=e_min, unit="J",
-                       tolerance=f"-(W_ret - W_in) - one sample's cost ({sample:.3g} J) ... {PUSH_SHARE:g} "
-                                 "(W_ret - W_in) below 0",
+                       tolerance=f"-(W_ret - W_in) - {sample:.3g} J (one sample's cost"
+                                 + (", and the velocity filter's slop" if filter_hz else "")
+                                 + f") ... {PUSH_SHARE:g} (W_ret - W_in) below 0",
                        agree=bool(-created - sample <= e_min <= -PUSH_SHARE * created), detail=detail)
     if one_push:  # the motor saturates before k2 x exceeds what it absorbed: nothing to return
         return Verdict(name=name, predicted=0.0, measured=e_min, unit="J",
                        tolerance=f">= -one sample's cost ({sample:.3g} J): W_ret <= W_in, no energy created",
                        agree=bool(e_min >= -sample), detail=detail)
-    return Verdict(name=name, predicted=f"< {-10 * sample:.3g} J (10 samples' cost at the torques commanded)",
-                   measured=e_min, unit="J", tolerance="below -10 min(tau_max, max|tau_h|) max|omega_hat| T",
-                   agree=bool(e_min < -10 * sample),
+    clear = s0 * (10.0 + slop)  # ten samples' cost beyond the estimate's error
+    return Verdict(name=name, predicted=f"< {-clear:.3g} J (10 samples' cost at the torques commanded"
+                                        + (" beyond the velocity filter's slop)" if slop else ")"),
+                   measured=e_min, unit="J", tolerance="below -(10 + filter slop) min(tau_max, max|tau_h|) "
+                                                      "max|omega_hat| T",
+                   agree=bool(e_min < -clear),
                    detail=detail + "; several compressions in this run, so the one-push figure is no floor")
+
+
+def _filter_slop(ps: Any, T: float, filter_hz: float | None, tau_cmd: float) -> float:
+    """Samples' cost by which a first-order velocity filter can move the observer's sum (0 without one).
+
+    With ``omega_hat(k) = a omega_hat(k-1) + (1 - a) u(k)`` (``u`` the backward difference, ``a =
+    exp(-2 pi f T)``, as the simulator filters) one has ``omega_hat - u = -a/(1-a) (omega_hat(k) -
+    omega_hat(k-1))``, so summed by parts against the command ``c``,
+    ``|sum c (omega_hat - u) T| <= a/(1-a) max|omega_hat| T (2 max|c| + sum |dc|)``: that many
+    samples' cost, ``a/(1-a) (2 + TV(c)/max|c|)``, with the command ``S tau_h`` clipped at tau_max.
+    """
+    if not filter_hz or tau_cmd <= 0:
+        return 0.0
+    a = math.exp(-2 * math.pi * float(filter_hz) * T)
+    c = np.clip(np.asarray(ps.series["S"]).reshape(-1) * np.asarray(ps.series["tau_h"]).reshape(-1), -tau_cmd, tau_cmd)
+    return a / (1 - a) * (2.0 + float(np.sum(np.abs(np.diff(c)))) / tau_cmd)
 
 
 def _spring_work(k: float, limit: float, x: float) -> float:

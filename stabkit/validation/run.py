@@ -198,7 +198,8 @@ def validation_tasks(spec: Spec) -> list[tuple[str, Callable[[dict[str, Any]], l
     for eb, ps in fig8:
         tasks.append((f"Fig. 8: {eb.name}", lambda runs, eb=eb, ps=ps: energy_bounding_verdicts(
             _get(runs, eb), _get(runs, ps), spec.motor.tau_max, dev.T, dev.delay, dev.fractional_delay,
-            getattr(eb.controller, "observer", "paper"), getattr(eb.environment, "side", 1))))
+            getattr(eb.controller, "observer", "paper"), getattr(eb.environment, "side", 1),
+            ps.options.get("velocity_filter_hz") if ps is not None else None)))
     for sb, mo in fig9:
         env = sb.environment
         resolution = spec.encoder.resolution if spec.encoder else None
