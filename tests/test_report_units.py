@@ -59,3 +59,67 @@ def test_linear_report_shows_no_rotary_unit():
     # the figure titles (accessible captions) too
     for title in re.findall(r"<title>(.*?)</title>", html, flags=re.S)[1:]:
         assert not re.search(r"N m\b|\brad\b(?!/s)", title), title
+
+
+def _strings(obj):
+    """Every string value of a JSON document (keys are the library's names and stay)."""
+    if isinstance(obj, str):
+        yield obj
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            yield from _strings(v)
+    elif isinstance(obj, list):
+        for v in obj:
+            yield from _strings(v)
+
+
+_ROTARY_UNITS = (r"N m/rad", r"N m s/rad", r"kg m(²|\^2)", r"N m\b", r"\brad\b(?!/s)")
+
+
+@pytest.mark.parametrize("argv", [["bounds"], ["bounds", "--K", "2000", "--B", "1"],
+                                  ["simulate", "--scenario", "released-unfiltered", "--duration", "0.2"]])
+def test_linear_json_shows_no_rotary_unit(argv, capsys):
+    """``--json`` of a linear axis (analyses/linear_filtered.toml) names m, N, N/m, N s/m, as its text output.
+
+    The rotary bench's JSON keeps N m/rad (the same code path must not convert a rotary axis).
+    """
+    import json
+    from pathlib import Path
+
+    from stabkit.cli.main import main as cli_main
+
+    spec = str(Path(__file__).resolve().parents[1] / "analyses" / "linear_filtered.toml")
+    assert cli_main([argv[0], spec, *argv[1:], "--json"]) == 0
+    strings = list(_strings(json.loads(capsys.readouterr().out)))
+    for unit in _ROTARY_UNITS:
+        hits = [s for s in strings if re.search(unit, s)]
+        assert not hits, (unit, hits[:3])
+    if argv[0] == "bounds":
+        assert any(re.search(r"N/m\b", s) for s in strings)
+        assert cli_main(["bounds", "--json"]) == 0  # the bench: rotary
+        assert re.search(r"N m/rad", capsys.readouterr().out)
+
+
+def test_validate_json_of_a_linear_axis_converts_every_string(monkeypatch, capsys):
+    """``validate --json`` writes the verdict rows through the same conversion (a stand-in result, no runs)."""
+    import json
+
+    from stabkit.validation.verdict import Verdict
+
+    class Result:
+        all_agree = True
+        verdicts = [Verdict("K_max (B = 0.6 N m s/rad)", 1.0, 1.0, "0.5 %", True, unit="N m/rad",
+                            detail="released from 0.05 rad at 3 N m")]
+
+        def as_dict(self):
+            return {"verdicts": [v.as_dict() for v in self.verdicts]}
+
+    monkeypatch.setattr("stabkit.validation.run.validate", lambda spec, progress=False: Result())
+    from pathlib import Path
+
+    spec = str(Path(__file__).resolve().parents[1] / "analyses" / "linear_filtered.toml")
+    from stabkit.cli.main import main as cli_main
+
+    assert cli_main(["validate", spec, "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)["verdicts"][0]
+    assert (row["name"], row["unit"], row["detail"]) == ("K_max (B = 0.6 N s/m)", "N/m", "released from 0.05 m at 3 N")

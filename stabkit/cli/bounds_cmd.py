@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         out = result.as_dict()
         if args.tf is None:  # keyed by the attribute names of DeviceBounds and ConfigurationLimits
             out["configurations"] = [as_json(c) for c in result.configurations]
-        sys.stdout.write(dump_json(out) + "\n")
+        sys.stdout.write(dump_json(out, units=units_of(spec)) + "\n")
     else:
         sys.stdout.write(result.as_text(units_of(spec)) + "\n")
     return 0

@@ -239,25 +239,36 @@ def resolve_scenario(spec: Spec, name: str) -> Any:
                     description="built-in: the device released into a spring-damper wall rendered by the motor")
 
 
-def dump_json(obj: Any, compact: bool = False) -> str:
-    """JSON with inf/nan written as null (JSON has neither); ``compact`` for large outputs."""
-    if compact:
+def dump_json(obj: Any, compact: bool = False, units: Any = None) -> str:
+    """JSON with inf/nan written as null (JSON has neither); ``compact`` for large outputs.
+
+    ``units`` (a :class:`~stabkit.models.units.Units`): on a linear axis every string value
+    (names, units, details, reasons) is written in m, N, N/m, N s/m and kg, as the text output;
+    keys stay as they are (they are the library's names).
+    """
+    linear = units is not None and units.linear
+    if compact and not linear:
         try:  # already plain Python with None for non-finite values (e.g. SweepResult rows): no walk
             return json.dumps(obj, separators=(",", ":"), allow_nan=False)
         except (TypeError, ValueError):
-            return json.dumps(_clean(obj), separators=(",", ":"))
-    return json.dumps(_clean(obj), indent=2, sort_keys=False)
+            pass
+    clean = _clean(obj, units.text if linear else None)
+    if compact:
+        return json.dumps(clean, separators=(",", ":"))
+    return json.dumps(clean, indent=2, sort_keys=False)
 
 
-def _clean(obj: Any) -> Any:
+def _clean(obj: Any, text: Any = None) -> Any:
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
+    if isinstance(obj, str):
+        return text(obj) if text is not None else obj
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: _clean(v, text) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [_clean(v, text) for v in obj]
     if hasattr(obj, "item") and callable(obj.item):  # numpy scalars
-        return _clean(obj.item())
+        return _clean(obj.item(), text)
     return obj
 
 

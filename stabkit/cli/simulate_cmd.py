@@ -131,6 +131,7 @@ def series_csv(res: Any, rows_per_chunk: int = 4096) -> Iterator[str]:
 def run(args: argparse.Namespace) -> int:
     from ..output import check_target, write_output
     from ..validation.run import run_scenario  # lazy: keep start-up of other commands fast
+    from ..models.units import units_of
 
     spec = load_spec(args.spec)
     scenario = resolve_scenario(spec, args.scenario)
@@ -160,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
     # with the series on stdout, the summary goes to stderr so that stdout stays one CSV
     text_out = sys.stderr if to_stdout else sys.stdout
     if args.json:
-        sys.stdout.write(dump_json(summary) + "\n")
+        sys.stdout.write(dump_json(summary, units=units_of(spec)) + "\n")
     else:
         ev = ", ".join(f"{e['name']} {e['time']:.3f} s" for e in summary["events"][:12])
         more = " ..." if len(summary["events"]) > 12 else ""

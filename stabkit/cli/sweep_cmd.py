@@ -65,6 +65,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..output import check_target
     from ..sweep import iter_sweep, run_sweep
+    from ..models.units import units_of
 
     spec = spec_with_overrides(args)
     if not args.param:
@@ -108,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
         write_maps(result, maps, spec)
     if args.json:
         # one row per grid point: compact, a 100 x 100 grid indented costs ~0.4 s to write
-        sys.stdout.write(dump_json(result.to_json_dict(), compact=True) + "\n")
+        sys.stdout.write(dump_json(result.to_json_dict(), compact=True, units=units_of(spec)) + "\n")
     elif csv_target is not None:
         if not streamed:
             result.write_csv(csv_target)

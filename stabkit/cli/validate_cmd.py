@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     with located(spec):
         result = validate(spec, progress=show_progress(args))
     if args.json:
-        sys.stdout.write(dump_json(result.as_dict()) + "\n")
+        sys.stdout.write(dump_json(result.as_dict(), units=units_of(spec)) + "\n")
     else:
         rows = []
         for v in verdict_rows_of(result.verdicts, units_of(spec)):  # the report's formatting (units only on numbers)
