@@ -508,9 +508,13 @@ def limit_candidates(spec: Any, configuration: str, B_brake: float = 0.0,
     out += lagged + _quantization(spec)
     small = binding_limit(out).value
     facts["theta_linear"] = motor.tau_max / small if small > 0 else math.inf
-    out.append(Candidate("motor saturation", _saturated(small, theta0, motor.tau_max),
-                         f"τ_max = {motor.tau_max:.4g} N m over ±θ0 = {theta0:.4g} rad (first harmonic)",
-                         kind="amplitude"))
+    if motor.tau_max >= small * theta0:  # the motor does not saturate within ±θ0: a limit that never binds
+        out.append(Candidate("motor saturation", math.inf, f"τ_max = {motor.tau_max:.4g} N m ≥ K θ0 = "
+                             f"{small * theta0:.4g} N m: no saturation within ±θ0 = {theta0:.4g} rad", kind="amplitude"))
+    else:
+        out.append(Candidate("motor saturation", _saturated(small, theta0, motor.tau_max),
+                             f"τ_max = {motor.tau_max:.4g} N m over ±θ0 = {theta0:.4g} rad (first harmonic)",
+                             kind="amplitude"))
     return out, facts
 
 
