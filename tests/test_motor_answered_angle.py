@@ -11,12 +11,14 @@ with its fractional delay and the current loop (:func:`stabkit.simulation.shaft.
     used to measure);
 (c) the row can fail: a k_lim 2 % off either way disagrees.
 """
+import re
 from pathlib import Path
 
 import control
 import numpy as np
 import pytest
 
+from stabkit.analysis.limits import configuration_limits
 from stabkit.simulation.shaft import answered_angle, shaft_stiffness
 from stabkit.spec import load_spec
 from stabkit.validation.paper_checks import stiffness_bounding_verdicts
@@ -104,3 +106,57 @@ def test_pure_fractional_delay_branch_against_the_simulated_law(tmp_path):
     assert shaft_stiffness(m, *args, motor_reference=shifted).motor == pytest.approx(k_lim, rel=1e-9)
     plain = answered_angle(m["theta_q"], dev.T, dev.delay, 0.0, 0.0)
     assert abs(shaft_stiffness(m, *args, motor_reference=plain).motor / k_lim - 1) > 1e-3
+
+
+
+KNEE_PATH = Path(__file__).resolve().parents[1] / "analyses" / "exoknee500_untuned.toml"
+
+
+@pytest.fixture(scope="module")
+def knee_big_brake(tmp_path_factory):
+    """The untuned 500 Hz knee (d = 1 + 0.5 ms) with a 300 N m brake: the brake carries the wall long enough
+    to fit (its own 30 N m brake reaches the limit 3 samples after contact: those rows are not applicable)."""
+    text = KNEE_PATH.read_text()
+    assert "tau_max = 30.0      # N m" in text
+    path = tmp_path_factory.mktemp("knee") / "knee300.toml"
+    path.write_text(text.replace("tau_max = 30.0      # N m", "tau_max = 300.0     # N m"))
+    spec = load_spec(path)
+    return spec, run_scenario(spec, spec.scenarios["stiffness-bounding"])
+
+
+@pytest.mark.parametrize("brake_factor", [1.0, 0.9, 1.1])
+def test_brake_share_with_a_fractional_delay_is_fitted_against_the_reading_it_answers(knee_big_brake, brake_factor):
+    """The brake's limit sampled at kT is the command of k - d - 1 under a fractional delay.
+
+    Fitted against it the brake renders K - k_lim to 1 %; against the reading of k - d (what the row
+    used) 4 % and more off. The rows can fail: a prediction whose brake share is 10 % wrong disagrees.
+    """
+    spec, run = knee_big_brake
+    env, dev = spec.scenarios["stiffness-bounding"].environment, spec.device
+    k_lim = next(c for c in configuration_limits(spec) if c.name == "with stiffness bounding").facts["k_lim"]
+    m, p = run.member(0), run.params
+    args = (1.0, env.theta_w, float(p["tau_max"]), spec.brake.tau_max, dev.delay, float(p["viscous"]),
+            float(p["coulomb"]))
+    right = shaft_stiffness(m, *args, brake_delay=dev.delay + 1)
+    assert right.n_brake >= 10
+    assert right.brake == pytest.approx(env.K - k_lim, rel=0.01)
+    assert abs(shaft_stiffness(m, *args).brake / (env.K - k_lim) - 1) > 0.04
+    K_pred = k_lim + brake_factor * (env.K - k_lim)
+    rows = stiffness_bounding_verdicts(run, None, K_pred, k_lim, env.theta_w, spec.encoder.resolution,
+                                       spec.brake.tau_max, dev.delay)
+    brake = next(v for v in rows if v.name == "Fig. 9: brake supplies the difference K - k_lim")
+    assert brake.status != "not_applicable" and brake.agree is (brake_factor == 1.0), (brake.predicted, brake.measured)
+
+
+def test_a_brake_at_its_limit_within_a_few_samples_is_not_fitted():
+    """The knee's own 30 N m brake: its loading range is 3-4 samples; the rows say so with the numbers."""
+    spec = load_spec(KNEE_PATH)
+    run = run_scenario(spec, spec.scenarios["stiffness-bounding"])
+    env = spec.scenarios["stiffness-bounding"].environment
+    k_lim = next(c for c in configuration_limits(spec) if c.name == "with stiffness bounding").facts["k_lim"]
+    rows = {v.name: v for v in stiffness_bounding_verdicts(run, None, env.K, k_lim, env.theta_w,
+                                                            spec.encoder.resolution, spec.brake.tau_max,
+                                                            spec.device.delay)}
+    for name in ("Fig. 9: brake supplies the difference K - k_lim", "Fig. 9: displayed stiffness while loading"):
+        assert rows[name].status == "not_applicable", rows[name]
+        assert re.search(r"only [0-4] samples \(fewer than 5\).*tau_max = 30\b", rows[name].reason), rows[name].reason

@@ -59,7 +59,9 @@ class ShaftFit:
     motor saturation to the deepest point; ``unloading``: displayed torque
     while leaving with the motor below saturation. ``unloading_excess``: the
     largest displayed minus wall torque while leaving [N m]. ``n_unloading``:
-    samples in the unloading fit. nan where a range is too short.
+    samples in the unloading fit; ``n_loading``: samples in the loading fit
+    (contact to the deepest point or the brake's limit), ``n_brake`` in the brake's
+    (contact to motor saturation, its reading in the wall). nan where a range is too short.
     """
 
     loading: float
@@ -69,6 +71,8 @@ class ShaftFit:
     unloading: float
     unloading_excess: float
     n_unloading: int
+    n_loading: int = 0
+    n_brake: int = 0
 
     def as_dict(self) -> dict[str, float]:
         """The fit as a plain dictionary.
@@ -137,7 +141,8 @@ def answered_angle(theta_q: np.ndarray, T: float, delay: int = 0, current_lag: f
 
 def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, tau_max: float,
                     brake_tau_max: float | None = None, delay: int = 0, viscous: float = 0.0,
-                    coulomb: float = 0.0, motor_reference: np.ndarray | None = None) -> ShaftFit | None:
+                    coulomb: float = 0.0, motor_reference: np.ndarray | None = None,
+                    brake_delay: int | None = None) -> ShaftFit | None:
     """Fit the displayed torque of the first contact against the measured penetration.
 
     Parameters
@@ -162,6 +167,10 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
         (:func:`answered_angle`); default the delayed encoder angle, as the
         other fits. The ranges are the penetration's in either case, and the
         motor's fit also keeps only samples whose reference is in the wall.
+    brake_delay : int, optional
+        Samples between the reading and the brake torque sampled at kT
+        (default ``delay``; with a fractional delay the limit at kT is still the
+        previous command's, ``delay + 1``): the brake's fits are against it.
 
     Returns
     -------
@@ -188,6 +197,11 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
     x_m = x if motor_reference is None else side * (np.asarray(motor_reference, float) - theta_w)
     y = -side * (tm + brake_torque(m, viscous, coulomb))
     yb = -side * brake_torque(m, viscous, coulomb)
+    xb = x
+    if brake_delay is not None and brake_delay != delay:
+        raw = np.asarray(m["theta_q"], float)
+        xb = side * ((np.concatenate([np.full(brake_delay, raw[0]), raw[:-brake_delay]]) if brake_delay else raw)
+                     - theta_w)
     vin = side * np.asarray(m["omega"], float)
     idx = np.arange(x.size)
     load = (idx >= i0) & (idx <= i_deep) & (vin > 0)
@@ -207,9 +221,11 @@ def shaft_stiffness(m: Mapping[str, np.ndarray], side: float, theta_w: float, ta
     return ShaftFit(
         loading=_slope(x, y, load),
         motor=_slope(x_m, -side * tm, load & (idx < i_s) & (x_m > 0)),
-        brake=_slope(x, yb, load & (idx < i_s)),
-        brake_after_saturation=_slope(x, yb, load & (idx >= i_s)),
+        brake=_slope(xb, yb, load & (idx < i_s) & (xb > 0)),
+        brake_after_saturation=_slope(xb, yb, load & (idx >= i_s) & (xb > 0)),
         unloading=_slope(x, y, unl_fit),
         unloading_excess=float(np.max(y[unload] - wall[unload])) if unload.any() else math.nan,
         n_unloading=int(np.count_nonzero(unl_fit)),
+        n_loading=int(np.count_nonzero(load)),
+        n_brake=int(np.count_nonzero(load & (idx < i_s) & (xb > 0))),
     )

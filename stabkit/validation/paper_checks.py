@@ -410,8 +410,12 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
     # fractional delay, current loop); against the penetration itself a lag reads steeper while the shaft
     # slows down (an untuned 2 kHz wheel, d = 1 + 100 us, 250 us loop: 27.0 for k_lim = 26.67)
     ref = answered_angle(m0["theta_q"], T, delay, lag, t_f)
+    # with a fractional delay the brake's limit sampled at kT is still the previous command's (the new one
+    # acts from kT + t_f): it answers the reading of k - d - 1 (an untuned 500 Hz knee, d = 1 + 0.5 ms:
+    # 1675 against K - k_lim = 1775 at k - d, 1774 at k - d - 1)
     fit = shaft_stiffness(m0, side, theta_w, float(p["tau_max"]), brake_tau_max, delay,
-                          float(p["viscous"]), float(p["coulomb"]), motor_reference=ref)
+                          float(p["viscous"]), float(p["coulomb"]), motor_reference=ref,
+                          brake_delay=delay + (1 if t_f > 0 else 0))
     if fit is None:
         return [Verdict("Fig. 9 wall contact", "contact", "no contact", "contact", False)]
     # the label of the default k_lim: never 2b/T on a delayed device (Colgate & Schenkel 1997)
@@ -438,7 +442,12 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
         detail=f"least squares of the applied motor torque against the angle it answers ({answered}), "
                "contact to motor saturation",
     ))
-    if K > k_lim:
+    short = _short_loading(m0, brake_tau_max)
+    if K > k_lim and fit.n_brake < _MIN_FIT_SAMPLES:
+        out.append(not_applicable("Fig. 9: brake supplies the difference K - k_lim",
+                                  f"only {fit.n_brake} samples (fewer than {_MIN_FIT_SAMPLES}) from the brake's first "
+                                  f"reading in the wall to motor saturation{short}: no brake slope to fit"))
+    elif K > k_lim:
         out.append(relative_verdict("Fig. 9: brake supplies the difference K - k_lim", K - k_lim, fit.brake, 0.05,
                                     unit="N m/rad",
                                     detail="applied brake torque, same range; the paper reports about 60"))
@@ -446,8 +455,13 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
         out.append(not_applicable("Fig. 9: brake supplies the difference K - k_lim",
                                   f"the wall K = {K:.4g} is not above k_lim = {k_lim:.4g}: the bound never engages and "
                                   "the motor renders the whole wall (the displayed-stiffness rows test it)"))
-    out.append(relative_verdict("Fig. 9: displayed stiffness while loading", K, fit.loading, 0.05, unit="N m/rad",
-                                detail="motor + brake as applied, contact to the deepest point"))
+    if fit.n_loading < _MIN_FIT_SAMPLES:
+        out.append(not_applicable("Fig. 9: displayed stiffness while loading",
+                                  f"only {fit.n_loading} samples (fewer than {_MIN_FIT_SAMPLES}) from contact to the "
+                                  f"deepest point{short}: no loading slope to fit"))
+    else:
+        out.append(relative_verdict("Fig. 9: displayed stiffness while loading", K, fit.loading, 0.05,
+                                    unit="N m/rad", detail="motor + brake as applied, contact to the deepest point"))
     events = sb.member_events(0)
     t_c = first_after(events, "contact", 0.0)
     if first_after(events, "motor_saturated", t_c) < first_after(events, "reversal", t_c):
@@ -482,6 +496,12 @@ def stiffness_bounding_verdicts(sb: Any, motor_only: Any | None, K: float, k_lim
 
 #: fewer unloading samples than this leave no slope to fit
 _MIN_FIT_SAMPLES = 5
+
+
+def _short_loading(m: Any, brake_tau_max: float | None) -> str:
+    """Why a loading range is short, for the not-applicable reasons: the brake's limit ends it."""
+    reached = brake_tau_max is not None and np.any(np.asarray(m["tau_b"], float) >= (1 - 1e-9) * brake_tau_max)
+    return f" (the fit stops where the brake reaches its tau_max = {brake_tau_max:.4g})" if reached else ""
 
 
 def _motor_only_rows(motor_only: Any | None, K: float, resolution: float | None) -> list[Verdict]:
