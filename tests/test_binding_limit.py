@@ -144,3 +144,21 @@ def test_the_device_table_counts_the_brakes_always_on_drag(capsys, tmp_path):
     assert out["passive_K_max"] == pytest.approx(2 * 0.004 / (3 * 2e-4), rel=1e-9)  # Colgate & Schenkel, d = 1
     text = _bounds(capsys, spec, tmp_path)
     assert "brake's always-on drag 0.004" in text and "no K > 0 is passive" not in text
+
+
+def test_a_motor_that_does_not_saturate_within_theta0_binds_nothing():
+    """Saturation is a limit only where tau_max < K theta0; below, its first-harmonic gain is K itself
+    and it used to tie with the small-signal limit ("current loop = motor saturation")."""
+    from pathlib import Path
+
+    from stabkit.spec import load_spec
+
+    knee = load_spec(Path(__file__).resolve().parents[1] / "analyses" / "exoknee500_untuned.toml")
+    alone = configuration_limits(knee)[0]
+    sat = next(c for c in alone.candidates if c.name == "motor saturation")
+    assert knee.motor.tau_max >= alone.passive_K_max * alone.theta0  # 40 N m against ~10 N m
+    assert math.isinf(sat.value) and "motor saturation" not in alone.binds, alone.binds
+    assert alone.K_max == alone.passive_K_max
+    weak = dataclasses.replace(knee, motor=dataclasses.replace(knee.motor, tau_max=5.0))  # 5 < K theta0: it binds
+    low = configuration_limits(weak)[0]
+    assert low.binds == "motor saturation" and low.K_max < low.passive_K_max
