@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from stabkit.analysis.coulomb_saturation import coulomb_saturation_cycles
+from stabkit.analysis.harmonic_balance import coulomb_saturation_balance
 from stabkit.analysis.stability import stability_boundary
 from stabkit.models.actuators import Brake, Device, Encoder, Motor
 from stabkit.models.environment import SpringDamperWall
@@ -216,7 +217,9 @@ def test_motor_alone_threshold_counts_the_brake_residual():
     thr, stable = coulomb_saturation_cycles(BENCH.J, BENCH.b, BENCH.T, 40.0, coulomb=0.003, tau_max=MOTOR.tau_max)
     assert f"{thr.amplitude:.4g} rad" in stuck.name and stuck.predicted == "no sustained oscillation"
     assert grows.predicted == "sustained oscillation"
-    assert np.isclose(amp.predicted, stable.amplitude) and np.isclose(freq.predicted, stable.frequency_hz)
+    # the stable cycle's amplitude and frequency: harmonic balance continued from that first-harmonic cycle
+    hb = coulomb_saturation_balance(BENCH.J, BENCH.b, BENCH.T, 40.0, 0.0, 0, 0.003, MOTOR.tau_max, stable)
+    assert np.isclose(amp.predicted, hb.amplitude) and np.isclose(freq.predicted, hb.frequency_hz)
     assert "f_c = coulomb + residual = 0.003" in stuck.detail
     # the same release below the threshold without the residual grows: the residual is what stops it
     a = float(stuck.name.split("released at ")[1].split(" rad")[0])

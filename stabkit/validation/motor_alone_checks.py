@@ -12,6 +12,16 @@ threshold: a release below it sticks, one above grows to the stable
 saturation-bounded cycle. Each verdict names the regime predicted for its
 release and measures it (:func:`~stabkit.simulation.measure.sustained_oscillation`
 on the last quarter, then amplitude and frequency).
+
+The stable cycle's amplitude and frequency are predicted by harmonic balance
+of the odd harmonics 1, 3, 5, 7
+(:func:`~stabkit.analysis.harmonic_balance.coulomb_saturation_balance`,
+continued from the first-harmonic solution): a deeply saturated torque's
+third and fifth harmonics shift its switching instants, and where the loop's
+phase crosses -180 degrees almost tangentially (a small damping lead against
+a small delay lag) that moves the frequency, and the amplitude with it as
+``1/w^2``. On analyses/voicecoil10k.toml the first harmonic alone is 16 %
+small (0.00103 against 0.00123 m measured), the harmonic balance 1 % small.
 """
 from __future__ import annotations
 
@@ -22,6 +32,7 @@ import numpy as np
 
 from .._checks import as_float, positive, positive_int
 from ..analysis.coulomb_saturation import coulomb_saturation_cycles
+from ..analysis.harmonic_balance import HARMONICS, coulomb_saturation_balance
 from ..analysis.stability import spectral_radius, stability_boundary
 from ..simulation.measure import sustained_oscillation
 from .cycle_measure import (actuator_terms, MAX_SAMPLES, REL_TOL, _check_models, _sim, measure_oscillation,
@@ -54,6 +65,23 @@ def _grow_rows(name: str, a: float, c: Any, t: np.ndarray, th: np.ndarray, T: fl
                              "zero crossings of theta on the last quarter of the run; " + why)]
 
 
+def _saturation_cycle(device: Any, motor: Any, K: float, B: float, b: float, fc: float, df: Any,
+                      q: float | None) -> tuple[Any, str]:
+    """The stable cycle's prediction and its method: harmonic balance continued from the DF cycle ``df``,
+    the DF itself where it does not converge. Both take an ideal sensor: a cycle of a few counts ``q``
+    (the bench's 5) is shaped by the quantizer, whose orbits lock to the samples (the balance with the
+    quantizer's harmonics, ``quantum=q``, moves the bench's 0.01725 rad only to 0.01707, against 0.01583 simulated)."""
+    hb = coulomb_saturation_balance(device.J, b, device.T, K, B, device.delay, fc, motor.tau_max, df,
+                                    HARMONICS, **actuator_terms(device, motor))
+    first = f"the first harmonic alone (describing function): {df.amplitude:.4g} rad at {df.frequency_hz:.4g} Hz"
+    if hb is None:
+        return df, f"amplitude and frequency by {first}; the harmonic balance of harmonics " \
+                   f"{', '.join(map(str, HARMONICS))} did not converge"
+    counts = "" if q is None else f"; an ideal sensor: the cycle spans {hb.amplitude / q:.3g} counts"
+    return hb, (f"amplitude and frequency by harmonic balance of the odd harmonics "
+                f"{', '.join(map(str, HARMONICS))} ({first}){counts}")
+
+
 def motor_alone_verdicts(device: Any, motor: Any, K: float, brake: Any = None, encoder: Any = None, B: float = 0.0, *,
                          below: float = 0.5, above: float = 2.0, periods: int = 60,
                          rel_tol: float = REL_TOL) -> list[Verdict]:
@@ -63,7 +91,9 @@ def motor_alone_verdicts(device: Any, motor: Any, K: float, brake: Any = None, e
     the motor saturates above one encoder count (``tau_max > K q``); ``K``
     above the exact stability limit (of ``b`` plus the brake's viscous
     drag). Prediction: the cycles of :func:`coulomb_saturation_cycles` with
-    ``f_c = device.coulomb + brake.residual``. Releases at rest: ``below``
+    ``f_c = device.coulomb + brake.residual``, the stable one's amplitude and
+    frequency refined by harmonic balance of the harmonics 1, 3, 5, 7 (module
+    docstring; the row's detail names the method that predicted them). Releases at rest: ``below``
     times the threshold (predicted to stick; only when friction gives a
     threshold of at least one count) and ``max(above x threshold, 0.3 A_s,
     2 q)``, ``A_s`` the stable cycle (predicted to grow onto it). When the
@@ -128,9 +158,10 @@ def motor_alone_verdicts(device: Any, motor: Any, K: float, brake: Any = None, e
     r = _sim(device, motor, encoder, K, B,
              min(max(periods * period, 3 * grow * T + periods * period / 2), MAX_SAMPLES * T), [a_lo, a_hi],
              brake=brake)
+    pred, method = _saturation_cycle(device, motor, K, B, b, fc, stable, q)
     how = (f"{pre}; the release above the threshold is at least 2 counts"
            f"{'' if q is None else f' ({a_hi / q:.3g} counts)'}; predicted threshold {a_thr:.4g} rad and stable "
-           f"cycle {stable.amplitude:.4g} rad at {stable.frequency_hz:.4g} Hz; run {r.t[-1]:.3g} s")
+           f"cycle {pred.amplitude:.4g} rad at {pred.frequency_hz:.4g} Hz, {method}; run {r.t[-1]:.3g} s")
     out = []
     if a_thr > 0 and a_lo >= (q or 0.0):
         out.append(_stuck_row(name, a_lo, a_thr, r.member(0)["theta"], T, q, how))
@@ -139,7 +170,7 @@ def motor_alone_verdicts(device: Any, motor: Any, K: float, brake: Any = None, e
                                   f"the threshold {a_thr:.3g} rad x {below:g} is below one count "
                                   f"({q or 0.0:.3g} rad): nothing to tell from the encoder's rest" if a_thr > 0 else
                                   "no friction threshold (f_c = coulomb + residual = 0): every release grows"))
-    return out + _grow_rows(name, a_hi, stable, r.t, r.member(1)["theta"], T, q, rel_tol, how)
+    return out + _grow_rows(name, a_hi, pred, r.t, r.member(1)["theta"], T, q, rel_tol, how)
 
 
 def _no_cycle(name: str, device: Any, motor: Any, brake: Any, encoder: Any, K: float, B: float, fc: float,
