@@ -141,11 +141,6 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
          "the shaft within the sample, E ends at 0 while the motor put 31.0 mJ in and the brake took 27.2 mJ "
          "out. observer = \"displacement\" is passive (tests/test_energy_bounding_observer.py)"),
     ],
-    "voicecoil10k": [
-        (r"^the motor alone is unstable on K=50000: .*: amplitude$",
-         "first-harmonic accuracy: the saturation cycle with the current loop is predicted 16 % small "
-         "(0.00103 vs 0.00123 m; tolerance 15 %)"),
-    ],
 }
 
 
