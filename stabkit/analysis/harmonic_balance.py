@@ -30,6 +30,22 @@ samples ``x(w n T)`` to ``y(w n T)``, so the sampled output has the harmonics
 ``L(e^{j k w T})`` (aliased harmonics fold automatically, ``L`` being
 periodic in ``w T``); only the truncation of the series is an approximation.
 
+Where it holds. Taking the samples' phases as dense (the output's harmonics
+are integrals over the phase) needs the nonlinearity's switching to be
+resolved by the samples: a saturation whose linear zone spans several
+samples. On the bench (T = 0.2 ms, no delay) at 85 N m/rad (cycle 63
+samples, the linear zone about 2 samples) the harmonics 1..7 are 0.7 %
+small against a brute-force loop (the first harmonic 12 %); at 2000 N m/rad
+(130 x saturated, a sampled relay whose switching falls on a sample, the
+period locked to whole samples) they are 12 % small (the first harmonic
+24 %). Likewise a cycle of a few encoder counts is shaped by the quantizer's
+sample-locked orbits (:mod:`stabkit.analysis.quantizer_orbits`), which the
+``"round"`` harmonics of :func:`series_harmonics` do not capture.
+Convergence in the number of harmonics is slow for a deep saturation (the
+position's harmonics fall as ``1/k^3``): on analyses/voicecoil10k.toml's
+motor-alone cycle, 0.00103 m (1), 0.00116 (1, 3), 0.00120 (..5), 0.001217
+(..7), 0.001228 (..29), against 0.001228 simulated.
+
 The nonlinearities' harmonics are computed exactly, not on a grid: the
 crossings of the series with the breakpoints (``+-tau_max`` for the
 saturation, 0 for the Coulomb friction's velocity) are bracketed on a phase
