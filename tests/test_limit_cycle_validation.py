@@ -161,7 +161,13 @@ def test_bench_saturation_cycle(bench_saturation):
     torque, pos, freq = bench_saturation
     assert torque.unit == "N m" and pos.unit == "rad" and freq.unit == "Hz"
     loop = wall_saturation_loop(J, b, T, 40.0, tau_max=MOTOR.tau_max)
-    assert np.isclose(2 * np.pi * freq.predicted, phase_crossover(loop.system), rtol=1e-6)
+    # the DF's cycle sits on the phase crossover (a real N); the rows predict its harmonic-balance
+    # refinement, which must be the closer of the two to the simulation
+    df = [c for c in predict_limit_cycles(loop).cycles if c.stable][0]
+    assert np.isclose(df.omega, phase_crossover(loop.system), rtol=1e-6)
+    assert f"{df.frequency_hz:.4g} Hz" in freq.detail and "harmonic balance" in freq.detail
+    for row, first in ((freq, df.frequency_hz), (pos, df.position_amplitude), (torque, df.amplitude)):
+        assert abs(row.measured - row.predicted) < 0.5 * abs(row.measured - first), (row.name, row.predicted, first)
     # saturated: commanded amplitude above tau_max
     assert torque.predicted > MOTOR.tau_max and torque.measured > MOTOR.tau_max
     assert "python-control" in freq.detail and "refine=False" in freq.detail
@@ -234,3 +240,21 @@ def test_input_errors():
         coulomb_limit_cycle_verdicts(BENCH, 40.0, 0.003, span=(2.0, 1.0))
     with pytest.raises(InputError, match="device"):
         coulomb_limit_cycle_verdicts("bench", 40.0, 0.003)
+
+
+def test_bench_saturation_rows_fail_on_a_wrong_balance(monkeypatch):
+    """The rows compare the balance's numbers: a balance 20 % off in amplitude and frequency disagrees."""
+    import dataclasses as dc
+
+    import stabkit.validation.limit_cycle_checks as lcc
+
+    real = lcc.saturation_balance
+
+    def off(loop, start, harmonics):
+        hb = real(loop, start, harmonics)
+        return dc.replace(hb, amplitude=1.2 * hb.amplitude, input_amplitude=1.2 * hb.input_amplitude,
+                          frequency_hz=1.2 * hb.frequency_hz, omega=1.2 * hb.omega)
+
+    monkeypatch.setattr(lcc, "saturation_balance", off)
+    rows = saturation_limit_cycle_verdicts(BENCH, 40.0, MOTOR)
+    assert [r.agree for r in rows] == [False, False, False], [(r.predicted, r.measured) for r in rows]

@@ -12,7 +12,11 @@ they fail:
 * :func:`saturation_limit_cycle_verdicts` -- a wall stiffer than the exact
   stability limit K_max (Gil et al. 2004) on a saturating motor: the
   saturation DF gives a *stable* cycle; releases below and above its
-  amplitude converge to it.
+  amplitude converge to it. The predicted amplitudes and frequency are the
+  harmonic balance of the odd harmonics 1..7 continued from the DF's cycle
+  (:func:`~stabkit.analysis.harmonic_balance.saturation_balance`; the DF
+  alone, quoted in the details, is 6-7 % small on the bench and the voice
+  coil); the releases stay at multiples of the DF's amplitude.
 * :func:`quantization_limit_cycle_verdicts`
   (:mod:`stabkit.validation.quantization_checks`) -- a linearly stable wall
   with a rounding encoder: stable cycles of one or two counts, reached from
@@ -42,6 +46,7 @@ import numpy as np
 
 from .._checks import as_float, positive, positive_int
 from ..analysis.coulomb_saturation import CombinedCycle, coulomb_saturation_cycles
+from ..analysis.harmonic_balance import HARMONICS, saturation_balance
 from ..analysis.limit_cycles import predict_limit_cycles, wall_saturation_loop
 from ..analysis.stability import stability_boundary
 from ..errors import InputError
@@ -77,7 +82,8 @@ def saturation_limit_cycle_verdicts(device: Device, K: float, motor: Motor | Non
 
     Prediction: :func:`~stabkit.analysis.limit_cycles.wall_saturation_loop`
     (saturation DF, Gelb & Vander Velde 1968, on ``L = H(z) G_d(z)``, paper
-    sec. 2). Simulation: ideal sensor, no Coulomb friction, released at rest
+    sec. 2), refined by :func:`~stabkit.analysis.harmonic_balance.saturation_balance`
+    (the DF where the balance does not converge). Simulation: ideal sensor, no Coulomb friction, released at rest
     at ``releases`` times the predicted position amplitude (below: it must
     grow onto the cycle, above: decay onto it), ``periods`` predicted
     periods; the last third of the run is measured. Verdicts: the commanded
@@ -139,15 +145,27 @@ def saturation_limit_cycle_verdicts(device: Device, K: float, motor: Motor | Non
            f"released at rest at {_fmt_list(rel)} x the predicted position amplitude, ideal sensor; last third "
            f"of {r.t[-1]:.3g} s")
     f_all = [o.frequency_hz for o in meas_th]
+    # the predictions: harmonic balance of the odd harmonics continued from the DF's cycle (the DF's 3rd and
+    # 5th harmonics of a deeply saturated torque shift its switching: 6-7 % small on the bench and the voice coil)
+    hb = saturation_balance(loop, c, HARMONICS)
+    first = (f"the first harmonic alone (describing function): {c.amplitude:.4g} N m, {c.position_amplitude:.4g} rad, "
+             f"{c.frequency_hz:.4g} Hz")
+    if hb is None:
+        p_tau, p_th, p_f, method = c.amplitude, c.position_amplitude, c.frequency_hz, (
+            f"predicted by {first}; the harmonic balance of harmonics {', '.join(map(str, HARMONICS))} did not converge")
+    else:
+        p_tau, p_th, p_f, method = hb.input_amplitude, hb.amplitude, hb.frequency_hz, (
+            f"predicted by harmonic balance of the odd harmonics {', '.join(map(str, HARMONICS))} ({first})")
     return [
-        relative_verdict(name + ": commanded torque amplitude", c.amplitude, _worst([o.amplitude for o in meas_tau], c.amplitude),
+        relative_verdict(name + ": commanded torque amplitude", p_tau, _worst([o.amplitude for o in meas_tau], p_tau),
                          rel_tol, "N m", f"first harmonic of tau_h, {how}; per release: "
-                         f"{_fmt_list([o.amplitude for o in meas_tau])} N m"),
-        relative_verdict(name + ": position amplitude", c.position_amplitude,
-                         _worst([o.amplitude for o in meas_th], c.position_amplitude), rel_tol, "rad",
-                         f"first harmonic of theta, {how}; per release: {_fmt_list([o.amplitude for o in meas_th])} rad"),
-        relative_verdict(name + ": frequency", c.frequency_hz, _worst(f_all, c.frequency_hz), rel_tol, "Hz",
-                         f"zero crossings of theta, {how}; per release: {_fmt_list(f_all)} Hz. "
+                         f"{_fmt_list([o.amplitude for o in meas_tau])} N m; {method}"),
+        relative_verdict(name + ": position amplitude", p_th,
+                         _worst([o.amplitude for o in meas_th], p_th), rel_tol, "rad",
+                         f"first harmonic of theta, {how}; per release: {_fmt_list([o.amplitude for o in meas_th])} rad"
+                         f"; {method}"),
+        relative_verdict(name + ": frequency", p_f, _worst(f_all, p_f), rel_tol, "Hz",
+                         f"zero crossings of theta, {how}; per release: {_fmt_list(f_all)} Hz; {method}. "
                          + _pc_summary(*pc, c.omega, T)),
     ]
 
