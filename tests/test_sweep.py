@@ -102,7 +102,9 @@ def test_predictions_match_eq1_and_python_control():
         assert st == bool(np.max(np.abs(poles)) < 1.0), (Ki, Bi)
     # the saturating motor bounds every linear instability; at rest needs more than linear stability
     assert np.all(pred["predicted_bounded"]) and not np.any(pred["predicted_at_rest"] & ~pred["linear_stable"])
-    np.testing.assert_array_equal(pred["predicted_stable"], pred["linear_stable"])  # the old pair's meaning
+    # the old pair: predicted_stable predicts what `stable` measures (at_rest), not the linear boundary
+    np.testing.assert_array_equal(pred["predicted_stable"], pred["predicted_at_rest"])
+    assert np.any(pred["predicted_stable"] != pred["linear_stable"])  # K = 24: linearly stable, a quantizer cycle
 
 
 # ------------------------------------------------------------------ measurements
@@ -346,7 +348,7 @@ def test_cli_json(capsys):
         kinds = ("bounded", "at_rest", "stable", "passive")
         assert {*kinds, *(f"predicted_{k}" for k in kinds), "flags"} <= set(p)
         assert all(isinstance(p[k], bool) for k in (*kinds, *(f"predicted_{k}" for k in kinds)))
-        assert p["stable"] == p["at_rest"] and p["predicted_stable"] == p["linear_stable"]
+        assert p["stable"] == p["at_rest"] and p["predicted_stable"] == p["predicted_at_rest"]
     assert d["points"][0]["at_rest"] and d["points"][0]["predicted_passive"]  # K = 1, B = 0
     assert d["points"][0]["flags"] == "" and d["points"][-1]["flags"] == "motor-saturates"  # 100 x 0.01 > 0.302
 

@@ -241,9 +241,11 @@ def zwidth_section(study: Study) -> Section:
     note = ""
     if kb.agreement:
         a = kb.agreement
-        note = (f"Simulated points: the isolated device released into the wall (1 s each); simulation and exact "
-                f"stability analysis agree on {100 * a['stable']:.1f} % of the points "
-                f"({a['stable_analysis_only']} stable only by analysis, {a['stable_sim_only']} only by simulation); "
+        note = (f"Simulated points: the isolated device released into the wall (1 s each); simulation (at rest: "
+                f"no cycle above the chatter threshold) and analysis (the exact linear boundary with the "
+                f"describing functions of the encoder and the motor followed from the release) agree on "
+                f"{100 * a['stable']:.1f} % of the points "
+                f"({a['stable_analysis_only']} at rest only by analysis, {a['stable_sim_only']} only by simulation); "
                 f"measured passivity (free response and imposed periodic motions up to the Nyquist frequency) "
                 f"and Colgate–Schenkel agree on {100 * a['passive']:.1f} % ({a['passive_analysis_only']} passive "
                 f"only by analysis, {a['passive_sim_only']} only by simulation).")

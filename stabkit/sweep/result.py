@@ -35,8 +35,8 @@ class SweepResult(Result):
     points : dict
         Column name -> 1-D array of length ``n_points`` (grid order): the
         swept parameters; the old pair as older files had it, measured
-        ``stable`` (= ``at_rest``) and ``passive``, ``predicted_stable`` (the
-        exact linear boundary) and ``predicted_passive``; then the measured
+        ``stable`` (= ``at_rest``) and ``passive``, ``predicted_stable`` (=
+        ``predicted_at_rest``) and ``predicted_passive``; then the measured
         ``bounded`` and ``at_rest`` and their ``predicted_*``; the scenario's
         other predictions (``linear_stable``, ``gain_margin``, ``flags``: why a
         point's measurement cannot test its prediction, "" when nothing); then

@@ -29,7 +29,8 @@ cycle is not, Abbott & Okamura 2005). Points closer to the stability
 boundary than the run can resolve (decay time >~ duration/4) read as not at
 rest. *stable* is kept for older callers (the report's (K, B) plane,
 :mod:`stabkit.validation.study`): it is ``at_rest``, and ``predicted_stable``
-beside it is still the exact linear boundary (``linear_stable``).
+beside it is ``predicted_at_rest``, the prediction of what ``stable``
+measures; the exact linear boundary is its own column, ``linear_stable``.
 
 The predictions (``predicted_bounded``, ``predicted_at_rest``) are in
 :mod:`stabkit.sweep.rest`.
@@ -300,7 +301,8 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
     harmonic balance of the quantizer and the motor's saturation followed from
     the release, and the friction that holds a quantized spring
     (:func:`stabkit.sweep.rest.predict_rest`); ``predicted_stable`` is
-    ``linear_stable`` (kept for older callers). ``flags``:
+    ``predicted_at_rest``, the prediction of the measured ``stable`` (=
+    ``at_rest``; the pair is kept for older callers). ``flags``:
     :func:`stabkit.sweep.rest.point_flags`.
     """
     T, d, t_f = device.T, device.delay, device.fractional_delay
@@ -345,7 +347,8 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
                             q=q, counts_per_rev=cpr, friction=np.full(n, friction), theta_limit=theta_limit)
         bounded = st | rest["predicted_bounded"]
         at_rest = rest["predicted_at_rest"] & bounded
-        return {"predicted_bounded": bounded, "predicted_at_rest": at_rest, "predicted_stable": st,
+        # predicted_stable predicts what `stable` measures (at_rest); the linear boundary is linear_stable
+        return {"predicted_bounded": bounded, "predicted_at_rest": at_rest, "predicted_stable": at_rest,
                 "predicted_passive": ps, "linear_stable": st, "gain_margin": rest["gain_margin"],
                 "flags": point_flags(K, release, tm, q)}
 
