@@ -207,3 +207,32 @@ def test_coulomb_friction_stops_the_cycles_it_is_predicted_to_stop():
     assert r.agreement["at_rest"] == 1.0
     # not the Abbott & Okamura bound alone: 2 f_c / q = 3.2 N m/rad is below every K here
     assert 2 * 0.005 / BENCH_SPEC.encoder.resolution < 18
+
+
+def test_a_multi_count_orbit_coexists_with_rest_where_the_flow_predicts_rest():
+    """The flow's misses inside its at-rest region: an exact cycle above the chatter threshold and rest coexist.
+
+    Bench K = 23.9, B = 0.00051: the critical gain is above 4/pi (the quantizer DF's largest value), so the
+    flow predicts rest; the consistency method finds exact orbits of the sampled loop above the chatter
+    threshold, and neighbouring releases end on either attractor (the transient decides, stabkit/sweep/rest.py).
+    """
+    from stabkit.analysis.quantizer_orbits import sampled_wall, symmetric_orbits
+    from stabkit.models.plant import LinearPlant
+    from stabkit.sweep.rest import chatter_threshold
+
+    K, B, q = 1.0 + 59.0 * 19 / 49, 0.005 * 5 / 49, BENCH_SPEC.encoder.resolution  # a cell of the README's grid
+    gc, _, om = gain_margins(BENCH.J, BENCH.b, BENCH.T, 0, np.array([K]), np.array([B]))
+    assert 4 / math.pi < gc[0] < 1.5
+    pred = _predictor(BENCH, BENCH_SPEC.motor, None, BENCH_SPEC.encoder, 0.01)({"K": np.array([K]), "B": np.array([B])})
+    assert pred["predicted_at_rest"][0]
+    sw = sampled_wall(LinearPlant.of(BENCH, BENCH_SPEC.motor), K, B, q, BENCH_SPEC.motor.tau_max)
+    n_star = 2 * math.pi / (om[0] * BENCH.T)
+    orbs = symmetric_orbits(sw, range(int(0.7 * n_star), int(1.4 * n_star) + 2), 3.6, n_amplitudes=60)
+    thr = float(chatter_threshold(q, 0.01))
+    big = [o for o in orbs if 2 * o.peak > thr]
+    assert big and all(o.margin > 0 for o in big)
+    grid = [f"K={K}:{K}:1", f"B={B}:{B}:1", "theta0=0.0095:0.0105:3"]
+    r = run_sweep(BENCH_SPEC, "virtual-wall", grid, duration=5.0, n_workers=1)
+    assert r.points["at_rest"].tolist() == [True, False, True], r.points["tail_ptp"] / q
+    assert r.points["predicted_at_rest"].all()
+    assert r.points["tail_ptp"][1] > thr and r.points["tail_ptp"][1] <= 2 * max(o.peak for o in big) * 1.05

@@ -47,14 +47,24 @@ simulator's ``theta_limit``). Without saturation and quantization it is the
 linear boundary itself; with a saturating motor a linearly unstable wall
 settles on the saturation limit cycle instead (``N_s -> 0`` as A grows), so it
 is *bounded* but not at rest. ``predicted_at_rest``: the flow ends in the
-dead band (no cycle between it and the release: the simulated cycles of the
-quantizer's first steps are larger than their describing-function amplitude,
-about 2 counts peak-to-peak where the DF gives 1.4 to 2.3, so any cycle the
-release reaches counts as not at rest), **or** Coulomb friction (the device's
+dead band (no cycle between it and the release), **or** Coulomb friction (the device's
 plus the brake's always-on residual) holds the quantized spring of a linearly
 stable loop, ``K <= 2 f_c / q``
 (:func:`~stabkit.analysis.quantization.quantization_K_max`, Abbott & Okamura
 2005).
+
+Any cycle the flow reaches counts as not at rest, the quantizer's first step
+included. A cycle of the first step alone (reading within +-1 count) stays
+within +-1.5 counts, under :func:`chatter_threshold`, so that choice is not
+the cycle's own size: it stands for the cycles the first harmonic misses. The
+exact periodic orbits of the sampled loop
+(:func:`~stabkit.analysis.quantizer_orbits.symmetric_orbits`, no harmonic
+approximation) include multi-count orbits above the chatter threshold beside
+the first step's, and also where the critical gain exceeds the quantizer DF's
+largest value 4/pi (where the flow predicts rest). Each consistent orbit is
+Lyapunov stable and so is rest, so a release that decays slowly through their
+amplitudes may be caught on one or pass them all: the transient decides, and
+this flow does not (README, "Sweeps", gives the bench's counts).
 
 Everything here calls public functions of :mod:`stabkit.analysis`; the flow
 along A is written in this module (no analysis function follows a release),
@@ -538,8 +548,8 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
     else:
         hold = np.zeros(n, bool)
     bounded = Aend < theta_limit
-    # any cycle the release reaches is "not at rest": the simulated cycles of the quantizer's first steps
-    # are larger than their describing-function amplitude (2 counts where the DF gives 1 to 1.5)
+    # any cycle the release reaches is "not at rest", the first step's included: the release passes the exact
+    # multi-count orbits beside it on its way down (module docstring)
     at_rest = bounded & ((Aend == 0) | (hold & (gc > 1)))  # friction holds a linearly stable spring
     return {"predicted_bounded": bounded, "predicted_at_rest": at_rest, "predicted_amplitude": Aend,
             "gain_margin": gc}
