@@ -252,9 +252,9 @@ def zwidth_section(study: Study) -> Section:
         if a["stable_analysis_only"] or a["stable_sim_only"] or a["passive_analysis_only"] or a["passive_sim_only"]:
             note += (" Squares ring the points where they disagree: they lie next to a boundary, where the "
                      "decay or growth is so slow that one simulated second does not settle it (a run counts as "
-                     "stable only if the oscillation in contact falls below two encoder counts), and where "
-                     f"encoder quantization, motor saturation{' and Coulomb friction' if study.spec.device.coulomb > 0 else ''}, "
-                     "which the linear analysis leaves out, matter.")
+                     "at rest only if its tail swings by at most 3 encoder counts plus 2 % of the release), "
+                     "and where cycles the describing functions miss (the encoder's multi-count orbits) coexist "
+                     "with rest: the release decides which it reaches.")
     figs.append(F.kb_plane_figure(kb.region, kb.passive_B, kb.passive_K, kb.points,
                                   "The (K, B) plane, the Z-width in Colgate & Brown's (1994) sense (the walls a device "
                                   "renders passively): Colgate–Schenkel passivity boundary, exact stability boundary "
