@@ -241,18 +241,20 @@ def zwidth_section(study: Study) -> Section:
     note = ""
     if kb.agreement:
         a = kb.agreement
-        note = (f"Simulated points: the isolated device released into the wall (1 s each); simulation and exact "
-                f"stability analysis agree on {100 * a['stable']:.1f} % of the points "
-                f"({a['stable_analysis_only']} stable only by analysis, {a['stable_sim_only']} only by simulation); "
+        note = (f"Simulated points: the isolated device released into the wall (1 s each); simulation (at rest: "
+                f"no cycle above the chatter threshold) and analysis (the exact linear boundary with the "
+                f"describing functions of the encoder and the motor followed from the release) agree on "
+                f"{100 * a['stable']:.1f} % of the points "
+                f"({a['stable_analysis_only']} at rest only by analysis, {a['stable_sim_only']} only by simulation); "
                 f"measured passivity (free response and imposed periodic motions up to the Nyquist frequency) "
                 f"and Colgate–Schenkel agree on {100 * a['passive']:.1f} % ({a['passive_analysis_only']} passive "
                 f"only by analysis, {a['passive_sim_only']} only by simulation).")
         if a["stable_analysis_only"] or a["stable_sim_only"] or a["passive_analysis_only"] or a["passive_sim_only"]:
             note += (" Squares ring the points where they disagree: they lie next to a boundary, where the "
                      "decay or growth is so slow that one simulated second does not settle it (a run counts as "
-                     "stable only if the oscillation in contact falls below two encoder counts), and where "
-                     f"encoder quantization, motor saturation{' and Coulomb friction' if study.spec.device.coulomb > 0 else ''}, "
-                     "which the linear analysis leaves out, matter.")
+                     "at rest only if its tail swings by at most 3 encoder counts plus 2 % of the release), "
+                     "and where cycles the describing functions miss (the encoder's multi-count orbits) coexist "
+                     "with rest: the release decides which it reaches.")
     figs.append(F.kb_plane_figure(kb.region, kb.passive_B, kb.passive_K, kb.points,
                                   "The (K, B) plane, the Z-width in Colgate & Brown's (1994) sense (the walls a device "
                                   "renders passively): Colgate–Schenkel passivity boundary, exact stability boundary "
