@@ -258,3 +258,30 @@ def test_bench_saturation_rows_fail_on_a_wrong_balance(monkeypatch):
     monkeypatch.setattr(lcc, "saturation_balance", off)
     rows = saturation_limit_cycle_verdicts(BENCH, 40.0, MOTOR)
     assert [r.agree for r in rows] == [False, False, False], [(r.predicted, r.measured) for r in rows]
+
+
+def test_coulomb_saturation_cycle_rows_follow_the_balance(monkeypatch, bench_coulomb):
+    """The stable Coulomb + saturation cycle is predicted by the balance: closer to the simulation than the
+    first harmonic alone, and a balance 20 % off fails both rows."""
+    import dataclasses as dc
+
+    import stabkit.validation.limit_cycle_checks as lcc
+    from stabkit.analysis.coulomb_saturation import coulomb_saturation_cycles
+
+    rows = {r.name.split(": ")[-1]: r for r in bench_coulomb if r.name.startswith("Coulomb + saturation stable")}
+    assert set(rows) == {"position amplitude", "frequency"}
+    (df,) = [c for c in coulomb_saturation_cycles(J, b, T, 40.0, 0.0, 0, 0.003, MOTOR.tau_max) if c.stable]
+    for key, first in (("position amplitude", df.amplitude), ("frequency", df.frequency_hz)):
+        r = rows[key]
+        assert r.agree and abs(r.measured - r.predicted) <= abs(r.measured - first), (key, r.predicted, first)
+        assert "harmonic balance" in r.detail
+    real = lcc.coulomb_saturation_balance
+
+    def off(*args, **kwargs):
+        hb = real(*args, **kwargs)
+        return dc.replace(hb, amplitude=1.2 * hb.amplitude, frequency_hz=1.2 * hb.frequency_hz, omega=1.2 * hb.omega)
+
+    monkeypatch.setattr(lcc, "coulomb_saturation_balance", off)
+    wrong = [r for r in coulomb_limit_cycle_verdicts(BENCH, 40.0, 0.003, MOTOR)
+             if r.name.startswith("Coulomb + saturation stable")]
+    assert [r.agree for r in wrong] == [False, False], [(r.predicted, r.measured) for r in wrong]

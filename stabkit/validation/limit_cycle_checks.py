@@ -46,7 +46,7 @@ import numpy as np
 
 from .._checks import as_float, positive, positive_int
 from ..analysis.coulomb_saturation import CombinedCycle, coulomb_saturation_cycles
-from ..analysis.harmonic_balance import HARMONICS, saturation_balance
+from ..analysis.harmonic_balance import HARMONICS, coulomb_saturation_balance, saturation_balance
 from ..analysis.limit_cycles import predict_limit_cycles, wall_saturation_loop
 from ..analysis.stability import stability_boundary
 from ..errors import InputError
@@ -84,7 +84,7 @@ def saturation_limit_cycle_verdicts(device: Device, K: float, motor: Motor | Non
     (saturation DF, Gelb & Vander Velde 1968, on ``L = H(z) G_d(z)``, paper
     sec. 2), refined by :func:`~stabkit.analysis.harmonic_balance.saturation_balance`
     (the DF where the balance does not converge). Simulation: ideal sensor, no Coulomb friction, released at rest
-    at ``releases`` times the predicted position amplitude (below: it must
+    at ``releases`` times the describing function's position amplitude (below: it must
     grow onto the cycle, above: decay onto it), ``periods`` predicted
     periods; the last third of the run is measured. Verdicts: the commanded
     torque amplitude (the saturation's input, ``tau_h``), the position
@@ -102,7 +102,7 @@ def saturation_limit_cycle_verdicts(device: Device, K: float, motor: Motor | Non
     motor : Motor, optional
         Default: ``Motor(tau_max=0.302)`` (the bench motor).
     releases : sequence of float
-        Initial positions as multiples of the predicted amplitude.
+        Initial positions as multiples of the describing function's amplitude.
     periods : int
         Run length in predicted periods.
     rel_tol : float
@@ -142,7 +142,7 @@ def saturation_limit_cycle_verdicts(device: Device, K: float, motor: Motor | Non
     pc = _pc_both(loop.system, control.saturation_nonlinearity(motor.tau_max),
                   np.geomspace(motor.tau_max * 1.01, motor.tau_max * 100, 150), T)
     how = (f"preconditions: no Coulomb friction, a stable cycle is predicted (K above K_max), no release on it: "
-           f"released at rest at {_fmt_list(rel)} x the predicted position amplitude, ideal sensor; last third "
+           f"released at rest at {_fmt_list(rel)} x the describing function's position amplitude, ideal sensor; last third "
            f"of {r.t[-1]:.3g} s")
     f_all = [o.frequency_hz for o in meas_th]
     # the predictions: harmonic balance of the odd harmonics continued from the DF's cycle (the DF's 3rd and
@@ -296,15 +296,21 @@ def coulomb_limit_cycle_verdicts(device: Device, K: float | None = None, coulomb
         m = [measure_oscillation(r2.t, r2.member(i)["theta"], fraction=1 / 3) for i in range(rel.size)]
         sname = f"Coulomb + saturation stable cycle, K={K:g}, f_c={fc:g}, tau_max={tm:g}"
         shw = (f"preconditions: a stable cycle is predicted above the threshold, no release on it: released at rest "
-               f"at {_fmt_list(rel)} x the predicted amplitude (the first between the threshold and the cycle), "
+               f"at {_fmt_list(rel)} x the describing function's amplitude (the first between the threshold and the cycle), "
                f"last third of {int(1.5 * periods)} predicted periods")
+        # the stable cycle's numbers by harmonic balance of the odd harmonics (as the motor-alone rows)
+        hb = coulomb_saturation_balance(J, b, T, K, B, d, fc, tm, s, HARMONICS, **act)
+        first = f"the first harmonic alone (describing function): {s.amplitude:.4g} rad, {s.frequency_hz:.4g} Hz"
+        p_a, p_f, method = ((s.amplitude, s.frequency_hz, f"predicted by {first}; the harmonic balance did not converge")
+                            if hb is None else (hb.amplitude, hb.frequency_hz, "predicted by harmonic balance of the "
+                                                f"odd harmonics {', '.join(map(str, HARMONICS))} ({first})"))
         out += [
-            relative_verdict(sname + ": position amplitude", s.amplitude, _worst([o.amplitude for o in m], s.amplitude),
+            relative_verdict(sname + ": position amplitude", p_a, _worst([o.amplitude for o in m], p_a),
                              rel_tol, "rad", f"first harmonic of theta, {shw}; per release "
-                             f"{_fmt_list([o.amplitude for o in m])} rad"),
-            relative_verdict(sname + ": frequency", s.frequency_hz, _worst([o.frequency_hz for o in m], s.frequency_hz),
+                             f"{_fmt_list([o.amplitude for o in m])} rad; {method}"),
+            relative_verdict(sname + ": frequency", p_f, _worst([o.frequency_hz for o in m], p_f),
                              rel_tol, "Hz", f"zero crossings of theta, {shw}; per release "
-                             f"{_fmt_list([o.frequency_hz for o in m])} Hz"),
+                             f"{_fmt_list([o.frequency_hz for o in m])} Hz; {method}"),
         ]
     return out
 
