@@ -148,7 +148,7 @@ duration = 0.05
 
 
 def test_flags_warn_once_per_kind_and_mark_the_points(tmp_path, capsys):
-    """A 4 kHz knob released under 2 counts and saturating: one stderr line per kind, a flags column."""
+    """A 4 kHz knob released under 2 counts, saturating, for 0.05 s: one stderr line per kind, a flags column."""
     spec = tmp_path / "knob.toml"
     spec.write_text(KNOB_4KHZ)
     csv = tmp_path / "knob.csv"
@@ -162,17 +162,23 @@ def test_flags_warn_once_per_kind_and_mark_the_points(tmp_path, capsys):
     x0 = np.array([p["theta0"] for p in d["points"]])
     short, sat = x0 < 2 * q, (0.1 < K * x0) | (0.1 < K * 2 * q)
     assert short.any() and sat.any() and (~short & ~sat).any() and (short & sat).any()
-    for p, s, t in zip(d["points"], short, sat):
+    # slow-transient: the 0.05 s run ends before the predicted end state (predicted_final_*) is reached
+    slow = np.array([(p["predicted_final_at_rest"] != p["predicted_at_rest"])
+                     or (p["predicted_final_bounded"] != p["predicted_bounded"]) for p in d["points"]])
+    assert slow.any()
+    for p, s, t, w in zip(d["points"], short, sat, slow):
         assert set(filter(None, p["flags"].split("+"))) == {n for n, on in (("short-release", s),
-                                                                           ("motor-saturates", t)) if on}
+                                                                           ("motor-saturates", t),
+                                                                           ("slow-transient", w)) if on}
     lines = [ln for ln in err.splitlines() if "warning" in ln]
-    assert len(lines) == 2, err
+    assert len(lines) == 3, err
     assert f"{int(short.sum())} of 12 points flagged short-release" in lines[0] and "theta0" in lines[0]
     assert f"{int(sat.sum())} of 12 points flagged motor-saturates" in lines[1] and "tau_max" in lines[1]
-    assert len(d["warnings"]) == 2
+    assert f"{int(slow.sum())} of 12 points flagged slow-transient" in lines[2] and "duration" in lines[2]
+    assert len(d["warnings"]) == 3
     assert cli_main.main([*argv, "--csv", str(csv)]) == 0
     out, err = capsys.readouterr()
-    assert sum("warning" in ln for ln in err.splitlines()) == 2
+    assert sum("warning" in ln for ln in err.splitlines()) == 3
     rows = csv.read_text().splitlines()
     col = rows[0].split(",").index("flags")
     assert [r.split(",")[col] for r in rows[1:]] == [p["flags"] for p in d["points"]]

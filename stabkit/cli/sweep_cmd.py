@@ -33,7 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "release is under 2 encoder counts from the wall, rest and chatter look alike: release farther (theta0 "
         "of the scenario's operator, or --param theta0=...) or use a finer encoder; 'motor-saturates' - "
         "tau_max < K * release or < K * 2 counts, the linear loop is never rendered: release closer, lower K or "
-        "raise tau_max (--param tau_max=... or [motor] tau_max).",
+        "raise tau_max (--param tau_max=... or [motor] tau_max); 'slow-transient' - the predicted motion "
+        "settles (predicted_settle_time) or reaches its cycle only after the measured tail starts, so the run "
+        "measures the transient: lengthen --duration to test the end state (predicted_final_*).",
     )
     add_spec_argument(p)
     add_hardware_flags(p)

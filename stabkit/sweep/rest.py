@@ -36,11 +36,18 @@ rest at ``A0 = |theta0 - theta_w|`` the amplitude therefore moves
   ``N_q = 0`` (Abbott & Okamura 2005: with no Coulomb friction a quantized
   spring never settles exactly, but it can settle inside the dead band).
 
-Coulomb friction f_c (the device's plus the brake's always-on residual) is
-its describing function's equivalent damping ``4 f_c / (pi A w*)``
-(:func:`~stabkit.analysis.describing.coulomb_damping`) added to b, so the
-critical gain depends on A (:func:`friction_margins`): large at small
-amplitudes, where friction stops the cycles.
+Coulomb friction f_c (the device's plus the brake's always-on residual)
+decrements the amplitude by ``2 f_c / K`` per half period (Den Hartog 1931),
+its relay describing function's equivalent damping ``4 f_c / (pi A w)``
+(:func:`~stabkit.analysis.describing.coulomb_damping`) over ``2 J``: a rate of
+decay ``c / A``, ``c = 2 f_c / (pi J w_d)`` at the dominant closed-loop
+pole's frequency w_d. The critical gain then depends on A,
+``g_c exp(c / (s A))`` (:func:`friction_margins`, s below): large at small
+amplitudes, where friction stops the cycles. With N = 1 the threshold is
+``A* = c / sigma_lin``, the describing function's ``4 f_c / (pi w_d Delta_b)``
+with the damping deficit ``Delta_b = 2 J sigma_lin``; it is the unstable
+cycle of :func:`~stabkit.analysis.coulomb_saturation.coulomb_saturation_cycles`
+within 1 % on the desktop device (tests/test_sweep_settle.py).
 
 ``predicted_bounded``: that final amplitude is finite (and within the
 simulator's ``theta_limit``). Without saturation and quantization it is the
@@ -66,6 +73,38 @@ Lyapunov stable and so is rest, so a release that decays slowly through their
 amplitudes may be caught on one or pass them all: the transient decides, and
 this flow does not (README, "Sweeps", gives the bench's counts).
 
+Transient
+---------
+The flow says where the motion ends, not when; a run of finite length
+measures its last quarter (:func:`~stabkit.sweep.scenario.measure_released`).
+The slowly varying amplitude of the equivalent linear loop (Krylov-Bogoliubov
+averaging; Gelb & Vander Velde 1968, ch. 2) obeys
+
+    dA/dt = sigma(A) A,   sigma(A) = s ln(N(A) / g_c) - c / A,
+
+sigma the growth rate of the dominant closed-loop pole of the loop at the
+equivalent gain (:func:`decay_rates`): ``sigma = ln|z| / T`` of the linear
+loop's dominant pole at N = 1 (:func:`closed_loop_poles`, companion matrices
+through one ``np.linalg.eigvals``), ``s = -sigma_lin / ln g_c`` the secant of
+``sigma(ln g)`` through it (the tangent at g_c within ``|ln g_c| < 0.02``),
+so that sigma changes sign exactly where the walk above turns. Without the
+quantizer and the saturation, ``t = (1/sigma) ln((A* - A1) / (A* - A0))``;
+in general ``t(A0 -> A1) = int dA / (sigma A)`` on the amplitude grid. It
+holds where the motion is one lightly damped oscillation whose amplitude
+changes little per period (the Coulomb decrement small against A, ``|sigma|``
+small against w_d); far from the boundary it only says "fast". It leaves out
+the motor's current loop and the fractional delay (as the margins do).
+
+With ``duration`` (:func:`predict_rest`): ``predicted_at_rest`` needs the
+flow to reach the chatter threshold's amplitude (half its peak-to-peak)
+before the tail starts, ``predicted_settle_time <= 0.75 duration``;
+``predicted_bounded`` needs no growth in the tail as the simulator's runaway
+test reads it (the amplitude at the end beyond 1.2 times the farthest of the
+first three quarters, the release included, plus two counts), so a run
+still climbing to its saturation cycle reads as not bounded. The end state
+stays in ``predicted_final_bounded`` / ``predicted_final_at_rest``, and where
+the two differ the point is flagged ``slow-transient`` (:func:`point_flags`).
+
 Everything here calls public functions of :mod:`stabkit.analysis`; the flow
 along A is written in this module (no analysis function follows a release),
 and so is the device's ZOH (:func:`sampled_device`, python-control's values
@@ -85,7 +124,7 @@ from typing import Mapping, Optional
 import numpy as np
 
 __all__ = ["chatter_threshold", "gain_margins", "friction_margins", "final_amplitude", "point_flags",
-           "predict_rest", "sampled_device", "unit_wall_response"]
+           "predict_rest", "sampled_device", "unit_wall_response", "closed_loop_poles", "decay_rates"]
 
 #: frequency grid [fraction of pi/T] for the phase crossovers
 _N_OMEGA = 1500
@@ -329,18 +368,26 @@ def _equivalent_gain(A: np.ndarray, q: float, tau_max: np.ndarray, Habs: np.ndar
 
 def friction_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray, omega: np.ndarray,
                      f_c: float, A: np.ndarray) -> np.ndarray:
-    """Critical gain at each amplitude with Coulomb friction's equivalent damping added to b.
+    """Critical gain at each amplitude with Coulomb friction's decrement: ``g_c exp(c / (s A))``.
 
-    ``b + 4 f_c / (pi A w*)`` (:func:`~stabkit.analysis.describing.coulomb_damping`
-    at the frictionless crossover w*): the margins of :func:`gain_margins` on a
-    table of 16 dampings (log-spaced from b to 1e4 b), interpolated in log b.
+    The equivalent loop's amplitude obeys ``dA/dt = sigma(A) A`` with
+    ``sigma(A) = s ln(N(A) / g_c) - c / A`` (:func:`decay_rates`): the
+    oscillation grows where ``N(A) > g_c exp(c / (s A))``. ``c / A`` is
+    Coulomb friction's rate of decay, ``c = 2 f_c / (pi J w_d)`` (the
+    decrement ``2 f_c / K`` per half period, Den Hartog 1931; the relay DF's
+    equivalent damping ``4 f_c / (pi A w)`` over ``2 J``, Gelb & Vander Velde
+    1968 ch. 2), at the dominant closed-loop pole's frequency w_d. With N = 1
+    the threshold is ``A* = c / sigma_lin = 2 f_c / (pi J w_d sigma_lin)``, the
+    unstable cycle of :func:`~stabkit.analysis.coulomb_saturation.coulomb_saturation_cycles`
+    (tests/test_sweep_settle.py: within 2 % on the desktop device).
 
     Parameters
     ----------
     J, b, T, delay
         Device (b with the brake's viscous) and delay.
     K, B, omega : ndarray
-        Wall per point and its frictionless crossover frequency [rad/s].
+        Wall per point and its frictionless crossover frequency [rad/s]
+        (nan: no crossover, the loop is stable at every gain: inf margins).
     f_c : float
         Coulomb friction [N m] (the device's plus the brake's residual).
     A : ndarray
@@ -350,31 +397,114 @@ def friction_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B:
     -------
     ndarray (points, amplitudes)
     """
-    return _friction_interp(*_friction_table(J, b, T, delay, K, B), b, omega, f_c, A)
+    K, B = np.asarray(K, float).reshape(-1), np.asarray(B, float).reshape(-1)
+    gc = gain_margins(J, b, T, delay, K, B)[0]
+    gc = np.where(np.isfinite(np.asarray(omega, float).reshape(-1)), gc, np.inf)
+    _, s, c = decay_rates(J, b, T, delay, K, B, gc, f_c)
+    return _coulomb_margin(gc, s, c, np.asarray(A, float))
 
 
-def _friction_table(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray) -> tuple:
-    """``(lo, g)``: the margins ``g`` of :func:`gain_margins` at 16 dampings log-spaced from ``lo`` (b) to 1e4 lo."""
-    lo = b if b > 0 else 1e-9 * J / T
-    table = lo * np.geomspace(1.0, 1e4, 16)
-    return lo, np.stack([gain_margins(J, float(bt), T, delay, K, B)[0] for bt in table], axis=1)
+def _coulomb_margin(gc: np.ndarray, s: np.ndarray, c: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``g_c exp(c / (s A))`` (points, amplitudes): :func:`friction_margins` from :func:`decay_rates`."""
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        x = c[:, None] / (s[:, None] * A[None, :])
+        out = gc[:, None] * np.exp(np.minimum(x, 700.0))
+    return np.where(np.isfinite(gc)[:, None] & (s[:, None] > 0), out, np.inf)
 
 
-def _friction_interp(lo: float, g: np.ndarray, b: float, omega: np.ndarray, f_c: float, A: np.ndarray) -> np.ndarray:
-    """:func:`friction_margins` from its table (:func:`_friction_table`), rows of ``g`` and ``omega`` alike."""
-    from ..analysis.describing import coulomb_damping
+def closed_loop_poles(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray,
+                      gain: np.ndarray | float = 1.0) -> tuple:
+    """Growth rate and frequency of the dominant closed-loop pole of ``1 + g H G_d``, all points at once.
 
-    n = len(g)
-    ok = np.isfinite(omega)
-    beq = np.zeros((n, A.size))
-    beq[ok] = coulomb_damping(np.broadcast_to(A, (int(ok.sum()), A.size)), omega[ok][:, None], f_c)
-    x = np.clip(np.log((b + beq) / lo) / np.log(1e4) * 15.0, 0.0, 15.0)
-    i = np.minimum(x.astype(int), 14)
-    w = x - i
-    rows = np.arange(n)[:, None]
-    with np.errstate(invalid="ignore"):  # inf margins (no crossover) stay inf
-        out = np.where(w > 0, (1 - w) * g[rows, i] + w * g[rows, i + 1], g[rows, i])
-    return np.where(np.isnan(out), np.inf, out)
+    The characteristic polynomial ``z^{1+d} P_d(z) + g ((K + B/T) z - B/T) P_n(z)``
+    (:func:`sampled_device`, :func:`~stabkit.models.transfer.wall_tf`) of each
+    point is put in a companion matrix and the stack goes through one
+    ``np.linalg.eigvals`` call.
+
+    Parameters
+    ----------
+    J, b, T : float
+        Device.
+    delay : int
+        Samples of delay.
+    K, B : ndarray
+        Wall per point.
+    gain : float or ndarray
+        Loop gain g per point.
+
+    Returns
+    -------
+    (sigma, w_d) : tuple of ndarray
+        ``ln|z| / T`` [1/s] and ``|arg z| / T`` [rad/s] of the root of largest modulus.
+    """
+    K, B = np.asarray(K, float).reshape(-1), np.asarray(B, float).reshape(-1)
+    g = np.broadcast_to(np.asarray(gain, float), K.shape)
+    pn, pd = sampled_device(J, b, T)
+    hd = np.r_[1.0, np.zeros(delay + 1)]
+    base = np.polymul(hd, pd)
+    m = base.size - 1
+    zpn = np.polymul([1.0, 0.0], pn)  # z P_n and P_n, right-aligned in the degree m polynomial
+    c1 = np.zeros(m + 1)
+    c1[m + 1 - zpn.size:] = zpn
+    c0 = np.zeros(m + 1)
+    c0[m + 1 - pn.size:] = pn
+    P = base[None, :] + (g * (K + B / T))[:, None] * c1[None, :] - (g * B / T)[:, None] * c0[None, :]
+    comp = np.zeros((K.size, m, m))
+    comp[:, 0, :] = -P[:, 1:] / P[:, :1]
+    comp[:, np.arange(1, m), np.arange(m - 1)] = 1.0
+    z = np.linalg.eigvals(comp) if K.size else np.zeros((0, m), complex)
+    top = z[np.arange(K.size), np.argmax(np.abs(z), axis=1)] if K.size else np.zeros(0, complex)
+    with np.errstate(divide="ignore"):
+        return np.log(np.abs(top)) / T, np.abs(np.angle(top)) / T
+
+
+#: |ln g_c| under which the secant slope of sigma(ln g) is replaced by its tangent (rounding of g_c)
+_TANGENT = 0.02
+
+
+def decay_rates(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray, gc: np.ndarray,
+                f_c: float) -> tuple:
+    """The slowly varying amplitude's rates: ``sigma_lin``, the gain slope ``s`` and friction's ``c``.
+
+    The equivalent linear loop at gain N has its dominant pole's growth rate
+    ``sigma ~ s ln(N / g_c)`` (zero at the critical gain); ``s`` is the secant
+    ``-sigma_lin / ln g_c`` through the linear loop's pole (exact at N = 1),
+    or, within ``|ln g_c| < 0.02`` of the boundary, the tangent
+    ``d sigma / d ln g`` at g_c (two more pole computations). Points without a
+    crossover (g_c = inf) have ``s = 0``. ``c = 2 f_c / (pi J w_d)``
+    (:func:`friction_margins`).
+
+    Parameters
+    ----------
+    J, b, T, delay, K, B
+        Device, delay and wall per point.
+    gc : ndarray
+        Critical gains (:func:`gain_margins`).
+    f_c : float
+        Coulomb friction [N m].
+
+    Returns
+    -------
+    (sigma_lin, s, c) : tuple of ndarray
+        [1/s], [1/s], [rad/s].
+    """
+    K, B = np.asarray(K, float).reshape(-1), np.asarray(B, float).reshape(-1)
+    sig, wd = closed_loop_poles(J, b, T, delay, K, B)
+    lg = np.log(np.asarray(gc, float))
+    fin = np.isfinite(lg)
+    s = np.zeros(K.size)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s[fin] = -sig[fin] / lg[fin]
+    near = np.flatnonzero(fin & (np.abs(lg) < _TANGENT))
+    if near.size:
+        h = 0.5 * _TANGENT
+        up = closed_loop_poles(J, b, T, delay, K[near], B[near], gc[near] * math.exp(h))[0]
+        dn = closed_loop_poles(J, b, T, delay, K[near], B[near], gc[near] * math.exp(-h))[0]
+        s[near] = (up - dn) / (2.0 * h)
+    s = np.where(np.isfinite(s) & (s > 0), s, 0.0)
+    with np.errstate(divide="ignore"):
+        c = np.where(wd > 0, 2.0 * f_c / (math.pi * J * np.where(wd > 0, wd, 1.0)), np.inf) if f_c else np.zeros(K.size)
+    return sig, s, c
 
 
 def final_amplitude(N: np.ndarray, A: np.ndarray, gc: np.ndarray, A0: np.ndarray) -> np.ndarray:
@@ -464,7 +594,8 @@ def _amplitude_grid(q: float, release: np.ndarray, theta_limit: float) -> np.nda
     return np.unique(A)
 
 
-def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: float) -> np.ndarray:
+def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: float,
+                slow: Optional[np.ndarray] = None) -> np.ndarray:
     """Per point, why the sweep cannot measure what its predictions are about ("" when nothing).
 
     ``short-release``: the release distance is under 2 encoder counts (the
@@ -472,7 +603,10 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
     indistinguishable). ``motor-saturates``: ``tau_max < K release`` or
     ``tau_max < K 2 q``: the motor is saturated from the release, or within
     two counts of the wall, so the loop the linear boundary describes is
-    never rendered. Several flags are joined with ``+``.
+    never rendered. ``slow-transient`` (where ``slow``): the predicted end
+    state is reached only after the measured tail starts (``predict_rest``'s
+    ``slow_transient``), so the run measures the transient. Several flags are
+    joined with ``+``.
 
     Parameters
     ----------
@@ -480,6 +614,8 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
         Stiffness [N m/rad], ``|theta0 - theta_w|`` [rad], motor limit [N m].
     q : float
         Encoder step [rad] (0: no encoder).
+    slow : ndarray of bool, optional
+        The points whose run ends before its transient does.
 
     Returns
     -------
@@ -488,15 +624,17 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
     K, release, tau_max = np.broadcast_arrays(*(np.asarray(v, float) for v in (K, release, tau_max)))
     short = (release < 2.0 * q) if q > 0 else np.zeros(K.shape, bool)
     sat = (tau_max < K * release) | (tau_max < K * 2.0 * q)
-    out = np.full(K.shape, "", dtype="<U32")
-    out = np.where(short, "short-release", out)
-    out = np.where(sat, np.char.add(np.char.add(out, np.where(short, "+", "")), "motor-saturates"), out)
+    out = np.full(K.shape, "", dtype="<U48")
+    for name, on in (("short-release", short), ("motor-saturates", sat),
+                     ("slow-transient", np.zeros(K.shape, bool) if slow is None else np.asarray(slow, bool))):
+        out = np.where(on, np.char.add(np.char.add(out, np.where(out != "", "+", "")), name), out)
     return out
 
 
 def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: float,
-                 counts_per_rev: Optional[int], friction: np.ndarray, theta_limit: float = 1e3) -> dict:
-    """``predicted_bounded``, ``predicted_at_rest`` and the predicted final amplitude of released runs.
+                 counts_per_rev: Optional[int], friction: np.ndarray, theta_limit: float = 1e3,
+                 duration: Optional[float] = None) -> dict:
+    """``predicted_bounded``, ``predicted_at_rest`` of released runs, their end state and the transient time.
 
     Parameters
     ----------
@@ -515,41 +653,134 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
         Coulomb friction per point [N m] (device coulomb + brake residual).
     theta_limit : float
         Amplitude the simulator calls a blow-up [rad].
+    duration : float, optional
+        Length of the run [s]: ``predicted_bounded`` / ``predicted_at_rest``
+        are then what a run of that length measures (module docstring,
+        "Transient"); None: the end state.
 
     Returns
     -------
     dict of 1-D arrays
-        ``predicted_bounded``, ``predicted_at_rest`` (bool), ``predicted_amplitude``
-        [rad] (0: rest, inf: unbounded), ``gain_margin`` (g_c; > 1: linearly stable).
+        ``predicted_bounded``, ``predicted_at_rest`` (bool, of the run),
+        ``predicted_final_bounded``, ``predicted_final_at_rest`` (bool, the end
+        state), ``predicted_settle_time`` [s] (the flow's time to the chatter
+        threshold; inf: it never gets there; nan without a duration),
+        ``predicted_amplitude`` [rad] (0: rest, inf: unbounded), ``gain_margin``
+        (g_c; > 1: linearly stable), ``slow_transient`` (bool: the end state
+        and the run differ).
     """
-    from ..analysis.quantization import quantization_K_max
-
     K, B, J, b = (np.asarray(points[k], float) for k in ("K", "B", "J", "b"))
     tmax, A0 = np.asarray(points["tau_max"], float), np.asarray(points["release"], float)
     n = K.size
     f = np.broadcast_to(np.asarray(friction, float), (n,))
-    gc, Aend = np.full(n, np.inf), np.zeros(n)
+    hold = _friction_holds(K, f, q, counts_per_rev)
+    gc, Aend, settle, climbs = np.full(n, np.inf), np.zeros(n), np.full(n, np.nan), np.zeros(n, bool)
     A = _amplitude_grid(q, A0, theta_limit)
+    A_thr = 0.5 * chatter_threshold(q, A0)  # the tail's peak-to-peak is twice its amplitude
     uniq, inv = np.unique(np.stack([J, b], axis=1), axis=0, return_inverse=True)
     for g, (Jg, bg) in enumerate(uniq):
         m = np.flatnonzero(inv.reshape(-1) == g)
         gc[m], Habs, om = gain_margins(float(Jg), float(bg), T, delay, K[m], B[m])
-        for fc in np.unique(f[m]):  # friction's equivalent damping raises the margin at small amplitudes
+        for fc in np.unique(f[m]):  # friction's decrement raises the margin at small amplitudes
             mf = np.flatnonzero(f[m] == fc)
-            if fc != 0:
-                lo, table = _friction_table(float(Jg), float(bg), T, delay, K[m][mf], B[m][mf])
+            mm = m[mf]
+            rates = decay_rates(float(Jg), float(bg), T, delay, K[mm], B[mm], gc[mm], float(fc))
             for s in range(0, mf.size, _ROWS):  # blocks of rows: the (points x amplitudes) arrays stay in cache
-                r = mf[s:s + _ROWS]
-                gA = gc[m][r] if fc == 0 else _friction_interp(lo, table[s:s + _ROWS], float(bg), om[r], float(fc), A)
-                Aend[m[r]] = _walk(_growing(A, q, tmax[m][r], Habs[r], gA), A, A0[m][r])
-    if q > 0 and np.any(f > 0):  # Abbott & Okamura 2005: K <= 2 f_c / q holds the quantized spring
-        kq = np.array([quantization_K_max(float(x), counts_per_rev) if counts_per_rev else 2.0 * x / q for x in f])
-        hold = (f > 0) & (K <= kq)
-    else:
-        hold = np.zeros(n, bool)
+                r, rr = mf[s:s + _ROWS], mm[s:s + _ROWS]
+                sig, sl, c = (x[s:s + _ROWS] for x in rates)
+                gA = gc[rr] if fc == 0 else _coulomb_margin(gc[rr], sl, c, A)
+                Aend[rr] = _walk(_growing(A, q, tmax[rr], Habs[r], gA), A, A0[rr])
+                if duration is not None:
+                    rate = _rate(A, q, tmax[rr], Habs[r], gc[rr], sig, sl, c, hold[rr])
+                    settle[rr], climbs[rr] = _transient(A, rate, A0[rr], A_thr[rr], Aend[rr], duration, q)
     bounded = Aend < theta_limit
     # any cycle the release reaches is "not at rest", the first step's included: the release passes the exact
     # multi-count orbits beside it on its way down (module docstring)
     at_rest = bounded & ((Aend == 0) | (hold & (gc > 1)))  # friction holds a linearly stable spring
-    return {"predicted_bounded": bounded, "predicted_at_rest": at_rest, "predicted_amplitude": Aend,
-            "gain_margin": gc}
+    if duration is None:
+        run_bounded, run_rest = bounded, at_rest
+    else:
+        run_bounded = bounded & ~climbs
+        run_rest = at_rest & (settle <= _TAIL * duration)
+    return {"predicted_bounded": run_bounded, "predicted_at_rest": run_rest, "predicted_final_bounded": bounded,
+            "predicted_final_at_rest": at_rest, "predicted_settle_time": settle, "predicted_amplitude": Aend,
+            "gain_margin": gc, "slow_transient": (bounded != run_bounded) | (at_rest != run_rest)}
+
+
+#: the measured tail starts at this fraction of the run (stabkit/sweep/scenario.py, ``measure_released``)
+_TAIL = 0.75
+
+
+def _friction_holds(K: np.ndarray, f: np.ndarray, q: float, counts_per_rev: Optional[int]) -> np.ndarray:
+    """Abbott & Okamura 2005: ``K <= 2 f_c / q`` holds the quantized spring (per point)."""
+    from ..analysis.quantization import quantization_K_max
+
+    if not (q > 0 and np.any(f > 0)):
+        return np.zeros(K.size, bool)
+    kq = np.array([quantization_K_max(float(x), counts_per_rev) if counts_per_rev else 2.0 * x / q for x in f])
+    return (f > 0) & (K <= kq)
+
+
+def _rate(A: np.ndarray, q: float, tau_max: np.ndarray, Habs: np.ndarray, gc: np.ndarray, sig: np.ndarray,
+          s: np.ndarray, c: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """``sigma(A) = s ln(N(A) / g_c) - c / A`` [1/s] (rows: points; :func:`decay_rates`).
+
+    Without a crossover (s = 0) the linear loop's own rate ``sigma_lin - c / A``.
+    Where friction holds the quantized spring (:func:`_friction_holds`) the
+    quantizer's gain above 1 does not drive a cycle: ``ln N`` is capped at 0.
+    """
+    N = _equivalent_gain(A, q, tau_max, Habs)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lnN = np.log(N)
+        lnN = np.where(hold[:, None], np.minimum(lnN, 0.0), lnN)
+        lin = np.where(s > 0, -s * np.log(np.where(np.isfinite(gc), gc, 1.0)), sig)
+        gain = np.where(s[:, None] > 0, s[:, None] * lnN, 0.0)
+        return lin[:, None] + gain - c[:, None] / A[None, :]
+
+
+def _transient(A: np.ndarray, rate: np.ndarray, A0: np.ndarray, A_thr: np.ndarray, Aend: np.ndarray,
+               duration: float, q: float) -> tuple:
+    """Time to the chatter threshold and growth in the tail, from ``dA/dt = sigma(A) A`` on the grid.
+
+    ``t(A0 -> A) = int dA / (sigma A)``, the trapezoid rule in ln A. The
+    settle time is infinite where sigma >= 0 somewhere between the
+    threshold and the release (the flow stops on a cycle above it or grows).
+    A growing flow's amplitude at 0.75 and 1 times the duration gives the
+    simulator's runaway test (:class:`~stabkit.simulation.SimResult`
+    ``stable``): the tail reaches beyond 1.2 times the first three quarters'
+    farthest (the release included) plus two counts.
+
+    Returns
+    -------
+    (settle, climbs) : tuple of ndarray
+        [s] and bool per row.
+    """
+    n, m = rate.shape
+    lnA = np.log(A)
+    with np.errstate(divide="ignore", over="ignore"):
+        inv = np.minimum(1.0 / np.abs(rate), 1e30)
+    F = np.zeros((n, m))
+    np.cumsum(0.5 * (inv[:, 1:] + inv[:, :-1]) * np.diff(lnA)[None, :], axis=1, out=F[:, 1:])
+    F0, Fthr = _at(F, lnA, A0), _at(F, lnA, A_thr)
+    col = A[None, :]
+    between = (col > A_thr[:, None]) & (col < A0[:, None])
+    blocked = np.any(between & (rate >= 0), axis=1) | (_at(rate, lnA, A0) >= 0)
+    settle = np.where(A0 <= A_thr, 0.0, np.where(blocked, np.inf, F0 - Fthr))
+    rising = (col >= A0[:, None]) & (col < Aend[:, None]) & (rate > 0)
+    tau = np.where(rising, F - F0[:, None], np.inf)
+    up = np.isfinite(Aend) & (Aend > A0)
+    a75 = np.maximum(np.max(np.where(tau <= _TAIL * duration, col, 0.0), axis=1), A0)
+    a1 = np.maximum(np.max(np.where(tau <= duration, col, 0.0), axis=1), A0)
+    climbs = up & (a1 > 1.2 * a75 + max(2.0 * q, 1e-6))
+    return settle, climbs
+
+
+def _at(F: np.ndarray, lnA: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Row-wise linear interpolation of ``F`` (rows: points, columns: the grid ``lnA``) at ``ln a``."""
+    la = np.log(np.maximum(a, 1e-300))
+    j = np.clip(np.searchsorted(lnA, la), 1, lnA.size - 1)
+    w = np.clip((la - lnA[j - 1]) / (lnA[j] - lnA[j - 1]), 0.0, 1.0)
+    rows = np.arange(F.shape[0])
+    lo, hi = F[rows, j - 1], F[rows, j]
+    with np.errstate(invalid="ignore"):
+        return np.where(w > 0, lo + w * (hi - lo), lo)

@@ -38,9 +38,11 @@ class SweepResult(Result):
         ``stable`` (= ``at_rest``) and ``passive``, ``predicted_stable`` (=
         ``predicted_at_rest``) and ``predicted_passive``; then the measured
         ``bounded`` and ``at_rest`` and their ``predicted_*``; the scenario's
-        other predictions (``linear_stable``, ``gain_margin``, ``flags``: why a
-        point's measurement cannot test its prediction, "" when nothing); then
-        its extra measurements (e.g. ``displayed_K``).
+        other predictions (``linear_stable``, ``gain_margin``, the released
+        wall's end state ``predicted_final_bounded`` / ``predicted_final_at_rest``
+        and ``predicted_settle_time`` [s] beside the predictions of the run,
+        ``flags``: why a point's measurement cannot test its prediction, ""
+        when nothing); then its extra measurements (e.g. ``displayed_K``).
         A scenario of its own may report ``stable`` and ``passive`` only.
     columns : tuple
         Column order of ``points``.

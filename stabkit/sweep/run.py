@@ -591,7 +591,7 @@ class _Execution:
                 self.executor, self.used = "local", local
                 it, stop = self._local(local, method, bar, options)
             # the analysis runs here while the workers simulate (in-process: before the chunks)
-            pred = _predictions(self.groups, self.points_of, self.n)
+            pred = _predictions(self.groups, self.points_of, self.n, self.duration)
             for i, out in self._in_order(it):
                 idx = self.slices[i][1]
                 yield idx, out, {k: v[idx] for k, v in pred.items()}
@@ -626,11 +626,16 @@ class _Execution:
                 nxt += 1
 
 
-def _predictions(groups, points_of, n: int) -> dict:
-    """Each group's ``predict`` on its points (batch names), put together in grid order."""
+def _predictions(groups, points_of, n: int, duration: Optional[float] = None) -> dict:
+    """Each group's ``predict`` on its points (batch names), put together in grid order.
+
+    A ``predict`` that takes a ``duration`` keyword is given the run's length
+    (the released wall predicts what a run that long measures, :mod:`stabkit.sweep.rest`).
+    """
     out: dict[str, np.ndarray] = {}
     for gi, g in enumerate(groups):
-        for k, v in g.setup.predict(points_of(gi, g.index)).items():
+        kw = {"duration": duration} if duration is not None and _takes_duration(g.setup.predict) else {}
+        for k, v in g.setup.predict(points_of(gi, g.index), **kw).items():
             v = np.asarray(v)
             v = np.broadcast_to(v, (g.index.size,)) if v.ndim == 0 else v.reshape(g.index.size)
             if k not in out:
@@ -642,6 +647,17 @@ def _predictions(groups, points_of, n: int) -> dict:
         if f"predicted_{key}" not in out:
             raise SimulationError(f"predict() returned no 'predicted_{key}'")
     return out
+
+
+def _takes_duration(predict: Any) -> bool:
+    """Does ``predict`` accept a ``duration`` keyword (a scenario's own predictor may not)?"""
+    import inspect
+
+    try:
+        params = inspect.signature(predict).parameters
+    except (TypeError, ValueError):
+        return False
+    return "duration" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
 
 
 class _Tally:
@@ -732,6 +748,9 @@ FLAG_ADVICE = {
                      "release farther (theta0 of the scenario's operator, or sweep theta0) or use a finer encoder",
     "motor-saturates": "the motor saturates before the wall is measurable (tau_max < K * release or < K * 2 counts): "
                        "the linear boundary is not what runs; release closer (theta0), lower K, or raise tau_max",
+    "slow-transient": "the predicted motion settles (or reaches its cycle) only after the measured tail starts "
+                      "(predicted_settle_time > 0.75 duration): the run measures the transient; lengthen the "
+                      "duration (--duration) to test the end state (predicted_final_*)",
 }
 
 

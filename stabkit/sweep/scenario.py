@@ -33,7 +33,11 @@ beside it is ``predicted_at_rest``, the prediction of what ``stable``
 measures; the exact linear boundary is its own column, ``linear_stable``.
 
 The predictions (``predicted_bounded``, ``predicted_at_rest``) are in
-:mod:`stabkit.sweep.rest`.
+:mod:`stabkit.sweep.rest`: what a run of the sweep's duration measures (the
+transient time of the amplitude flow against the tail's start), beside the
+end state (``predicted_final_bounded``, ``predicted_final_at_rest``) and
+``predicted_settle_time``; a point whose run ends before its transient is
+flagged ``slow-transient``.
 
 *passive* -- a storage function of the sampled loop never increases. For the
 wall ``tau_k = -K x_k - B (x_k - x_{k-1})/T`` (x = theta - theta_w, d = 0,
@@ -300,7 +304,9 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
     simulator integrates). ``predicted_bounded`` / ``predicted_at_rest``: the
     harmonic balance of the quantizer and the motor's saturation followed from
     the release, and the friction that holds a quantized spring
-    (:func:`stabkit.sweep.rest.predict_rest`); ``predicted_stable`` is
+    (:func:`stabkit.sweep.rest.predict_rest`), for a run of ``duration`` when
+    given (the sweep passes its own: the transient time against the tail's
+    start) with the end state in ``predicted_final_*``; ``predicted_stable`` is
     ``predicted_at_rest``, the prediction of the measured ``stable`` (=
     ``at_rest``; the pair is kept for older callers). ``flags``:
     :func:`stabkit.sweep.rest.point_flags`.
@@ -311,7 +317,7 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
     cpr = encoder.counts_per_rev if encoder is not None else None
     tau_max = motor.tau_max if motor is not None else math.inf
 
-    def predict(points: Mapping[str, np.ndarray]) -> dict:
+    def predict(points: Mapping[str, np.ndarray], duration: Optional[float] = None) -> dict:
         # imported here: the sweep starts its workers first and predicts while they run
         from ..analysis.passivity import passive_K_range
         from ..analysis.stability import stability_boundary
@@ -344,13 +350,19 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
         release = np.abs(get("theta0", theta0) - get("theta_w", theta_w))
         tm = get("tau_max", tau_max)
         rest = predict_rest({"K": K, "B": B, "J": J, "b": b, "tau_max": tm, "release": release}, T=T, delay=d,
-                            q=q, counts_per_rev=cpr, friction=np.full(n, friction), theta_limit=theta_limit)
-        bounded = st | rest["predicted_bounded"]
+                            q=q, counts_per_rev=cpr, friction=np.full(n, friction), theta_limit=theta_limit,
+                            duration=duration)
+        final_bounded = st | rest["predicted_final_bounded"]
+        bounded = final_bounded & (rest["predicted_bounded"] | ~rest["predicted_final_bounded"])  # still climbing
         at_rest = rest["predicted_at_rest"] & bounded
+        final_rest = rest["predicted_final_at_rest"] & final_bounded
+        slow = (bounded != final_bounded) | (at_rest != final_rest)
         # predicted_stable predicts what `stable` measures (at_rest); the linear boundary is linear_stable
         return {"predicted_bounded": bounded, "predicted_at_rest": at_rest, "predicted_stable": at_rest,
                 "predicted_passive": ps, "linear_stable": st, "gain_margin": rest["gain_margin"],
-                "flags": point_flags(K, release, tm, q)}
+                "predicted_final_bounded": final_bounded, "predicted_final_at_rest": final_rest,
+                "predicted_settle_time": rest["predicted_settle_time"],
+                "flags": point_flags(K, release, tm, q, slow)}
 
     return predict
 
