@@ -687,12 +687,16 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
             rates = decay_rates(float(Jg), float(bg), T, delay, K[mm], B[mm], gc[mm], float(fc))
             for s in range(0, mf.size, _ROWS):  # blocks of rows: the (points x amplitudes) arrays stay in cache
                 r, rr = mf[s:s + _ROWS], mm[s:s + _ROWS]
-                sig, sl, c = (x[s:s + _ROWS] for x in rates)
-                gA = gc[rr] if fc == 0 else _coulomb_margin(gc[rr], sl, c, A)
+                gA = gc[rr] if fc == 0 else _coulomb_margin(gc[rr], rates[1][s:s + _ROWS], rates[2][s:s + _ROWS], A)
                 Aend[rr] = _walk(_growing(A, q, tmax[rr], Habs[r], gA), A, A0[rr])
-                if duration is not None:
-                    rate = _rate(A, q, tmax[rr], Habs[r], gc[rr], sig, sl, c, hold[rr])
-                    settle[rr], climbs[rr] = _transient(A, rate, A0[rr], A_thr[rr], Aend[rr], duration, q)
+            if duration is None:
+                continue
+            As = _window(A, A_thr[mm], A0[mm], Aend[mm])  # the transient runs between these amplitudes only
+            for s in range(0, mf.size, _ROWS):
+                r, rr = mf[s:s + _ROWS], mm[s:s + _ROWS]
+                sig, sl, c = (x[s:s + _ROWS] for x in rates)
+                rate = _rate(As, q, tmax[rr], Habs[r], gc[rr], sig, sl, c, hold[rr])
+                settle[rr], climbs[rr] = _transient(As, rate, A0[rr], A_thr[rr], Aend[rr], duration, q)
     bounded = Aend < theta_limit
     # any cycle the release reaches is "not at rest", the first step's included: the release passes the exact
     # multi-count orbits beside it on its way down (module docstring)
@@ -773,6 +777,14 @@ def _transient(A: np.ndarray, rate: np.ndarray, A0: np.ndarray, A_thr: np.ndarra
     a1 = np.maximum(np.max(np.where(tau <= duration, col, 0.0), axis=1), A0)
     climbs = up & (a1 > 1.2 * a75 + max(2.0 * q, 1e-6))
     return settle, climbs
+
+
+def _window(A: np.ndarray, A_thr: np.ndarray, A0: np.ndarray, Aend: np.ndarray) -> np.ndarray:
+    """The grid's amplitudes from below the lowest threshold to past the highest release or finite end."""
+    top = max(float(np.max(A0, initial=0.0)), float(np.max(Aend[np.isfinite(Aend)], initial=0.0)))
+    lo = max(int(np.searchsorted(A, float(np.min(A_thr, initial=A[0])))) - 1, 0)
+    hi = min(int(np.searchsorted(A, top)) + 2, A.size)
+    return A[lo:max(hi, lo + 2)]
 
 
 def _at(F: np.ndarray, lnA: np.ndarray, a: np.ndarray) -> np.ndarray:
