@@ -150,3 +150,29 @@ def test_desktop_2s_grid_predicts_the_run():
     settle = p["predicted_settle_time"][slow & p["predicted_final_at_rest"]]
     assert settle.size and np.all(settle > 1.5)
     assert sum("slow-transient" in w for w in r.warnings) == 1
+
+
+JOINT = load_spec(ROOT / "analyses" / "joint1k.toml")
+
+
+def test_lagged_plant_is_python_controls_zoh():
+    """The device behind the current loop, 1/((lag s + 1)(J s^2 + b s)), sampled as python-control samples it."""
+    d, lag = JOINT.device, JOINT.motor.current_lag
+    num, den = rest.sampled_lagged_device(d.J, d.b, d.T, lag)
+    G = control.c2d(control.tf([1.0], [lag * d.J, lag * d.b + d.J, d.b, 0.0]), d.T, "zoh")
+    lead = G.den[0][0][0]
+    np.testing.assert_allclose(num, np.trim_zeros(G.num[0][0] / lead, "f"), rtol=1e-8)
+    np.testing.assert_allclose(den, G.den[0][0] / lead, rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.parametrize("K,B", [(1727.6, 0.0), (1931.0, 0.552), (2337.9, 1.379)])
+def test_joint_threshold_with_the_current_loop_is_the_harmonic_balance(K, B):
+    """The 1 kHz joint's 0.2 ms current loop lowers the friction threshold under its 10 mrad release (< 5 %)."""
+    d, m = JOINT.device, JOINT.motor
+    Kv, Bv = np.array([K]), np.array([B])
+    gc = rest.gain_margins(d.J, d.b, d.T, d.delay, Kv, Bv, m.current_lag)[0]
+    sig, s, c = rest.decay_rates(d.J, d.b, d.T, d.delay, Kv, Bv, gc, d.coulomb, m.current_lag)
+    cyc = coulomb_saturation_cycles(d.J, d.b, d.T, K, B, d.delay, d.coulomb, m.tau_max, current_lag=m.current_lag)
+    star = min(x.amplitude for x in cyc)
+    assert c[0] / sig[0] == pytest.approx(star, rel=0.05)
+    assert star < JOINT.scenarios["virtual-wall"].operator.theta0

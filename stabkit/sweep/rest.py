@@ -92,8 +92,9 @@ quantizer and the saturation, ``t = (1/sigma) ln((A* - A1) / (A* - A0))``;
 in general ``t(A0 -> A1) = int dA / (sigma A)`` on the amplitude grid. It
 holds where the motion is one lightly damped oscillation whose amplitude
 changes little per period (the Coulomb decrement small against A, ``|sigma|``
-small against w_d); far from the boundary it only says "fast". It leaves out
-the motor's current loop and the fractional delay (as the margins do).
+small against w_d); far from the boundary it only says "fast". The motor's
+current loop is in the plant (:func:`sampled_lagged_device`, for the margins
+too); the fractional delay is left out.
 
 With ``duration`` (:func:`predict_rest`): ``predicted_at_rest`` needs the
 flow to reach the chatter threshold's amplitude (half its peak-to-peak)
@@ -155,7 +156,7 @@ def chatter_threshold(q: float, release: np.ndarray) -> np.ndarray:
     return 3.0 * q + 0.02 * np.abs(np.asarray(release, float))
 
 
-def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray) -> tuple:
+def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray, lag: float = 0.0) -> tuple:
     """Smallest critical gain ``g_c = -1/L(w*)`` over the phase crossovers of ``L = H G_d``, and ``|H(w*)|``.
 
     ``G_d`` (with the delay) is :func:`~stabkit.analysis.limit_cycles.wall_loop`
@@ -178,6 +179,8 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
         Samples of delay.
     K, B : ndarray
         Wall stiffness and damping, one per point.
+    lag : float
+        The motor's current loop [s] (:func:`unit_wall_response`).
 
     Returns
     -------
@@ -188,7 +191,7 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
     K = np.asarray(K, float).reshape(-1)
     B = np.asarray(B, float).reshape(-1)
     w = _omega_grid(T)
-    G = unit_wall_response(J, b, T, delay, w)
+    G = unit_wall_response(J, b, T, delay, w, lag)
     z1 = np.exp(-1j * w * T)
     gc, Habs, om = np.full(K.size, np.inf), np.full(K.size, np.nan), np.full(K.size, np.nan)
     Gi = np.ascontiguousarray(G.imag)
@@ -307,13 +310,14 @@ def sampled_device(J: float, b: float, T: float) -> tuple:
     return np.trim_zeros(nm, "f"), np.trim_zeros(dn, "f")
 
 
-def unit_wall_response(J: float, b: float, T: float, delay: int, w: np.ndarray) -> np.ndarray:
+def unit_wall_response(J: float, b: float, T: float, delay: int, w: np.ndarray, lag: float = 0.0) -> np.ndarray:
     """``G_d(e^{jwT})``: :func:`~stabkit.analysis.limit_cycles.wall_loop` ``(J, b, T, 1, 0, delay)`` at ``w``.
 
     The same polynomials and the same evaluation (:func:`sampled_device`,
     :func:`~stabkit.models.transfer.wall_tf`,
     :func:`~stabkit.models.transfer.unit_circle_response`), without building
-    python-control's transfer function.
+    python-control's transfer function. With ``lag`` the plant is
+    :func:`sampled_lagged_device` (the motor's current loop).
 
     Parameters
     ----------
@@ -323,6 +327,8 @@ def unit_wall_response(J: float, b: float, T: float, delay: int, w: np.ndarray) 
         Samples of delay.
     w : ndarray
         Frequencies [rad/s].
+    lag : float
+        Time constant of the motor's current loop [s] (0: none).
 
     Returns
     -------
@@ -330,10 +336,47 @@ def unit_wall_response(J: float, b: float, T: float, delay: int, w: np.ndarray) 
     """
     from ..models.transfer import unit_circle_response, wall_tf
 
-    pn, pd = sampled_device(J, b, T)
+    pn, pd = _plant(J, b, T, lag)
     hn, hd = wall_tf(1.0, 0.0, T, delay)
     num, den = np.trim_zeros(np.polymul(hn, pn), "f"), np.trim_zeros(np.polymul(hd, pd), "f")
     return unit_circle_response(num, den, np.asarray(w) * T)
+
+
+def sampled_lagged_device(J: float, b: float, T: float, lag: float) -> tuple:
+    """ZOH discretisation ``(num, den)`` of ``1/((lag s + 1)(J s^2 + b s))``: the device behind a current loop.
+
+    States (theta, omega, torque), ``torque' = (u - torque)/lag``; ``Phi, Gamma``
+    from the matrix exponential of ``[[A, B], [0, 0]] T`` and, for one input
+    and one output, ``num = det(z - Phi + Gamma C) - det(z - Phi)``.
+
+    Parameters
+    ----------
+    J, b, T : float
+        Inertia [kg m^2], damping [N m s/rad], sampling period [s].
+    lag : float
+        Time constant of the current loop [s], > 0.
+
+    Returns
+    -------
+    num, den : ndarray
+        Descending powers of z, leading zeros stripped.
+    """
+    import scipy.linalg
+
+    A = np.array([[0.0, 1.0, 0.0], [0.0, -b / J, 1.0 / J], [0.0, 0.0, -1.0 / lag]])
+    em = np.zeros((4, 4))
+    em[:3, :3], em[2, 3] = A, 1.0 / lag
+    ms = scipy.linalg.expm(em * T)
+    phi, gam = ms[:3, :3], ms[:3, 3:]
+    C = np.array([[1.0, 0.0, 0.0]])
+    den = np.poly(phi)
+    num = np.poly(phi - gam @ C) - den
+    return np.trim_zeros(num[1:] if abs(num[0]) <= 1e-12 * np.max(np.abs(num)) else num, "f"), den
+
+
+def _plant(J: float, b: float, T: float, lag: float = 0.0) -> tuple:
+    """The sampled plant: :func:`sampled_device`, or :func:`sampled_lagged_device` behind a current loop."""
+    return sampled_lagged_device(J, b, T, lag) if lag > 0 else sampled_device(J, b, T)
 
 
 @functools.lru_cache(maxsize=8)
@@ -367,7 +410,7 @@ def _equivalent_gain(A: np.ndarray, q: float, tau_max: np.ndarray, Habs: np.ndar
 
 
 def friction_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray, omega: np.ndarray,
-                     f_c: float, A: np.ndarray) -> np.ndarray:
+                     f_c: float, A: np.ndarray, lag: float = 0.0) -> np.ndarray:
     """Critical gain at each amplitude with Coulomb friction's decrement: ``g_c exp(c / (s A))``.
 
     The equivalent loop's amplitude obeys ``dA/dt = sigma(A) A`` with
@@ -392,15 +435,17 @@ def friction_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B:
         Coulomb friction [N m] (the device's plus the brake's residual).
     A : ndarray
         Amplitude grid [rad].
+    lag : float
+        The motor's current loop [s].
 
     Returns
     -------
     ndarray (points, amplitudes)
     """
     K, B = np.asarray(K, float).reshape(-1), np.asarray(B, float).reshape(-1)
-    gc = gain_margins(J, b, T, delay, K, B)[0]
+    gc = gain_margins(J, b, T, delay, K, B, lag)[0]
     gc = np.where(np.isfinite(np.asarray(omega, float).reshape(-1)), gc, np.inf)
-    _, s, c = decay_rates(J, b, T, delay, K, B, gc, f_c)
+    _, s, c = decay_rates(J, b, T, delay, K, B, gc, f_c, lag)
     return _coulomb_margin(gc, s, c, np.asarray(A, float))
 
 
@@ -413,11 +458,12 @@ def _coulomb_margin(gc: np.ndarray, s: np.ndarray, c: np.ndarray, A: np.ndarray)
 
 
 def closed_loop_poles(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray,
-                      gain: np.ndarray | float = 1.0) -> tuple:
+                      gain: np.ndarray | float = 1.0, lag: float = 0.0) -> tuple:
     """Growth rate and frequency of the dominant closed-loop pole of ``1 + g H G_d``, all points at once.
 
     The characteristic polynomial ``z^{1+d} P_d(z) + g ((K + B/T) z - B/T) P_n(z)``
-    (:func:`sampled_device`, :func:`~stabkit.models.transfer.wall_tf`) of each
+    (:func:`sampled_device` or :func:`sampled_lagged_device`,
+    :func:`~stabkit.models.transfer.wall_tf`) of each
     point is put in a companion matrix and the stack goes through one
     ``np.linalg.eigvals`` call.
 
@@ -431,6 +477,8 @@ def closed_loop_poles(J: float, b: float, T: float, delay: int, K: np.ndarray, B
         Wall per point.
     gain : float or ndarray
         Loop gain g per point.
+    lag : float
+        The motor's current loop [s].
 
     Returns
     -------
@@ -439,7 +487,7 @@ def closed_loop_poles(J: float, b: float, T: float, delay: int, K: np.ndarray, B
     """
     K, B = np.asarray(K, float).reshape(-1), np.asarray(B, float).reshape(-1)
     g = np.broadcast_to(np.asarray(gain, float), K.shape)
-    pn, pd = sampled_device(J, b, T)
+    pn, pd = _plant(J, b, T, lag)
     hd = np.r_[1.0, np.zeros(delay + 1)]
     base = np.polymul(hd, pd)
     m = base.size - 1
@@ -463,7 +511,7 @@ _TANGENT = 0.02
 
 
 def decay_rates(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray, gc: np.ndarray,
-                f_c: float) -> tuple:
+                f_c: float, lag: float = 0.0) -> tuple:
     """The slowly varying amplitude's rates: ``sigma_lin``, the gain slope ``s`` and friction's ``c``.
 
     The equivalent linear loop at gain N has its dominant pole's growth rate
@@ -482,6 +530,8 @@ def decay_rates(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.n
         Critical gains (:func:`gain_margins`).
     f_c : float
         Coulomb friction [N m].
+    lag : float
+        The motor's current loop [s].
 
     Returns
     -------
@@ -489,7 +539,7 @@ def decay_rates(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.n
         [1/s], [1/s], [rad/s].
     """
     K, B = np.asarray(K, float).reshape(-1), np.asarray(B, float).reshape(-1)
-    sig, wd = closed_loop_poles(J, b, T, delay, K, B)
+    sig, wd = closed_loop_poles(J, b, T, delay, K, B, lag=lag)
     lg = np.log(np.asarray(gc, float))
     fin = np.isfinite(lg)
     s = np.zeros(K.size)
@@ -498,8 +548,8 @@ def decay_rates(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.n
     near = np.flatnonzero(fin & (np.abs(lg) < _TANGENT))
     if near.size:
         h = 0.5 * _TANGENT
-        up = closed_loop_poles(J, b, T, delay, K[near], B[near], gc[near] * math.exp(h))[0]
-        dn = closed_loop_poles(J, b, T, delay, K[near], B[near], gc[near] * math.exp(-h))[0]
+        up = closed_loop_poles(J, b, T, delay, K[near], B[near], gc[near] * math.exp(h), lag)[0]
+        dn = closed_loop_poles(J, b, T, delay, K[near], B[near], gc[near] * math.exp(-h), lag)[0]
         s[near] = (up - dn) / (2.0 * h)
     s = np.where(np.isfinite(s) & (s > 0), s, 0.0)
     with np.errstate(divide="ignore"):
@@ -640,7 +690,8 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
     ----------
     points : dict of 1-D arrays
         ``K``, ``B``, ``J``, ``b`` (the device's b plus the brake's viscous),
-        ``tau_max``, ``release`` (``|theta0 - theta_w|``), all of one length.
+        ``tau_max``, ``release`` (``|theta0 - theta_w|``), all of one length;
+        optionally ``current_lag`` (the motor's current loop [s], default 0).
     T : float
         Sampling period [s].
     delay : int
@@ -677,14 +728,15 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
     gc, Aend, settle, climbs = np.full(n, np.inf), np.zeros(n), np.full(n, np.nan), np.zeros(n, bool)
     A = _amplitude_grid(q, A0, theta_limit)
     A_thr = 0.5 * chatter_threshold(q, A0)  # the tail's peak-to-peak is twice its amplitude
-    uniq, inv = np.unique(np.stack([J, b], axis=1), axis=0, return_inverse=True)
-    for g, (Jg, bg) in enumerate(uniq):
+    lag = np.broadcast_to(np.asarray(points.get("current_lag", 0.0), float), (n,))
+    uniq, inv = np.unique(np.stack([J, b, lag], axis=1), axis=0, return_inverse=True)
+    for g, (Jg, bg, lg) in enumerate(uniq):
         m = np.flatnonzero(inv.reshape(-1) == g)
-        gc[m], Habs, om = gain_margins(float(Jg), float(bg), T, delay, K[m], B[m])
+        gc[m], Habs, om = gain_margins(float(Jg), float(bg), T, delay, K[m], B[m], float(lg))
         for fc in np.unique(f[m]):  # friction's decrement raises the margin at small amplitudes
             mf = np.flatnonzero(f[m] == fc)
             mm = m[mf]
-            rates = decay_rates(float(Jg), float(bg), T, delay, K[mm], B[mm], gc[mm], float(fc))
+            rates = decay_rates(float(Jg), float(bg), T, delay, K[mm], B[mm], gc[mm], float(fc), float(lg))
             for s in range(0, mf.size, _ROWS):  # blocks of rows: the (points x amplitudes) arrays stay in cache
                 r, rr = mf[s:s + _ROWS], mm[s:s + _ROWS]
                 gA = gc[rr] if fc == 0 else _coulomb_margin(gc[rr], rates[1][s:s + _ROWS], rates[2][s:s + _ROWS], A)

@@ -349,9 +349,9 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
             st[m] = inside
         release = np.abs(get("theta0", theta0) - get("theta_w", theta_w))
         tm = get("tau_max", tau_max)
-        rest = predict_rest({"K": K, "B": B, "J": J, "b": b, "tau_max": tm, "release": release}, T=T, delay=d,
-                            q=q, counts_per_rev=cpr, friction=np.full(n, friction), theta_limit=theta_limit,
-                            duration=duration)
+        rest = predict_rest({"K": K, "B": B, "J": J, "b": b, "tau_max": tm, "release": release, "current_lag": lag},
+                            T=T, delay=d, q=q, counts_per_rev=cpr, friction=np.full(n, friction),
+                            theta_limit=theta_limit, duration=duration)
         final_bounded = st | rest["predicted_final_bounded"]
         bounded = final_bounded & (rest["predicted_bounded"] | ~rest["predicted_final_bounded"])  # still climbing
         at_rest = rest["predicted_at_rest"] & bounded
