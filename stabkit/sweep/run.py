@@ -750,7 +750,7 @@ FLAG_ADVICE = {
                        "the linear boundary is not what runs; release closer (theta0), lower K, or raise tau_max",
     "slow-transient": "the predicted motion settles (or reaches its cycle) only after the measured tail starts "
                       "(predicted_settle_time > 0.75 duration): the run measures the transient; lengthen the "
-                      "duration (--duration) to test the end state (predicted_final_*)",
+                      "duration to test the end state (predicted_final_*)",
 }
 
 
