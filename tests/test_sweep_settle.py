@@ -110,12 +110,20 @@ def test_settle_time_is_the_simulated_one(releases):
 
 
 def test_a_wrong_rate_fails_the_settle_time(releases, monkeypatch):
-    """The same comparison with the pole's growth rate doubled is outside the tolerance on every release."""
+    """The pole's growth rate doubled fails the comparison on every release.
+
+    Doubled alone it halves the threshold (every release then grows: no settle time); doubled with the
+    friction's rate (the same threshold) it halves every time, outside the tolerance.
+    """
     B, A0, sim = releases
-    poles = rest.closed_loop_poles
+    poles, rates = rest.closed_loop_poles, rest.decay_rates
     monkeypatch.setattr(rest, "closed_loop_poles", lambda *a, **k: (2.0 * poles(*a, **k)[0], poles(*a, **k)[1]))
     pred = _predicted_settle(B, A0, 10.0)
     assert np.all(~np.isfinite(pred) | (np.abs(pred / sim - 1.0) > _REL)), (pred, sim)
+    monkeypatch.setattr(rest, "closed_loop_poles", poles)
+    monkeypatch.setattr(rest, "decay_rates", lambda *a, **k: tuple(2.0 * x for x in rates(*a, **k)))
+    pred = _predicted_settle(B, A0, 10.0)
+    assert np.all(np.isfinite(pred)) and np.all(np.abs(pred / sim - 1.0) > _REL), (pred, sim)
 
 
 def test_settle_time_closed_form():
