@@ -1,4 +1,4 @@
-"""The sweep's fast predictions (stabkit/sweep/rest.py) give the dense computation's values bit for bit.
+"""The sweep's fast predictions (stabkit/sweep/rest.py, stabkit/sweep/wall_loop.py) give the dense computation's values bit for bit.
 
 References: python-control's ZOH of the device (``control.sample_system``)
 and :func:`stabkit.analysis.limit_cycles.wall_loop` for the plant and the
@@ -19,6 +19,7 @@ import pytest
 
 from stabkit.analysis.limit_cycles import wall_loop
 from stabkit.sweep import rest
+from stabkit.sweep import wall_loop as sweep_loop
 
 DEVICES = [(1e-4, 2.5e-3, 2e-4), (3e-5, 0.0, 1e-3), (2.3e-3, 0.13, 3.3e-4), (1e-6, 1e-5, 5e-5), (0.7, 2.0, 1e-3)]
 
@@ -26,12 +27,12 @@ DEVICES = [(1e-4, 2.5e-3, 2e-4), (3e-5, 0.0, 1e-3), (2.3e-3, 0.13, 3.3e-4), (1e-
 @pytest.mark.parametrize("J,b,T", DEVICES)
 def test_sampled_device_is_python_controls_zoh_bit_for_bit(J, b, T):
     Pd = control.sample_system(control.tf([1.0], [J, b, 0.0]), T, method="zoh")
-    num, den = rest.sampled_device(J, b, T)
+    num, den = sweep_loop.sampled_device(J, b, T)
     assert np.array_equal(num, np.asarray(Pd.num[0][0], float))
     assert np.array_equal(den, np.asarray(Pd.den[0][0], float))
-    w = rest._omega_grid(T)
+    w = sweep_loop._omega_grid(T)
     for d in (0, 1, 3):
-        assert np.array_equal(rest.unit_wall_response(J, b, T, d, w), wall_loop(J, b, T, 1.0, 0.0, d)(w))
+        assert np.array_equal(sweep_loop.unit_wall_response(J, b, T, d, w), wall_loop(J, b, T, 1.0, 0.0, d)(w))
 
 
 def _grid(n, K_max, B_lo, B_hi, seed):
@@ -45,9 +46,9 @@ def _grid(n, K_max, B_lo, B_hi, seed):
                                      (2.3e-3, 0.13, 3.3e-4, 0)])
 def test_gain_margins_are_the_dense_search_bit_for_bit(J, b, T, d):
     K, B = _grid(40, 400.0 * J / 1e-4, -0.01, 0.05, d)
-    w = rest._omega_grid(T)
-    ref = rest._dense_margins(w, wall_loop(J, b, T, 1.0, 0.0, d)(w), np.exp(-1j * w * T), T, K, B)
-    got = rest.gain_margins(J, b, T, d, K, B)
+    w = sweep_loop._omega_grid(T)
+    ref = sweep_loop._dense_margins(w, wall_loop(J, b, T, 1.0, 0.0, d)(w), np.exp(-1j * w * T), T, K, B)
+    got = sweep_loop.gain_margins(J, b, T, d, K, B)
     assert 0 < np.isfinite(ref[0]).sum() < K.size  # some crossovers, some stable-at-every-gain points
     for r, g in zip(ref, got):
         assert np.array_equal(r, g, equal_nan=True)
@@ -78,7 +79,7 @@ def test_predicted_amplitude_is_the_dense_equivalent_gain_walked_point_by_point(
     release = rng.choice([0.003, 0.05], n)
     pts = {"K": K, "B": B, "J": np.full(n, J), "b": np.full(n, b), "tau_max": tau_max, "release": release}
     got = rest.predict_rest(pts, T=T, delay=0, q=q, counts_per_rev=2000, friction=np.full(n, friction))
-    gc, Habs, om = rest.gain_margins(J, b, T, 0, K, B)
+    gc, Habs, om = sweep_loop.gain_margins(J, b, T, 0, K, B)
     A = rest._amplitude_grid(q, release, 1e3)
     N = rest._equivalent_gain(A, q, tau_max, Habs)
     gA = gc[:, None] if friction == 0 else rest.friction_margins(J, b, T, 0, K, B, om, friction, A)

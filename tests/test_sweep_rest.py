@@ -21,7 +21,8 @@ from scipy import ndimage
 from stabkit.cli import main as cli_main
 from stabkit.models.actuators import Motor
 from stabkit.sweep import run_sweep, virtual_wall_scenario
-from stabkit.sweep.rest import final_amplitude, gain_margins, point_flags
+from stabkit.sweep.rest import final_amplitude, point_flags
+from stabkit.sweep.wall_loop import gain_margins
 from stabkit.sweep.scenario import _predictor
 
 from devices import BENCH, BENCH_SPEC

@@ -20,7 +20,7 @@ from stabkit.models.environment import SpringDamperWall
 from stabkit.models.operator import NoOperator
 from stabkit.simulation import simulate
 from stabkit.spec import load_spec
-from stabkit.sweep import rest, run_sweep
+from stabkit.sweep import rest, run_sweep, wall_loop
 from stabkit.sweep.scenario import get_scenario
 
 from devices import ROOT
@@ -39,7 +39,7 @@ def _threshold(B: float) -> float:
 def test_dominant_pole_is_python_controls():
     K = np.array([10.0, 300.0, 472.4, 900.0, 1500.0])
     B = np.array([0.0, 0.1, 0.0, 0.3, 0.05])
-    sig, wd = rest.closed_loop_poles(DV.J, DV.b, DV.T, DV.delay, K, B)
+    sig, wd = wall_loop.closed_loop_poles(DV.J, DV.b, DV.T, DV.delay, K, B)
     G = control.c2d(control.tf([1.0], [DV.J, DV.b, 0.0]), DV.T, "zoh")
     for k, bb, s, w in zip(K, B, sig, wd):
         H = control.tf([k + bb / DV.T, -bb / DV.T], [1.0, 0.0, 0.0], DV.T)  # one sample of delay
@@ -56,7 +56,7 @@ def test_classic_coulomb_threshold_is_the_harmonic_balance(B):
     The same threshold is where the sweep's walk turns (friction_margins against N(A)).
     """
     K, Bv = np.array([K_BAND]), np.array([B])
-    gc, Habs, om = rest.gain_margins(DV.J, DV.b, DV.T, DV.delay, K, Bv)
+    gc, Habs, om = wall_loop.gain_margins(DV.J, DV.b, DV.T, DV.delay, K, Bv)
     sig, s, c = rest.decay_rates(DV.J, DV.b, DV.T, DV.delay, K, Bv, gc, DV.coulomb)
     star = _threshold(B)
     assert c[0] / sig[0] == pytest.approx(star, rel=0.02)
@@ -129,7 +129,7 @@ def test_a_wrong_rate_fails_the_settle_time(releases, monkeypatch):
 def test_settle_time_closed_form():
     """No quantizer nor saturation in the way: the grid integral is (1/sigma) ln((A* - A1)/(A* - A0))."""
     K, B = np.array([K_BAND, K_BAND]), np.array([0.1, 0.15])
-    gc = rest.gain_margins(DV.J, DV.b, DV.T, DV.delay, K, B)[0]
+    gc = wall_loop.gain_margins(DV.J, DV.b, DV.T, DV.delay, K, B)[0]
     sig, s, c = rest.decay_rates(DV.J, DV.b, DV.T, DV.delay, K, B, gc, DV.coulomb)
     A0 = 0.9 * c / sig
     p = rest.predict_rest({"K": K, "B": B, "J": np.full(2, DV.J), "b": np.full(2, DV.b), "tau_max": np.full(2, 1e9),
@@ -166,7 +166,7 @@ JOINT = load_spec(ROOT / "analyses" / "joint1k.toml")
 def test_lagged_plant_is_python_controls_zoh():
     """The device behind the current loop, 1/((lag s + 1)(J s^2 + b s)), sampled as python-control samples it."""
     d, lag = JOINT.device, JOINT.motor.current_lag
-    num, den = rest.sampled_lagged_device(d.J, d.b, d.T, lag)
+    num, den = wall_loop.sampled_lagged_device(d.J, d.b, d.T, lag)
     G = control.c2d(control.tf([1.0], [lag * d.J, lag * d.b + d.J, d.b, 0.0]), d.T, "zoh")
     lead = G.den[0][0][0]
     np.testing.assert_allclose(num, np.trim_zeros(G.num[0][0] / lead, "f"), rtol=1e-8)
@@ -178,7 +178,7 @@ def test_joint_threshold_with_the_current_loop_is_the_harmonic_balance(K, B):
     """The 1 kHz joint's 0.2 ms current loop lowers the friction threshold under its 10 mrad release (< 5 %)."""
     d, m = JOINT.device, JOINT.motor
     Kv, Bv = np.array([K]), np.array([B])
-    gc = rest.gain_margins(d.J, d.b, d.T, d.delay, Kv, Bv, m.current_lag)[0]
+    gc = wall_loop.gain_margins(d.J, d.b, d.T, d.delay, Kv, Bv, m.current_lag)[0]
     sig, s, c = rest.decay_rates(d.J, d.b, d.T, d.delay, Kv, Bv, gc, d.coulomb, m.current_lag)
     cyc = coulomb_saturation_cycles(d.J, d.b, d.T, K, B, d.delay, d.coulomb, m.tau_max, current_lag=m.current_lag)
     star = min(x.amplitude for x in cyc)
