@@ -6,7 +6,9 @@ not identically zero in the run (exact), the packed ledger weights, the
 whole-sample propagators of the fast path, the operator's input tabulated
 on the sub-step grid, the integer and float configuration. Runs of the
 linear-wall shape go to the dedicated kernel
-(:mod:`stabkit.simulation.kernel_wall`), every other run to the general one
+(:mod:`stabkit.simulation.kernel_wall`; a sweep's ledger-free run of its
+common shape to the blocked form, :mod:`stabkit.simulation.kernel_sweep_block`),
+every other run to the general one
 (:mod:`stabkit.simulation.kernel_numba`); members run in chunks so that the
 event buffers stay bounded. Both kernels give the numpy engine's results
 (:mod:`stabkit.simulation.engine_numpy`) to the last bit.
@@ -21,6 +23,7 @@ from ..errors import InputError
 from ..models.codes import ControllerCode, EnvKind, OperatorKind, QuantizerMode
 from ..models.operator import ImpedanceOperator, NoOperator, TorqueOperator
 from . import kernel_numba as KN
+from . import kernel_sweep_block as KB
 from . import kernel_wall as KW
 from . import linear as L
 from ._jit import parallel
@@ -199,7 +202,11 @@ def _general_runner(s, red):
 
 
 def _wall_runner(s, wallC, MC, maxev, ledger=True):
-    """A function of a member slice that runs the dedicated wall kernel on it (``ledger``: see :func:`run`)."""
+    """A function of a member slice that runs the dedicated wall kernel on it (``ledger``: see :func:`run`).
+
+    A ledger-free run of the blocked kernel's shape (:func:`stabkit.simulation.kernel_sweep_block.applies`)
+    runs on that kernel, unless :data:`~stabkit.simulation.kernel_sweep_block.ENABLED` is off.
+    """
     cfg = KW.WallRun(n_steps=s.n_steps, delay=s.delay, qmode=_qmode(s), record_every=s.record_every, maxev=maxev,
                      keep=s.keep_series, T=s.T, q=s.q, a_f=s.a_f, theta_limit=s.theta_limit,
                      omega_limit=s.omega_limit, m=0 if s.lti is None else s.lti[1].shape[1], n_rec=s.n_rec,
@@ -207,7 +214,10 @@ def _wall_runner(s, wallC, MC, maxev, ledger=True):
                      ledger=ledger)
 
     def run(sl, whole):
-        return KW.run_wall(wallC if whole else wallC[sl], cfg, None if MC is None else (MC if whole else MC[sl]))
+        C, M = (wallC, MC) if whole else (wallC[sl], None if MC is None else MC[sl])
+        if KB.ENABLED and KB.applies(C, cfg):  # the sweep's common shape: members in lockstep blocks
+            return KB.run_block(C, cfg, M)
+        return KW.run_wall(C, cfg, M)
     return run
 
 
@@ -221,7 +231,8 @@ def run(s, ledger=True):
     ledger : bool
         False: the released-wall sweep's run (:func:`stabkit.sweep.run.run_chunk`), on the dedicated
         wall kernel without series or events only. The kernel then skips the energy ledger but the
-        motor's work, the observer and the penetration (:func:`stabkit.simulation.kernel_wall._kernel_sweep`):
+        motor's work, the observer and the penetration (:func:`stabkit.simulation.kernel_wall._kernel_sweep`,
+        or its blocked form :mod:`stabkit.simulation.kernel_sweep_block` where it applies):
         ``stable``, ``diverged_at``, ``tail_ptp``, ``final_ledger`` ``W_motor`` and ``KE`` and
         ``wall_measures`` are those of ``ledger=True`` to the bit; ``min_motor_energy``, ``min_observer``,
         ``max_penetration``, ``ledger_error`` and ``final_ledger`` ``D_brake``, ``D_viscous`` are NaN,

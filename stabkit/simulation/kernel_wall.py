@@ -50,10 +50,14 @@ states was slower (the tuples spill to the stack, which costs more than the
 overlap of the two dependency chains gains). A run without series and
 events (a sweep's) enters through :func:`_kernel_summaries`, where those
 two flags are constants: their code, never taken, otherwise stays in the
-sample loop and costs it registers. (Blocks of members advanced together
-in one loop, their state in small arrays, were not faster either: the
-loop is bound by its work per sample, not by the chain of one member.)
-The released-wall sweep enters through :func:`_kernel_sweep`, where a third
+sample loop and costs it registers. Blocks of members advanced in lockstep
+are faster only in the form of :mod:`stabkit.simulation.kernel_sweep_block`:
+blocks of 32 lanes or more, each phase a loop over the lanes that LLVM
+vectorises, which the released-wall sweep's common shape runs instead of
+:func:`_kernel_sweep` (with fewer lanes the vectorised loops never run and
+the interleaved scalar code gains much less).
+The released-wall sweep enters through :func:`_kernel_sweep` (the shapes the
+blocked kernel does not cover, e.g. a fractional delay), where a third
 constant, ``ledger`` False, also drops what its measurement never reads
 (:mod:`stabkit.sweep.lean`): the observer, the ``int omega^2`` form and the
 dissipation it weighs, the ledger residual, the minimum of the motor's port
@@ -80,7 +84,7 @@ from ._jit import HAVE_NUMBA, JIT as _JIT, clip, njit, prange, sgn
 from .kernel_step import (delay1, event, first_reading, ledger_residual, lti_short,
                           lti_start, outputs, record, sense, store, why_diverged)
 
-__all__ = ["HAVE_NUMBA", "WallRun", "run_wall"]
+__all__ = ["HAVE_NUMBA", "WallRun", "run_wall", "wall_inputs"]
 
 
 # integer configuration (``cfg``) and float configuration (``fcfg``)
@@ -394,6 +398,29 @@ def run_wall(C, run: WallRun, MC=None):
     wm : ndarray (N_M, nb) or None
         The measurements (rows ``M_*``), only when ``MC`` is given.
     """
+    if not run.ledger and (run.keep or run.maxev > 0):
+        raise ValueError("ledger=False is a summaries-only run (keep=False, maxev=0)")
+    cfg, fcfg, C, MCa, wm, (summ, fled, rec, ev_t, ev_c, ev_n) = wall_inputs(C, run, MC)
+    kernel = _kernel if (run.keep or run.maxev > 0) else (_kernel_summaries if run.ledger else _kernel_sweep)
+    kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MCa, wm)
+    return summ, fled, rec, ev_t, ev_c, ev_n, (wm if MC is not None else None)
+
+
+def wall_inputs(C, run: WallRun, MC=None):
+    """The wall kernels' arrays of a run (:func:`run_wall`; also the blocked sweep kernel's,
+    :mod:`stabkit.simulation.kernel_sweep_block`).
+
+    Returns
+    -------
+    cfg, fcfg : ndarray
+        The integer (``G_*``) and float (``H_*``) configuration.
+    C, MC : ndarray
+        The coefficients as contiguous float64 (``MC`` of shape (0, N_MC) without measurements).
+    wm : ndarray (N_M, nb)
+        The measurements' output (shape (N_M, 0) without them).
+    outs : tuple
+        ``summ, fled, rec, ev_t, ev_c, ev_n`` of :func:`stabkit.simulation.kernel_step.outputs`.
+    """
     (n_steps, d, qmode, record_every, maxev, keep, T, q, a_f, theta_limit, omega_limit, m, n_rec, unilateral, side,
      fractional, ledger) = run
     nb = C.shape[0]
@@ -401,12 +428,7 @@ def run_wall(C, run: WallRun, MC=None):
     cfg = np.array([n_steps, d, qmode, record_every, maxev, int(0.75 * n_steps), m, int(bool(keep)),
                     int(bool(unilateral)), int(meas), int(fractional > 0)], dtype=np.int64)
     fcfg = np.array([T, q, a_f, theta_limit, omega_limit, float(side), float(fractional)], dtype=np.float64)
-    summ, fled, rec, ev_t, ev_c, ev_n = outputs(nb, n_rec, keep, maxev)
     C = np.ascontiguousarray(C, dtype=np.float64)
     MCa = np.ascontiguousarray(MC, dtype=np.float64) if meas else np.zeros((0, N_MC))
     wm = np.empty((N_M, nb)) if meas else np.empty((N_M, 0))
-    if not ledger and (keep or maxev > 0):
-        raise ValueError("ledger=False is a summaries-only run (keep=False, maxev=0)")
-    kernel = _kernel if (keep or maxev > 0) else (_kernel_summaries if ledger else _kernel_sweep)
-    kernel(cfg, fcfg, C, summ, fled, rec, ev_t, ev_c, ev_n, MCa, wm)
-    return summ, fled, rec, ev_t, ev_c, ev_n, (wm if meas else None)
+    return cfg, fcfg, C, MCa, wm, outputs(nb, n_rec, keep, maxev)

@@ -9,8 +9,10 @@ the final ``W_motor`` and ``KE`` and ``W_motor`` at the tail's start (the
 runaway test). The observer E, the Van Loan ``int omega^2`` form (``D_viscous``,
 ``D_brake``), the ledger residual, the minimum motor energy and the
 penetration are never read: :func:`summaries_run` runs the dedicated wall
-kernel's form that skips them (:func:`stabkit.simulation.kernel_wall._kernel_sweep`;
-everything it does compute is the same to the bit, tests/test_sweep_lean.py).
+kernel's form that skips them (:func:`stabkit.simulation.kernel_wall._kernel_sweep`,
+and for the common shape its blocked form, members in lockstep,
+:mod:`stabkit.simulation.kernel_sweep_block`; everything they do compute is
+the same to the bit, tests/test_sweep_lean.py and tests/test_sweep_block.py).
 """
 from __future__ import annotations
 
