@@ -120,6 +120,19 @@ def test_quantizers_filter_and_unilateral_equal(env, opts, monkeypatch):
     assert (~block.stable).sum() >= 1 and block.stable.sum() >= 1
 
 
+def test_swept_device_equal(monkeypatch):
+    """J and b swept with K: the lanes of a block have their own ZOH rows (not the shared-rows form)."""
+    K, b, J = np.meshgrid(np.linspace(0, 300, 6), [BENCH.b, 4 * BENCH.b], [BENCH.J, 0.5 * BENCH.J], indexing="ij")
+    batch = {"K": K.ravel(), "b": b.ravel(), "J": J.ravel(), "B": np.full(K.size, -0.03),
+             "tau_max": np.where(K.ravel() > 200, 100.0, 0.302)}
+    s = _setup(batch, theta_limit=0.5)
+    C = engine_numba._wall_coefficients(s, engine_numba._reduce(s))
+    assert np.unique(C[:, KW.W_P01]).size == 4 and np.unique(C[:, KW.W_B4]).size == 4
+    scalar, block = _runs(s, monkeypatch)
+    _same_results(scalar, block)
+    assert (~block.stable).sum() >= 1 and block.stable.sum() >= 1
+
+
 def test_lti_of_order_one_equal(monkeypatch):
     """A static gain H = 60 N m/rad (m = 1), batched over the release and the motor."""
     th0, tm = np.meshgrid(np.linspace(-0.02, 0.03, 7), [0.302, 100.0], indexing="ij")

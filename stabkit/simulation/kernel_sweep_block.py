@@ -12,7 +12,10 @@ overlap and LLVM vectorises the phases' lane loops (the reading's floor, the
 min/max of the clip and of the summaries, the selects). Every per-member
 ``if`` of the scalar kernel is a select here: a member that diverged keeps
 its state frozen, as the scalar kernel's ``continue`` keeps it, while its
-neighbours go on.
+neighbours go on. A block whose members share the ZOH rows and weights (a
+sweep that keeps J and b, the common case; :func:`_shared_zoh`) reads them
+from its first lane, so they stay in registers instead of being loaded per
+lane and sample (about 1.17x).
 
 Bit-identity: each member gets the same operations, in the same order, as in
 :func:`stabkit.simulation.kernel_wall._one` with ``ledger`` False; numba
@@ -187,15 +190,20 @@ def _measure(L, k, cf, x):
 
 
 @njit(inline="always", **_JIT)
-def _advance(L, t_next, cf, x, th_lim, om_lim):
+def _advance(L, t_next, cf, x, th_lim, om_lim, per_lane):
     """The ZOH step (``kernel_wall._zoh``: theta, omega, int tau_m omega) and the divergence test of every
-    lane; a lane that diverges records why and when and keeps its state from then on."""
+    lane; a lane that diverges records why and when and keeps its state from then on.
+
+    ``per_lane`` (a constant at each call site, 0 or 1): 0 reads every lane's ZOH coefficients from lane 0
+    (:func:`_shared_zoh` holds), which the compiler then keeps in registers instead of loading them per lane.
+    """
     for j in range(L):
+        c = j * per_lane
         th, om, tm = x[X_TH, j], x[X_OM, j], x[X_TM, j]
-        n_th = cf[R_P00, j] * th + cf[R_P01, j] * om + cf[R_P02, j] * tm
-        n_om = cf[R_P10, j] * th + cf[R_P11, j] * om + cf[R_P12, j] * tm
-        q1 = ((cf[R_B0, j] * th + cf[R_B1, j] * om + cf[R_B2, j] * tm) * th
-              + (cf[R_B3, j] * om + cf[R_B4, j] * tm) * om + cf[R_B5, j] * tm * tm)
+        n_th = cf[R_P00, c] * th + cf[R_P01, c] * om + cf[R_P02, c] * tm
+        n_om = cf[R_P10, c] * th + cf[R_P11, c] * om + cf[R_P12, c] * tm
+        q1 = ((cf[R_B0, c] * th + cf[R_B1, c] * om + cf[R_B2, c] * tm) * th
+              + (cf[R_B3, c] * om + cf[R_B4, c] * tm) * om + cf[R_B5, c] * tm * tm)
         env_ok = abs(x[X_TAUH, j]) < np.inf
         fin = (abs(n_th) < np.inf) & (abs(n_om) < np.inf) & (abs(tm) < np.inf) & (abs(q1) < np.inf)
         ok = (abs(n_th) <= th_lim) & (abs(n_om) <= om_lim) & fin & env_ok
@@ -209,6 +217,16 @@ def _advance(L, t_next, cf, x, th_lim, om_lim):
         x[X_WHY, j] = why if dies else x[X_WHY, j]
         x[X_DIV, j] = t_next if dies else x[X_DIV, j]
         x[X_AL, j] = 0.0 if dies else x[X_AL, j]
+
+
+@njit(inline="always", **_JIT)
+def _shared_zoh(L, cf):
+    """Whether the block's lanes have the same ZOH rows and weights (a sweep that keeps J and b)."""
+    for r in range(R_P00, R_B5 + 1):
+        for j in range(1, L):
+            if cf[r, j] != cf[r, 0]:
+                return False
+    return True
 
 
 @njit(inline="always", **_JIT)
@@ -233,7 +251,7 @@ def _block(i0, L, cfg, fcfg, C, summ, fled, MC, wm):
     st = np.empty((N_R + N_X, L))  # one allocation: the rows' relative placement is the same in every block
     cf, x, buf = st[:N_R], st[N_R:], np.zeros((d + 1, L))
     _load(L, C, MC, i0, cf, x, noquant, rnd, q, m)
-    slot, rcount = 0, 0
+    slot, rcount, shared = 0, 0, _shared_zoh(L, cf)
     for k in range(n_steps + 1):
         _read_env(L, k, cf, x, m, uni, side, a_f, T, noquant, rnd, q, qinv)
         _actuate(L, cf, x, buf, slot, d)
@@ -245,7 +263,10 @@ def _block(i0, L, cfg, fcfg, C, summ, fled, MC, wm):
         rcount = rcount + 1 if rcount < rec_every - 1 else 0
         if k == n_steps:
             break
-        _advance(L, (k + 1) * T, cf, x, th_lim, om_lim)
+        if shared:
+            _advance(L, (k + 1) * T, cf, x, th_lim, om_lim, 0)
+        else:
+            _advance(L, (k + 1) * T, cf, x, th_lim, om_lim, 1)
     _store(L, i0, cf, x, summ, fled, wm, meas)
 
 
