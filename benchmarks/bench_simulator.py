@@ -18,6 +18,16 @@ K = 20 N m/rad at 0, released from theta0 = 0.01 rad, omega0 = 0.
   loop over 1000 of the sweep's (K, B) points, 5 s each, on one core (the
   baseline: the sweep's target is half of two such cores).
 
+Per core: the sweep's kernels on the same 1000 points (the virtual-wall
+scenario's run: in-kernel measurements, no ledger), the scalar one
+(``kernel_wall._kernel_sweep``) and the blocked one
+(:mod:`stabkit.simulation.kernel_sweep_block`, blocks of members in lockstep),
+next to the hand-written loop and to the same loop interleaved the same way
+(blocks of members in lockstep, vectorised): one numba thread, CPU time, the
+four alternated, medians of 5. The blocked kernel's gain over the scalar one
+comes from the interleaving, not from less work, and the interleaved hand loop
+shows what that trick does to the bare loop, so both ratios are printed.
+
 Sweep (run in a fresh Python process, so that start-up is honest): a
 100 x 100 grid of (K, B) (K 0..100 N m/rad, B -0.01..0.05 N m s/rad) x 5 s of
 the linear wall (SpringDamperWall, quantized encoder, saturated motor,
@@ -43,8 +53,8 @@ the command computes in its parent while the worker simulates. The "one
 simulate call" row runs the whole ledger (``simulate`` itself), which the
 command's kernel skips.
 
-In-process timings are the best of ``REPEAT`` = 3 runs; the two fresh-process
-sweeps run once.
+In-process timings are the best of ``REPEAT`` = 3 runs (the per-core rows: medians of 5 alternated
+runs in CPU time); the two fresh-process sweeps run once.
 
 Run: ``python benchmarks/bench_simulator.py`` (``--quick`` for a 1 s sweep; ``--help`` for sizes).
 """
@@ -143,40 +153,148 @@ def bench_plain(n_steps=20000):
     return n_steps / _best(loop)
 
 
+_LOOPS = {}
+
+
+def _hand_loops():
+    """The hand-written loops (numba, compiled on first use): ``(one member after another, interleaved)``.
+
+    Both run the sweep's linear wall (spring-damper wall ``K x + B (x_k - x_{k-1})/T`` on the quantized
+    position, saturated motor, exact ZOH of the device) from the release, members ``Ks[i], Bs[i]``, and
+    return the sum of the final angles. No measurements, no ledger, no divergence checks: the bare dynamics.
+    The interleaved one takes blocks of ``lanes`` members through each sample together (their state in
+    the rows of a small array, the sample a loop over the lanes that LLVM vectorises): the trick of
+    :mod:`stabkit.simulation.kernel_sweep_block`, applied to the bare loop.
+    """
+    if not _LOOPS:
+        from numba import njit
+
+        @njit(cache=False)
+        def loop(Ks, Bs, n, q, tau_max, T, th0, p00, p01, p02, p10, p11, p12):
+            qi = 1.0 / q
+            acc = 0.0
+            for i in range(Ks.size):
+                k, bb = Ks[i], Bs[i]
+                th, om = th0, 0.0
+                x_prev = q * np.floor(th * qi + 0.5)
+                for _ in range(n):
+                    x = q * np.floor(th * qi + 0.5)
+                    tau = -(k * x + bb * (x - x_prev) / T)
+                    x_prev = x
+                    tau = min(max(tau, -tau_max), tau_max)
+                    th, om = p00 * th + p01 * om + p02 * tau, p10 * th + p11 * om + p12 * tau
+                acc += th
+            return acc
+
+        @njit(cache=False)
+        def interleaved(Ks, Bs, n, q, tau_max, T, th0, p00, p01, p02, p10, p11, p12, lanes):
+            qi = 1.0 / q
+            acc = 0.0
+            for i0 in range(0, Ks.size, lanes):
+                L = min(lanes, Ks.size - i0)
+                st = np.empty((5, L))  # th, om, x_prev, K, B
+                for j in range(L):
+                    st[0, j], st[1, j], st[2, j] = th0, 0.0, q * np.floor(th0 * qi + 0.5)
+                    st[3, j], st[4, j] = Ks[i0 + j], Bs[i0 + j]
+                for _ in range(n):
+                    for j in range(L):
+                        th, om = st[0, j], st[1, j]
+                        x = q * np.floor(th * qi + 0.5)
+                        tau = -(st[3, j] * x + st[4, j] * (x - st[2, j]) / T)
+                        st[2, j] = x
+                        tau = min(max(tau, -tau_max), tau_max)
+                        st[0, j], st[1, j] = p00 * th + p01 * om + p02 * tau, p10 * th + p11 * om + p12 * tau
+                for j in range(L):
+                    acc += st[0, j]
+            return acc
+
+        _LOOPS.update(loop=loop, interleaved=interleaved)
+    return _LOOPS["loop"], _LOOPS["interleaved"]
+
+
+def _grid_points(n_K, n_B):
+    """The ``n_K x n_B`` subset of the sweep's (K, B) grid the per-core rows run, flattened."""
+    Kg, Bg = np.meshgrid(np.linspace(0.0, 100.0, n_K), np.linspace(-0.01, 0.05, n_B), indexing="ij")
+    return Kg.ravel(), Bg.ravel()
+
+
+def _loop_args():
+    return (Q, TAU, T, 0.01, PHI[0, 0], PHI[0, 1], PHI[0, 2], PHI[1, 0], PHI[1, 1], PHI[1, 2])
+
+
 def bench_compiled_loop(n_K=10, n_B=100, duration=5.0):
     """A hand-written numba loop of the sweep's dynamics, one core: the baseline of the sweep target.
 
-    The linear wall of the sweep (spring-damper wall ``K x + B (x_k - x_{k-1})/T``
-    on the quantized position, saturated motor, exact ZOH of the device),
-    released from 0.01 rad, for an ``n_K x n_B`` subset of the sweep's (K, B)
-    grid, ``duration`` each, members one after the other on one core. No
-    measurements, no ledger, no divergence checks: the bare dynamics.
+    The linear wall of the sweep (:func:`_hand_loops`), released from 0.01 rad, for an ``n_K x n_B``
+    subset of the sweep's (K, B) grid, ``duration`` each, members one after the other on one core.
     """
-    from numba import njit
-
-    @njit(cache=False)
-    def loop(Ks, Bs, n, q, tau_max, T, th0, p00, p01, p02, p10, p11, p12):
-        qi = 1.0 / q
-        acc = 0.0
-        for i in range(Ks.size):
-            k, bb = Ks[i], Bs[i]
-            th, om = th0, 0.0
-            x_prev = q * np.floor(th * qi + 0.5)
-            for _ in range(n):
-                x = q * np.floor(th * qi + 0.5)
-                tau = -(k * x + bb * (x - x_prev) / T)
-                x_prev = x
-                tau = min(max(tau, -tau_max), tau_max)
-                th, om = p00 * th + p01 * om + p02 * tau, p10 * th + p11 * om + p12 * tau
-            acc += th
-        return acc
-
-    Kg, Bg = np.meshgrid(np.linspace(0.0, 100.0, n_K), np.linspace(-0.01, 0.05, n_B), indexing="ij")
-    Ks, Bs = Kg.ravel(), Bg.ravel()
+    loop = _hand_loops()[0]
+    Ks, Bs = _grid_points(n_K, n_B)
     n = int(round(duration / T))
-    args = (Q, TAU, T, 0.01, PHI[0, 0], PHI[0, 1], PHI[0, 2], PHI[1, 0], PHI[1, 1], PHI[1, 2])
-    loop(Ks[:2], Bs[:2], 10, *args)  # compile
-    return Ks.size * n / _best(lambda: loop(Ks, Bs, n, *args))
+    loop(Ks[:2], Bs[:2], 10, *_loop_args())  # compile
+    return Ks.size * n / _best(lambda: loop(Ks, Bs, n, *_loop_args()))
+
+
+def _sweep_kernel_inputs(n_K, n_B, duration):
+    """The wall kernel's inputs of the sweep's run (virtual-wall scenario of the bench spec, in-kernel
+    measurements, no ledger) on the ``n_K x n_B`` points: ``(C, MC, WallRun)``."""
+    from stabkit.simulation import engine_numba as EN
+    from stabkit.simulation import kernel_wall as KW
+    from stabkit.simulation.setup import build_setup
+    from stabkit.spec import load_default
+    from stabkit.sweep import virtual_wall_scenario
+    from stabkit.sweep.lean import _DEFAULTS
+    from stabkit.sweep.run import _n_steps, _sim_options
+
+    sc = virtual_wall_scenario(load_default())
+    Ks, Bs = _grid_points(n_K, n_B)
+    opts = _sim_options(sc, _n_steps(sc, duration))
+    s = build_setup(sc.device, sc.motor, sc.brake, sc.encoder, sc.operator, sc.environment, sc.controller,
+                    duration, **{**_DEFAULTS, **opts, "batch": {"K": Ks, "B": Bs}})
+    C = EN._wall_coefficients(s, EN._reduce(s))
+    run = KW.WallRun(n_steps=s.n_steps, delay=s.delay, qmode=EN._qmode(s), record_every=s.record_every, maxev=0,
+                     keep=False, T=s.T, q=s.q, a_f=s.a_f, theta_limit=s.theta_limit, omega_limit=s.omega_limit,
+                     m=s.lti[1].shape[1], n_rec=s.n_rec, ledger=False)
+    return C, EN._measure_coefficients(s.p, s.Jt, s.T), run
+
+
+def bench_per_core(n_K=10, n_B=100, duration=5.0, repeat=5):
+    """Per-core steps/s of the sweep's kernels and of the hand-written loops, on the same points.
+
+    The scalar ledger-free wall kernel (``kernel_wall._kernel_sweep``, what ``run_wall`` runs), the blocked
+    one (:mod:`stabkit.simulation.kernel_sweep_block`), the hand-written loop and the interleaved hand-written
+    loop (:func:`_hand_loops`, blocks of the kernel's ``LANES``), on one numba thread, CPU time
+    (``time.process_time``), the four alternated ``repeat`` times: the medians, as a dict of steps/s.
+    The kernels do what the sweep needs (the measurements every 1 ms, divergence, tail, runaway work); the
+    hand loops only the dynamics.
+    """
+    import numba
+
+    from stabkit.simulation import kernel_sweep_block as KB
+    from stabkit.simulation import kernel_wall as KW
+
+    C, MC, run = _sweep_kernel_inputs(n_K, n_B, duration)
+    Ks, Bs = _grid_points(n_K, n_B)
+    loop, interleaved = _hand_loops()
+    n = run.n_steps
+    fns = {"scalar kernel": lambda: KW.run_wall(C, run, MC), "blocked kernel": lambda: KB.run_block(C, run, MC),
+           "hand loop": lambda: loop(Ks, Bs, n, *_loop_args()),
+           "interleaved hand loop": lambda: interleaved(Ks, Bs, n, *_loop_args(), KB.LANES)}
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        for f in fns.values():  # compile / load from the cache
+            f()
+        times = {k: [] for k in fns}
+        for _ in range(repeat):
+            for k, f in fns.items():
+                t0 = time.process_time()
+                f()
+                times[k].append(time.process_time() - t0)
+    finally:
+        numba.set_num_threads(threads)
+    # the hand loops take n samples per member, the kernels n + 1 readings and n steps: count n for all
+    return {k: Ks.size * n / float(np.median(v)) for k, v in times.items()}
 
 
 def bench_cli_sweep(duration=5.0, n=100):
@@ -289,6 +407,15 @@ def main(argv=None):
     print(f"numba / numpy: {jit / npy:.1f}x   numba / plain loop: {jit / rows[3][1]:.1f}x   "
           f"(numba start-up in this process: {jit_start:.2f} s, excluded above)")
     print(f"dedicated wall kernel / general kernel: {jit / rows[5][1]:.2f}x")
+    pc = bench_per_core(n_K=max(n // 10, 1), n_B=n, duration=duration)
+    hand, inter = pc["hand loop"], pc["interleaved hand loop"]
+    print(f"per core (one numba thread, CPU time, medians of 5 alternated runs; {max(n // 10, 1) * n} sweep points "
+          f"x {duration:g} s):")
+    for name in ("scalar kernel", "blocked kernel", "hand loop", "interleaved hand loop"):
+        print(f"  {name:40s} {pc[name]:14.4g} = {pc[name] / hand:.2f} x hand loop, "
+              f"{pc[name] / inter:.2f} x interleaved hand loop")
+    print(f"  blocked / scalar sweep kernel = {pc['blocked kernel'] / pc['scalar kernel']:.2f}; the gain is the "
+          f"interleaving of members: the same trick speeds the bare hand loop by {inter / hand:.2f}")
     steps = sw["steps"]
     print(f"sweep: {n}x{n} (K, B) grid x {duration:g} s at T = 2e-4 s = {steps:.3g} scenario-steps, "
           "summaries only")

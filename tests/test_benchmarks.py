@@ -31,6 +31,10 @@ def test_bench_simulator_prints_every_row_with_ratios():
         assert len(row) == 1, (name, out)
         sps, ratio = (float(x) for x in row[0].split()[-2:])
         assert math.isfinite(sps) and sps > 0 and ratio > 0
+    for name in ("scalar kernel", "blocked kernel", "hand loop", "interleaved hand loop"):  # the per-core rows
+        row = [ln for ln in lines if ln.startswith(f"  {name} ")]
+        assert len(row) == 1 and float(row[0].split()[len(name.split())]) > 0, (name, out)
+    assert re.search(r"blocked / scalar sweep kernel = [\d.]+; .* speeds the bare hand loop by [\d.]+", out)
     for needle in ("linear wall", "stabkit sweep CLI", "hybrid loop", "hybrid / linear"):
         assert needle in out, (needle, out)
     assert re.search(r"stabkit sweep CLI .* end to end [\d.]+ s = [\d.e+]+ steps/s", out)
