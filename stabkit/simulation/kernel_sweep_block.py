@@ -44,7 +44,7 @@ lanes per iteration on the AVX-512 machine this was measured on (8 doubles
 per register, 4 iterations interleaved); with fewer lanes only the loop's
 scalar remainder runs (8 lanes: about 1.3x the scalar kernel), 64 lanes ran
 as fast as 32, 128 slower (the block's rows, 8 bytes x 51 rows per lane, then
-outgrow the 32 KiB L1 cache). A trailing block has the members left; its
+outgrow the 48 KiB L1 data cache). A trailing block has the members left; its
 lanes past the vectorised part run the scalar remainder. Per core (one numba
 thread, CPU time, alternated with the scalar kernel, 1000 points of the
 bench's (K, B) sweep x 5 s) it runs 3 to 5 times the scalar kernel's

@@ -55,7 +55,10 @@ are faster only in the form of :mod:`stabkit.simulation.kernel_sweep_block`:
 blocks of 32 lanes or more, each phase a loop over the lanes that LLVM
 vectorises, which the released-wall sweep's common shape runs instead of
 :func:`_kernel_sweep` (with fewer lanes the vectorised loops never run and
-the interleaved scalar code gains much less).
+the interleaved scalar code gains much less). It repeats, as selects, what
+:func:`_one` writes by hand for ``ledger`` False (the command, the
+summaries, the divergence test) and :func:`_measure`: a change to those
+here must be made there too (tests/test_sweep_block.py compares the two).
 The released-wall sweep enters through :func:`_kernel_sweep` (the shapes the
 blocked kernel does not cover, e.g. a fractional delay), where a third
 constant, ``ledger`` False, also drops what its measurement never reads
