@@ -91,7 +91,7 @@ _M_ROWS = ((KW.M_HMIN, X_HMIN), (KW.M_RISE, X_RISE), (KW.M_H0, X_H0), (KW.M_FIN,
 
 @njit(inline="always", **_JIT)
 def _load(L, C, MC, i0, cf, x, noquant, rnd, q, m):
-    """Members i0 ... i0 + lanes - 1: their coefficients into ``cf``, their initial state into ``x``
+    """Members i0 ... i0 + L - 1: their coefficients into ``cf``, their initial state into ``x``
     (the scalar kernel's initial values, :func:`~stabkit.simulation.kernel_wall._one`)."""
     for j in range(L):
         i = i0 + j
