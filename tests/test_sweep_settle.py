@@ -184,3 +184,13 @@ def test_joint_threshold_with_the_current_loop_is_the_harmonic_balance(K, B):
     star = min(x.amplitude for x in cyc)
     assert c[0] / sig[0] == pytest.approx(star, rel=0.05)
     assert star < JOINT.scenarios["virtual-wall"].operator.theta0
+
+
+def test_the_transient_window_starts_at_the_lowest_threshold():
+    """The window brackets [lowest threshold, highest release or end]: one grid point either side, no more
+    (np.min(..., initial=A[0]) once made every window start at the grid's first amplitude)."""
+    A = np.geomspace(1e-5, 10.0, 2001)
+    thr, A0, Aend = np.array([3e-3, 4e-3]), np.array([1e-2, 2e-2]), np.array([0.0, 5e-2])
+    W = rest._window(A, thr, A0, Aend)
+    assert W[0] < 3e-3 < W[1] and W[-3] < 5e-2 < W[-1]
+    assert W.size <= np.count_nonzero((A >= 3e-3) & (A <= 5e-2)) + 4

@@ -468,12 +468,23 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
                 Aend[rr] = _walk(_growing(A, q, tmax[rr], Habs[r], gA), A, A0[rr])
             if duration is None:
                 continue
-            As = _window(A, A_thr[mm], A0[mm], Aend[mm])  # the transient runs between these amplitudes only
-            for s in range(0, mf.size, _ROWS):
-                r, rr = mf[s:s + _ROWS], mm[s:s + _ROWS]
-                sig, sl, c = (x[s:s + _ROWS] for x in rates)
-                rate = _rate(As, q, tmax[rr], Habs[r], gc[rr], sig, sl, c, hold[rr])
-                settle[rr], climbs[rr] = _transient(As, rate, A0[rr], A_thr[rr], Aend[rr], duration, q)
+            # the transient runs between these amplitudes only: a decaying flow below its release, a rising one
+            # from it to its end (most points decay over a few counts; the few that climb need the long window)
+            for rising in (False, True):
+                sel = np.flatnonzero((Aend[mm] > A0[mm]) == rising)
+                if not sel.size:
+                    continue
+                # a rising flow never comes down to the threshold: its window starts at the release
+                low = A0[mm[sel]] if rising else A_thr[mm[sel]]
+                As = _window(A, low, A0[mm[sel]], Aend[mm[sel]])
+                for s in range(0, sel.size, _ROWS):
+                    k = sel[s:s + _ROWS]
+                    r, rr = mf[k], mm[k]
+                    sig, sl, c = (x[k] for x in rates)
+                    rate = _rate(As, q, tmax[rr], Habs[r], gc[rr], sig, sl, c, hold[rr])
+                    settle[rr], climbs[rr] = _transient(As, rate, A0[rr], A_thr[rr], Aend[rr], duration, q)
+                    if rising:
+                        settle[rr] = np.where(A0[rr] <= A_thr[rr], 0.0, np.inf)
     bounded = Aend < theta_limit
     # any cycle the release reaches is "not at rest", the first step's included: the release passes the exact
     # multi-count orbits beside it on its way down (module docstring)
@@ -559,7 +570,8 @@ def _transient(A: np.ndarray, rate: np.ndarray, A0: np.ndarray, A_thr: np.ndarra
 def _window(A: np.ndarray, A_thr: np.ndarray, A0: np.ndarray, Aend: np.ndarray) -> np.ndarray:
     """The grid's amplitudes from below the lowest threshold to past the highest release or finite end."""
     top = max(float(np.max(A0, initial=0.0)), float(np.max(Aend[np.isfinite(Aend)], initial=0.0)))
-    lo = max(int(np.searchsorted(A, float(np.min(A_thr, initial=A[0])))) - 1, 0)
+    low = float(np.min(A_thr)) if A_thr.size else float(A[0])  # (np.min's initial= would join the reduction)
+    lo = max(int(np.searchsorted(A, low)) - 1, 0)
     hi = min(int(np.searchsorted(A, top)) + 2, A.size)
     return A[lo:max(hi, lo + 2)]
 
