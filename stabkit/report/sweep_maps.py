@@ -83,10 +83,11 @@ def caption(result: Any, units: Units = Units()) -> str:
                 f"there (the simulation says no, yes). Agreement, over the points with a prediction: {agree}.")
     return (f"Sweep of scenario '{result.scenario}': {result.n_points} points ({axes}), {result.duration:g} s "
             f"simulated each. Each cell shows whether the simulation, the analysis, both or neither call the point "
-            f"{' / '.join(k.replace('_', ' ') for k in kinds)} (left to right). Bounded: no growth (predicted: the "
-            f"exact linear boundary, and the motor's saturation cycle); at rest: no sustained cycle above the "
-            f"chatter threshold (predicted: describing functions of the quantizer and saturation from the release, "
-            f"Coulomb friction); passive: Colgate–Schenkel. Lines: the exact linear boundary (dotted), the "
+            f"{' / '.join(k.replace('_', ' ') for k in kinds)} (left to right). Bounded: no growth in the last quarter "
+            f"(predicted: the exact linear boundary, and the motor's saturation cycle, reached within the run); at "
+            f"rest: no sustained cycle above the chatter threshold (predicted: describing functions of the quantizer "
+            f"and saturation from the release, Coulomb friction, and the amplitude's settle time within the first "
+            f"three quarters of the run); passive: Colgate–Schenkel. Lines: the exact linear boundary (dotted), the "
             f"predicted boundaries of bounded (dashed) and at rest (solid). Agreement: {agree}.")
 
 
