@@ -42,9 +42,19 @@ def _grid(n, K_max, B_lo, B_hi, seed):
     return np.r_[K, 0.0, 3.0, 0.0, rng.uniform(-5, K_max, 400)], np.r_[B, 0.0, 0.0, 0.01, rng.uniform(B_lo, B_hi, 400)]
 
 
+@pytest.mark.parametrize("path", ["compiled", "numpy", "overflow"])
 @pytest.mark.parametrize("J,b,T,d", [(1e-4, 2.5e-3, 2e-4, 0), (1e-4, 2.5e-3, 2e-4, 2), (3e-5, 0.0, 1e-3, 1),
                                      (2.3e-3, 0.13, 3.3e-4, 0)])
-def test_gain_margins_are_the_dense_search_bit_for_bit(J, b, T, d):
+def test_gain_margins_are_the_dense_search_bit_for_bit(J, b, T, d, path, monkeypatch):
+    """Each path of the crossing scan: numba's loop, numpy's blocks (no numba), and numba's loop running out
+    of room for the crossings (then the numpy blocks)."""
+    if path == "numpy":
+        monkeypatch.setattr(sweep_loop, "_scanner", lambda: None)
+    elif path == "overflow":
+        scan = sweep_loop._scanner()
+        assert scan is not None
+        monkeypatch.setattr(sweep_loop, "_scanner", lambda: (lambda K, B, Gi, c, tol, T, rows, cols, near:
+                                                              scan(K, B, Gi, c, tol, T, rows[:3], cols[:3], near)))
     K, B = _grid(40, 400.0 * J / 1e-4, -0.01, 0.05, d)
     w = sweep_loop._omega_grid(T)
     ref = sweep_loop._dense_margins(w, wall_loop(J, b, T, 1.0, 0.0, d)(w), np.exp(-1j * w * T), T, K, B)

@@ -16,6 +16,7 @@ computation bit for bit (tests/test_sweep_predict_fast.py).
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -67,6 +68,17 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
     Gi = np.ascontiguousarray(G.imag)
     c = ((1.0 - z1) * G).imag / T  # Im L = K Im G + B c
     tol = 1e-10 * np.abs(G)  # far above the rounding of either form of Im L (relative to |H| |G|)
+    scan = _scanner()
+    if scan is not None:  # the same comparisons, compiled: one pass per point, no (points x grid) arrays
+        cap = 16 * K.size + 16
+        rows, cols, near = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(K.size, np.bool_)
+        count = scan(K, B, Gi, c, tol, float(T), rows, cols, near)
+        if count >= 0:
+            _crossings(rows[:count], cols[:count], K, B, w, G, z1, T, (gc, Habs, om))
+            d = np.flatnonzero(near)
+            if d.size:
+                gc[d], Habs[d], om[d] = _dense_margins(w, G, z1, T, K[d], B[d])
+            return gc, Habs, om
     dense = []
     for lo in range(0, K.size, _ROWS):
         Kc, Bc = K[lo:lo + _ROWS, None], B[lo:lo + _ROWS, None]
@@ -87,6 +99,46 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
 
 #: rows (points) per block of the frequency grid in gain_margins (a block stays in cache)
 _ROWS = 256
+
+
+def _scan_rows(K, B, Gi, c, tol, T, rows, cols, near):  # pragma: no cover - compiled by numba
+    """Per point: ``near`` (``Im L`` within rounding of 0 somewhere) or the sign changes of ``Im L > 0``.
+
+    :func:`gain_margins`' numpy comparisons written as loops, the same operations in the same order
+    (``K Gi + B c`` and ``(|K| + 2 |B| / T) tol``): the crossings ``(rows, cols)`` in row-major order.
+    Returns their count, or -1 when more than ``rows`` holds (the caller then takes the numpy path).
+    """
+    n, m, cnt, cap = K.size, Gi.size, 0, rows.size
+    for i in range(n):
+        k, b = K[i], B[i]
+        thr = abs(k) + 2.0 * abs(b) / T
+        hit = False
+        for j in range(m):
+            if abs(k * Gi[j] + b * c[j]) <= thr * tol[j]:
+                hit = True
+                break
+        near[i] = hit
+        if hit:
+            continue
+        prev = k * Gi[0] + b * c[0] > 0
+        for j in range(1, m):
+            cur = k * Gi[j] + b * c[j] > 0
+            if cur != prev:
+                if cnt >= cap:
+                    return -1
+                rows[cnt] = i
+                cols[cnt] = j - 1
+                cnt += 1
+            prev = cur
+    return cnt
+
+
+@functools.lru_cache(maxsize=1)
+def _scanner():
+    """:func:`_scan_rows` compiled (cached on disk), or None without numba (the numpy path)."""
+    from ..simulation._jit import HAVE_NUMBA, JIT, njit
+
+    return njit(**JIT)(_scan_rows) if HAVE_NUMBA else None
 
 
 def _omega_grid(T: float) -> np.ndarray:
