@@ -123,3 +123,28 @@ def test_validate_json_of_a_linear_axis_converts_every_string(monkeypatch, capsy
     assert cli_main(["validate", spec, "--json"]) == 0
     row = json.loads(capsys.readouterr().out)["verdicts"][0]
     assert (row["name"], row["unit"], row["detail"]) == ("K_max (B = 0.6 N s/m)", "N/m", "released from 0.05 m at 3 N")
+
+
+def test_linear_json_keeps_names_and_paths(tmp_path, capsys):
+    """Only human text is converted: a spec under a folder ``rad`` and a scenario named ``angle-step`` keep
+    their names in ``--json`` (they are what the user types back), while the units in the texts convert."""
+    import json
+    from pathlib import Path
+
+    from stabkit.cli.main import main as cli_main
+
+    text = (Path(__file__).resolve().parents[1] / "analyses" / "linear_filtered.toml").read_text()
+    assert "[scenarios.released-unfiltered]" in text
+    folder = tmp_path / "rad"
+    folder.mkdir()
+    spec = folder / "torque_axis.toml"
+    spec.write_text(text.replace("[scenarios.released-unfiltered]", "[scenarios.angle-step]"))
+    assert cli_main(["simulate", str(spec), "--scenario", "angle-step", "--duration", "0.2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["scenario"] == "angle-step"
+    from stabkit.cli.common import dump_json
+    from stabkit.models.units import Units
+
+    doc = json.loads(dump_json({"spec": str(spec), "verdicts": [{"name": "K = 3 N m/rad at 0.1 rad",
+                                                                 "status": "agree"}]}, units=Units("linear")))
+    assert doc["spec"] == str(spec) and doc["verdicts"][0]["name"] == "K = 3 N/m at 0.1 m"

@@ -252,23 +252,34 @@ def dump_json(obj: Any, compact: bool = False, units: Any = None) -> str:
             return json.dumps(obj, separators=(",", ":"), allow_nan=False)
         except (TypeError, ValueError):
             pass
-    clean = _clean(obj, units.text if linear else None)
+    clean = _clean(obj, _converter(units.text) if linear else None)
     if compact:
         return json.dumps(clean, separators=(",", ":"))
     return json.dumps(clean, indent=2, sort_keys=False)
 
 
-def _clean(obj: Any, text: Any = None) -> Any:
+#: values that name something (a file, a spec table, an event): written as they are, never converted to
+#: a linear axis's words (a scenario "angle-step" stays "angle-step", a path ".../rad/x.toml" stays)
+_NAME_KEYS = frozenset({"spec", "source", "scenario", "environment", "controller", "operator", "executor",
+                        "status", "flags"})
+
+
+def _converter(text: Any) -> Any:
+    """``text`` for the values of human text; None (no conversion) under a key of :data:`_NAME_KEYS`."""
+    return lambda s, key=None: s if key in _NAME_KEYS else text(s)
+
+
+def _clean(obj: Any, text: Any = None, key: Any = None) -> Any:
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, str):
-        return text(obj) if text is not None else obj
+        return text(obj, key) if text is not None else obj
     if isinstance(obj, dict):
-        return {k: _clean(v, text) for k, v in obj.items()}
+        return {k: _clean(v, text, k) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v, text) for v in obj]
+        return [_clean(v, text, key) for v in obj]
     if hasattr(obj, "item") and callable(obj.item):  # numpy scalars
-        return _clean(obj.item(), text)
+        return _clean(obj.item(), text, key)
     return obj
 
 
