@@ -134,6 +134,13 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
          "counts (-0.019 J against -0.033) or a 50 Hz velocity filter (-0.015 against -0.037) the floor holds; "
          "the operator stays passive"),
     ],
+    "wrist8k_untuned": [
+        (r"^energy-bounding observer never below 4 samples' cost",
+         "the coarse-velocity cause of pedal1k_untuned's row on a fourth untuned device, written after this "
+         "finding and not tuned: 8192 counts at 8 kHz read omega_hat = 0 in 75 % of the moving samples; the "
+         "observer reaches -1.51 mJ against the floor of -0.27 mJ; with 81920 counts (-0.22 against -0.29) or a "
+         "100 Hz velocity filter (-0.19 against -0.29) the floor holds; the operator stays passive"),
+    ],
     "softhand_bench": [
         (r"^energy bounding keeps the operator passive on the active spring$",
          "a real finding: the paper's observer (sec. 4.1) credits the brake at the speed before it engaged (it "
