@@ -165,3 +165,25 @@ def test_a_wrong_prediction_fails_the_motor_alone_verdict(monkeypatch):
     amp = _amplitude_row(motor_alone_verdicts(VC_DEVICE, VC_MOTOR, 5e4, VC_BRAKE, VC_ENCODER))
     assert "harmonic balance of the odd" in amp.detail and "did not converge" not in amp.detail
     assert not amp.agree
+
+
+def test_a_stage_that_fails_gives_no_balance(monkeypatch):
+    """A continuation stage whose solver returns a non-finite point ends the balance with None (it raised,
+    the solution having fewer phasors than the harmonics asked for)."""
+    import stabkit.analysis.harmonic_balance as hb
+
+    v = VOICECOIL
+    loop = wall_saturation_loop(v["J"], v["b"], v["T"], v["K"], 0.0, v["delay"], v["tau_max"], current_lag=v["lag"])
+    (c,) = [c for c in predict_limit_cycles(loop).cycles if c.stable]
+    real = hb.optimize.root
+
+    def fails_past_one(F, x0, **kw):
+        sol = real(F, x0, **kw)
+        if x0.size > 2:
+            sol.x = np.full(x0.size, np.nan)
+        return sol
+
+    monkeypatch.setattr(hb.optimize, "root", fails_past_one)
+    assert saturation_balance(loop, c, (1, 3, 5)) is None
+    monkeypatch.undo()
+    assert saturation_balance(loop, c, (1, 3, 5)) is not None

@@ -227,6 +227,8 @@ def _balance(residual: Callable[[float, np.ndarray], np.ndarray], A0: float, w0:
         x = sol.x
     A, w = math.exp(x[0]), math.exp(x[1])
     X = A * np.concatenate([[1.0], x[2::2] + 1j * x[3::2]])
+    if X.size != ks.size:  # a stage left the solution non-finite: no balance of all the harmonics
+        return A, w, X, math.inf
     return A, w, X, float(np.max(np.abs(residual(w, X, ks)))) / A
 
 
