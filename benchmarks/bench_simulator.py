@@ -330,9 +330,9 @@ def run(brake, ctrl, dur):
 t0 = time.perf_counter()
 simulate(dev, Motor(0.302), None, Encoder(2000), NoOperator(theta0=0.01), SpringDamperWall(K=1.0), MotorOnly(),
          0.001, engine="numba")
-# runs above engine_numba._PARALLEL_WORK use the kernels' parallel form: load (or compile) it before timing,
+# runs above parallel_form.PARALLEL_WORK use the kernels' parallel form: load (or compile) it before timing,
 # for both kernels, so that neither timed run below pays for it
-from stabkit.simulation.engine_numba import _PARALLEL_WORK
+from stabkit.simulation.parallel_form import PARALLEL_WORK as _PARALLEL_WORK
 d_warm = max(0.001, 1.1 * _PARALLEL_WORK / K.size * dev.T)
 run(None, MotorOnly(), d_warm)
 run(Brake(2.0), EnergyStiffnessBounding(), d_warm / 8)  # 8 sub-steps with friction

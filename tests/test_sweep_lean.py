@@ -132,12 +132,13 @@ def test_batched_worker_equals_the_chunked_simulate_path(monkeypatch):
     """One worker on both threads runs the chunks in batches (the parallel form: the grid's 2.2e7 member-steps
     exceed engine_numba's threshold); each chunk's columns equal those of simulate() chunk by chunk."""
     from stabkit.simulation import engine_numba as EN
+    from stabkit.simulation import parallel_form as PF
     from stabkit.sweep.run import iter_sweep
 
     setup = virtual_wall_scenario(BENCH_SPEC)
     params = ["K=0:400:120", "B=-0.05:0.05:120"]
     kw = dict(duration=0.3, simulate_options={"theta_limit": 0.5})
-    assert 120 * 120 * 1500 >= EN._PARALLEL_WORK and EN.uses_threads(120 * 120 * 1500) and os.cpu_count() >= 2
+    assert 120 * 120 * 1500 >= PF.PARALLEL_WORK and EN.uses_threads(120 * 120 * 1500) and os.cpu_count() >= 2
     run = iter_sweep(BENCH_SPEC, setup, params, **kw)  # the default n_workers: the sweep chooses
     batches = run._plan.batches
     assert batches is not None and len(batches) == 1 and len(batches[0]) == len(run._plan.slices) == 8
@@ -152,7 +153,7 @@ def test_batched_worker_equals_the_chunked_simulate_path(monkeypatch):
 def test_batches_only_where_they_apply(monkeypatch):
     """A pool of single-threaded workers stays for an explicit n_workers, grids of several setups, other
     measures, small grids; batches hold at most what the pool's workers would have held together."""
-    from stabkit.simulation import engine_numba as EN
+    from stabkit.simulation import parallel_form as PF
     from stabkit.sweep import run as R
 
     setup = virtual_wall_scenario(BENCH_SPEC)
@@ -171,5 +172,5 @@ def test_batches_only_where_they_apply(monkeypatch):
     got = batches(big, chunk_size=1000)
     assert [len(b) for b in got] == [2] * 7 + [1]  # 14400 points in chunks of 1000, two per batch
     assert sorted(i for b in got for i in b) == list(range(15))
-    monkeypatch.setattr(EN, "_PARALLEL_WORK", 10 ** 12)
+    monkeypatch.setattr(PF, "PARALLEL_WORK", 10 ** 12)
     assert batches(big) is None

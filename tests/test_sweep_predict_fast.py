@@ -49,12 +49,13 @@ def test_gain_margins_are_the_dense_search_bit_for_bit(J, b, T, d, path, monkeyp
     """Each path of the crossing scan: numba's loop, numpy's blocks (no numba), and numba's loop running out
     of room for the crossings (then the numpy blocks)."""
     if path == "numpy":
-        monkeypatch.setattr(sweep_loop, "_scanner", lambda: None)
+        monkeypatch.setattr(sweep_loop, "_scanner", lambda n: None)
+    elif path == "compiled":
+        monkeypatch.setattr(sweep_loop, "_scanner", lambda n: sweep_loop._compiled_scan())
     elif path == "overflow":
-        scan = sweep_loop._scanner()
-        assert scan is not None
-        monkeypatch.setattr(sweep_loop, "_scanner", lambda: (lambda K, B, Gi, c, tol, T, rows, cols, near:
-                                                              scan(K, B, Gi, c, tol, T, rows[:3], cols[:3], near)))
+        scan = sweep_loop._compiled_scan()
+        monkeypatch.setattr(sweep_loop, "_scanner", lambda n: (lambda K, B, Gi, c, tol, T, rows, cols, near:
+                                                               scan(K, B, Gi, c, tol, T, rows[:3], cols[:3], near)))
     K, B = _grid(40, 400.0 * J / 1e-4, -0.01, 0.05, d)
     w = sweep_loop._omega_grid(T)
     ref = sweep_loop._dense_margins(w, wall_loop(J, b, T, 1.0, 0.0, d)(w), np.exp(-1j * w * T), T, K, B)
@@ -62,6 +63,23 @@ def test_gain_margins_are_the_dense_search_bit_for_bit(J, b, T, d, path, monkeyp
     assert 0 < np.isfinite(ref[0]).sum() < K.size  # some crossovers, some stable-at-every-gain points
     for r, g in zip(ref, got):
         assert np.array_equal(r, g, equal_nan=True)
+
+
+def test_the_scan_is_compiled_only_where_it_pays():
+    """numpy below the size threshold in a process where numba has not started; compiled once it has, or for
+    a large grid. (A fresh interpreter: this test process has long started numba.)"""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np\n"
+            "from stabkit.sweep import wall_loop as wl\n"
+            "from stabkit.simulation._jit import warmed\n"
+            "print(warmed(), wl._scanner(10_000) is None, wl._scanner(wl._COMPILED_FROM) is None)\n"
+            "wl.gain_margins(1e-4, 2.5e-3, 2e-4, 0, np.r_[wl._COMPILED_FROM * [1.0]], "
+            "np.zeros(wl._COMPILED_FROM))\n"
+            "print(warmed(), wl._scanner(10) is None)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "True", "False", "True", "False"]
 
 
 def _walk_loop(grow, A, A0):

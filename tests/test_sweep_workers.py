@@ -18,10 +18,10 @@ from stabkit.models.actuators import Device, Encoder, Motor
 from stabkit.models.controllers import MotorOnly
 from stabkit.models.environment import SpringDamperWall
 from stabkit.models.operator import NoOperator
-from stabkit.simulation import engine_numba, simulate
+from stabkit.simulation import engine_numba, parallel_form, simulate
 from stabkit.sweep import executors
 
-engine_numba._PARALLEL_WORK = 1000  # a small run counts as large
+parallel_form.PARALLEL_WORK = 1000  # a small run counts as large
 K = np.linspace(0.0, 100.0, 8)
 def run():
     r = simulate(Device(J=1e-4, b=2.5e-3, T=2e-4), Motor(0.302), None, Encoder(2000), NoOperator(theta0=0.01),

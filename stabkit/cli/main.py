@@ -8,6 +8,7 @@ check is one line (asking for a bug report) and exit code 2, not a traceback.
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from typing import Callable, Sequence
 
@@ -139,4 +140,8 @@ def run() -> None:
     import signal
 
     signal.signal(signal.SIGTERM, _on_sigterm)
-    sys.exit(main())
+    code = main()
+    # The interpreter's teardown runs the cyclic collector over every object left (a report's figures and
+    # analyses: about 0.7 s of CPU); frozen objects are skipped, and the memory goes back at exit anyway.
+    gc.freeze()
+    sys.exit(code)

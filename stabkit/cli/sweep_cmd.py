@@ -65,6 +65,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..sweep import executors
+
+    # the local worker warms up (imports, numba's start-up) while this process reads the spec and plans
+    spare = args.scheduler is None and args.workers is None and executors.prestart()
+    try:
+        return _run(args)
+    finally:
+        if spare:
+            executors.drop_spare()
+
+
+def _run(args: argparse.Namespace) -> int:
     from ..output import check_target
     from ..sweep import iter_sweep, run_sweep
     from ..models.units import units_of

@@ -32,7 +32,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
     prange = range
 
-__all__ = ["HAVE_NUMBA", "numba", "njit", "prange", "JIT", "sgn", "clip", "parallel", "PrangeKernel"]
+__all__ = ["HAVE_NUMBA", "numba", "njit", "prange", "JIT", "sgn", "clip", "parallel", "PrangeKernel", "warmed"]
 
 #: options of every kernel function: compiled once per machine and cached on disk, no GIL, numpy's
 #: floating-point error model (x / 0 is inf or nan, not an exception)
@@ -40,6 +40,26 @@ JIT = dict(cache=True, nogil=True, error_model="numpy")
 
 #: whether a :class:`PrangeKernel` called now runs its parallel form (set with :func:`parallel`)
 _PARALLEL: contextvars.ContextVar = contextvars.ContextVar("stabkit_parallel_kernels", default=True)
+
+
+def warmed() -> bool:
+    """Has numba's dispatch machinery started in this process (a kernel compiled or loaded from its cache)?
+
+    numba's first compilation or cache load in a process installs its typing
+    registries, about 0.3-0.5 s of CPU; later loads of a cached function take
+    milliseconds. A caller with a numpy path of its own uses it to decide
+    whether compiling a small job pays. Reads the CPU target's typing context
+    (``numba.core.registry.cpu_target``; an attribute numba keeps private, so
+    "not warmed" is the answer when it is absent).
+    """
+    if not HAVE_NUMBA:
+        return False
+    try:
+        from numba.core.registry import cpu_target
+
+        return bool(getattr(cpu_target.typing_context, "_registries", None))
+    except Exception:  # pragma: no cover - another numba's internals
+        return False
 
 
 @contextlib.contextmanager

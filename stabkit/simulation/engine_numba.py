@@ -27,33 +27,13 @@ from . import kernel_sweep_block as KB
 from . import kernel_wall as KW
 from . import linear as L
 from ._jit import parallel
+from .parallel_form import uses_threads
 from .result import LEDGER, SERIES, make_result
 from .setup import _OP_ROWS
 
 __all__ = ["run", "uses_threads"]
 
 f64 = np.float64
-
-#: runs of at least this many member-sub-steps (members x samples x sub-steps) use the kernels' parallel form;
-#: smaller ones the serial form, whose compilation costs about half (stabkit.simulation._jit); 0: always parallel
-_PARALLEL_WORK = 20_000_000
-
-
-def uses_threads(work: int) -> bool:
-    """Whether a run of ``work`` member-sub-steps takes the kernels' parallel form.
-
-    Parameters
-    ----------
-    work : int
-        Members x samples x sub-steps of the run.
-
-    Returns
-    -------
-    bool
-        numba is installed with more than one thread and the run is large enough
-        (:data:`_PARALLEL_WORK`).
-    """
-    return KN.HAVE_NUMBA and KN.numba.config.NUMBA_NUM_THREADS > 1 and work >= _PARALLEL_WORK
 
 
 def _use_threads(s):

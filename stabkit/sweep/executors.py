@@ -8,7 +8,6 @@ executor down (``abort``: at once, terminating running chunks).
 """
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import logging
 import os
@@ -19,7 +18,8 @@ from typing import Iterable
 
 from ..errors import InputError, SimulationError
 
-__all__ = ["connect", "start_method", "progress_bar", "run_in_process", "run_local", "run_dask"]
+__all__ = ["connect", "start_method", "progress_bar", "run_in_process", "run_local", "run_dask", "prestart",
+           "keep_spare"]
 
 _ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx|inproc)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d{1,5})$")
 
@@ -112,6 +112,11 @@ def _init_worker(threads: int) -> None:
             ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
         except Exception:  # pragma: no cover - no libc prctl: only the orphan protection is lost
             pass
+    _set_threads(threads)
+
+
+def _set_threads(threads: int) -> None:
+    """numba's threads in this worker: ``threads`` (its import reads the environment; later, set_num_threads)."""
     if "numba" not in sys.modules:
         # numba reads this at import; once imported (a forked or preloaded worker), changing it makes
         # numba's next compile (a cold cache) fail with "Cannot set NUMBA_NUM_THREADS ... once the threads
@@ -156,20 +161,93 @@ def _single_threaded_numba() -> bool:
     return False
 
 
+#: the one-worker pool forked by :func:`prestart`, until a run takes it (:func:`run_local`) or drops it
+_SPARE: list = []
+
+
+def prestart() -> bool:
+    """Fork one local worker now, ahead of the sweep, and let it warm up while this process plans.
+
+    The sweep command calls this first, before it reads the spec and imports the
+    sweep's machinery: the worker imports them and starts numba (its typing
+    registries and first cache load, about 0.5 s of CPU) on the second core while
+    this process does the same work on the first, instead of after the plan. A
+    run that needs one worker (a grid of one setup on a thread per core,
+    :func:`stabkit.sweep.run._batches`) takes it; any other run drops it first
+    (:func:`keep_spare`). Only where ``fork`` is available and this process runs
+    no thread yet (:func:`start_method`); the pool's manager thread starts here,
+    after the fork. Returns whether the worker was forked.
+    """
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    if _SPARE or (os.cpu_count() or 1) < 2 or start_method() != "fork":
+        return False
+    ex = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"), initializer=_init_worker,
+                             initargs=(os.cpu_count() or 1,))
+    ex.submit(_warm_worker)  # forks the worker now (fork launches a pool's processes at its first submit)
+    _SPARE.append(ex)
+    return True
+
+
+def keep_spare(n_workers: int) -> None:
+    """Drop the :func:`prestart` worker unless the coming run uses a pool of ``n_workers`` = 1 (0: no pool).
+
+    Called before a run picks its start method: the dropped pool's worker is
+    terminated and its manager thread ends, so the process can fork again.
+    """
+    if n_workers != 1:
+        drop_spare()
+
+
+def drop_spare() -> None:
+    """Terminate an unused :func:`prestart` worker at once (the command is over, or failed)."""
+    while _SPARE:
+        ex = _SPARE.pop()
+        procs = list((getattr(ex, "_processes", None) or {}).values())
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(timeout=10)
+        ex.shutdown(wait=True, cancel_futures=True)  # the manager thread sees the dead worker and ends
+
+
+def _warm_worker() -> None:
+    """Import the sweep's machinery and start numba (a tiny cached function), for :func:`prestart`."""
+    import stabkit.sweep.run  # noqa: F401  (the chunks' own imports, done ahead)
+    from stabkit.simulation._jit import HAVE_NUMBA, clip
+
+    if HAVE_NUMBA:
+        clip(0.0, 0.0, 1.0)
+
+
+def _in_threads(threads: int, fn, *args):
+    """``fn(*args)`` on ``threads`` numba threads (a :func:`prestart` worker was sized before its run)."""
+    _set_threads(threads)
+    return fn(*args)
+
+
 def run_local(fn, tasks, duration, n_workers, bar, method, options, threads=None):
     """Submit every chunk to a process pool now; return (results in completion order, stop).
 
     ``tasks``: one ``(setup blob, points)`` per chunk; ``fn(blob, points, duration, options)``
     runs on a worker. ``threads``: numba threads per worker (default: the cores shared out).
+    A one-worker run takes the :func:`prestart` worker when there is one.
     """
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    ctx = mp.get_context(method)
-    if method == "forkserver":
-        ctx.set_forkserver_preload(["stabkit.sweep.run"])
     threads = max(1, (os.cpu_count() or 1) // n_workers) if threads is None else threads
-    ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,))
+    if _SPARE and n_workers == 1:
+        ex = _SPARE.pop()
+        submit = lambda blob, pts: ex.submit(_in_threads, threads, fn, blob, pts, duration, options)  # noqa: E731
+    else:
+        ctx = mp.get_context(method)
+        if method == "forkserver":
+            ctx.set_forkserver_preload(["stabkit.sweep.run"])
+        ex = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(threads,))
+        submit = lambda blob, pts: ex.submit(fn, blob, pts, duration, options)  # noqa: E731
 
     def stop(abort: bool = False) -> None:
         """Shut the pool down; ``abort`` (an error, Ctrl-C): terminate the running chunks, do not wait.
@@ -200,7 +278,7 @@ def run_local(fn, tasks, duration, n_workers, bar, method, options, threads=None
                 _unblock_reader(writer, manager)
 
     try:
-        futs = {ex.submit(fn, blob, pts, duration, options): i for i, (blob, pts) in enumerate(tasks)}
+        futs = {submit(blob, pts): i for i, (blob, pts) in enumerate(tasks)}
     except BaseException:
         stop(abort=True)
         raise
@@ -370,6 +448,8 @@ def run_dask(fn, client, tasks, duration, bar, options, worker_timeout: float = 
     none came back), or a scheduler that does not answer for as long, ends
     the sweep with one-line errors instead of waiting forever.
     """
+    import asyncio  # (dask's client has imported it; the local path need not)
+
     address = getattr(client.scheduler, "address", "the scheduler")
 
     def lost(exc: BaseException | None) -> SimulationError:

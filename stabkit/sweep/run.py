@@ -248,10 +248,9 @@ def _batches(groups: Sequence[Any], slices: Sequence[tuple], duration: float, op
     workers would have held together (``local`` chunks, plus the resident
     size of the workers not started), so the checked memory estimate holds.
     """
-    from ..simulation.engine_numba import uses_threads
-    from ..simulation.kernel_numba import numba
+    from ..simulation.parallel_form import numba_threads, uses_threads  # (numba itself: the worker's import)
 
-    if local <= 1 or len(groups) != 1 or numba is None or numba.config.NUMBA_NUM_THREADS < local:
+    if local <= 1 or len(groups) != 1 or numba_threads() < local:
         return None
     g = groups[0].setup
     n_steps = _n_steps(g, duration)
@@ -573,6 +572,8 @@ class _Execution:
         return fan_out(), stop
 
     def run(self, scheduler, local, progress, connect_timeout, worker_timeout, options):
+        pooled = scheduler is None and local > 1
+        X.keep_spare((1 if self.batches is not None else local) if pooled else 0)
         method = X.start_method()  # decided before any thread of ours (a dask client's) starts
         it, stop = None, lambda abort=False: None
         client = bar = None

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+import sys
 
 import numpy as np
 
@@ -68,7 +69,7 @@ def gain_margins(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.
     Gi = np.ascontiguousarray(G.imag)
     c = ((1.0 - z1) * G).imag / T  # Im L = K Im G + B c
     tol = 1e-10 * np.abs(G)  # far above the rounding of either form of Im L (relative to |H| |G|)
-    scan = _scanner()
+    scan = _scanner(K.size)
     if scan is not None:  # the same comparisons, compiled: one pass per point, no (points x grid) arrays
         cap = 16 * K.size + 16
         rows, cols, near = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(K.size, np.bool_)
@@ -133,12 +134,34 @@ def _scan_rows(K, B, Gi, c, tol, T, rows, cols, near):  # pragma: no cover - com
     return cnt
 
 
-@functools.lru_cache(maxsize=1)
-def _scanner():
-    """:func:`_scan_rows` compiled (cached on disk), or None without numba (the numpy path)."""
-    from ..simulation._jit import HAVE_NUMBA, JIT, njit
+#: points from which the compiled scan pays for numba's start-up in a process where numba has not
+#: started (0.3-0.5 s of CPU, against about 28 us per point for the numpy path and 3 us compiled)
+_COMPILED_FROM = 20_000
 
-    return njit(**JIT)(_scan_rows) if HAVE_NUMBA else None
+
+def _scanner(n_points: int):
+    """:func:`_scan_rows` compiled (cached on disk) when it pays, else None (the numpy path).
+
+    It pays once numba runs in this process (:func:`~stabkit.simulation._jit.warmed`), or for
+    ``n_points >= _COMPILED_FROM``: the sweep command predicts a 10^4-point grid in a parent that
+    runs no kernel, beside its workers, where numba's start-up would double the predictions' time.
+    Both paths give the same values bit for bit (tests/test_sweep_predict_fast.py).
+    """
+    if n_points < _COMPILED_FROM:
+        jit = sys.modules.get("stabkit.simulation._jit")  # not imported: numba has not started here
+        if jit is None or not jit.warmed():
+            return None
+    from ..simulation._jit import HAVE_NUMBA
+
+    return _compiled_scan() if HAVE_NUMBA else None
+
+
+@functools.lru_cache(maxsize=1)
+def _compiled_scan():
+    """:func:`_scan_rows` compiled by numba (cached on disk)."""
+    from ..simulation._jit import JIT, njit
+
+    return njit(**JIT)(_scan_rows)
 
 
 def _omega_grid(T: float) -> np.ndarray:
