@@ -491,5 +491,8 @@ def test_compact_json_fast_path_matches_the_cleaning_path():
     r = run_sweep(SPEC, linear_setup(), ["K=1:2000:5", "B=-0.01:0.01:3"], duration=0.2, n_workers=1)
     obj = r.to_json_dict()
     assert any(v is None for row in obj["points"] for v in row.values())  # displayed_K of diverged points
-    assert dump_json(obj, compact=True) == json.dumps(_clean(obj), separators=(",", ":"))
+    fast = dump_json(obj, compact=True)
+    # orjson's text of a float may differ from json's (1e-05 / 0.00001); both are the shortest that round-trips
+    assert json.loads(fast) == json.loads(json.dumps(_clean(obj), separators=(",", ":")))
+    assert "\n" not in fast and '", "' not in fast and '": ' not in fast  # compact separators
     assert dump_json({"x": np.float64(np.inf)}, compact=True) == '{"x":null}'
