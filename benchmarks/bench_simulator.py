@@ -54,7 +54,10 @@ simulate call" row runs the whole ledger (``simulate`` itself), which the
 command's kernel skips.
 
 In-process timings are the best of ``REPEAT`` = 3 runs (the per-core rows: medians of 5 alternated
-runs in CPU time); the two fresh-process sweeps run once.
+runs in CPU time); the fresh-process ``simulate`` sweep runs once, the command ``--cli-runs`` times
+(default 3; the median run is used). stabkit's ``.pyc`` files are written first, as an installed
+package has them (where ``PYTHONDONTWRITEBYTECODE`` is set, a fresh process would otherwise compile
+stabkit's modules from source).
 
 Run: ``python benchmarks/bench_simulator.py`` (``--quick`` for a 1 s sweep; ``--help`` for sizes).
 """
@@ -62,6 +65,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -297,16 +301,36 @@ def bench_per_core(n_K=10, n_B=100, duration=5.0, repeat=5):
     return {k: Ks.size * n / float(np.median(v)) for k, v in times.items()}
 
 
-def bench_cli_sweep(duration=5.0, n=100):
-    """``stabkit sweep`` end to end in a fresh process: (scenario-steps/s, wall s, its own steps/s, workers)."""
+def bench_cli_sweep(duration=5.0, n=100, runs=3):
+    """``stabkit sweep`` end to end in fresh processes, ``runs`` times.
+
+    Returns (scenario-steps/s, wall s, its own steps/s, workers) of the median run, and every run's wall time.
+    """
     argv = [sys.executable, "-m", "stabkit", "sweep", "--scenario", "virtual-wall", "--param", f"K=0:100:{n}",
             "--param", f"B=-0.01:0.05:{n}", "--no-progress", "--json", "--duration", str(duration)]
-    t0 = time.perf_counter()
-    out = subprocess.run(argv, capture_output=True, text=True, check=True)
-    wall = time.perf_counter() - t0
-    res = json.loads(out.stdout)
+    done = []
+    for _ in range(max(1, runs)):
+        t0 = time.perf_counter()
+        out = subprocess.run(argv, capture_output=True, text=True, check=True)
+        done.append((time.perf_counter() - t0, json.loads(out.stdout)))
+    wall, res = sorted(done, key=lambda d: d[0])[len(done) // 2]
     steps = res["n_points"] * res["n_steps"]
-    return steps / wall, wall, res["scenario_steps_per_s"], res["n_workers"]
+    return (steps / wall, wall, res["scenario_steps_per_s"], res["n_workers"]), [d[0] for d in done]
+
+
+def compile_bytecode() -> bool:
+    """Write stabkit's ``.pyc`` files (as an installed package has them) before the fresh-process timings.
+
+    Where ``PYTHONDONTWRITEBYTECODE`` is set (this machine sets it), every fresh process would
+    compile stabkit's modules from source, about 0.2 s that a user's install does not pay.
+    Returns whether the variable was set.
+    """
+    import compileall
+
+    import stabkit
+
+    compileall.compile_dir(os.path.dirname(stabkit.__file__), quiet=1)
+    return bool(os.environ.get("PYTHONDONTWRITEBYTECODE"))
 
 
 # the sweep runs in a child process (fresh interpreter: start-up included)
@@ -386,11 +410,13 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=None, help="sweep seconds per point (default 5, --quick 1)")
     ap.add_argument("--members", type=int, default=1000, help="batch size of the in-process rows (default 1000)")
     ap.add_argument("--steps", type=int, default=5000, help="samples of the in-process rows (default 5000)")
+    ap.add_argument("--cli-runs", type=int, default=3, help="runs of the sweep command (its median is used)")
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
     duration = args.duration if args.duration is not None else (1.0 if args.quick else 5.0)
     n, nm, ns = args.grid, args.members, args.steps
+    no_pyc = compile_bytecode()
     sw = bench_sweep(duration, n)  # first, in a fresh process (the cache state is what it is)
-    cli_sps, cli_wall, cli_pool, cli_workers = bench_cli_sweep(duration, n)
+    (cli_sps, cli_wall, cli_pool, cli_workers), cli_walls = bench_cli_sweep(duration, n, args.cli_runs)
     jit, jit_start = bench_stabkit("numba", nm, ns)
     npy, _ = bench_stabkit("numpy", n_members=nm, n_steps=max(ns // 5, 1))
     rows = [(f"stabkit simulate (numba, batch {nm})", jit),
@@ -427,6 +453,9 @@ def main(argv=None):
           f"{cli_wall:.2f} s = {cli_sps:.3g} steps/s (target 5e7 on 100x100 x 5 s; pool phase alone {cli_pool:.3g}) "
           f"= {cli_sps / (2 * compiled):.3g} x two cores of the hand-written compiled loop, "
           f"{cli_sps / ref:.3g} x python-control, {cli_sps / rows[3][1]:.3g} x the plain Python loop")
+    print(f"  the command's {len(cli_walls)} runs: " + ", ".join(f"{w:.2f}" for w in cli_walls) + " s (the median used; "
+          + ("stabkit's .pyc written first: this machine sets PYTHONDONTWRITEBYTECODE)" if no_pyc else
+             "stabkit's .pyc written first)"))
     print(f"  sweep end-to-end / one-core compiled loop = {cli_sps / compiled:.2f} (target >= 1.6 on this 2-core "
           f"machine; the CLI's predictions alone take {sw['t_pred']:.2f} s in a fresh process, beside the workers, "
           f"and the grid's imposed-motion probes {sw['t_probe']:.2f} s on one core, in the worker)")

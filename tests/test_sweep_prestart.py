@@ -114,3 +114,24 @@ def test_numbas_thread_count_is_read_without_numba():
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=e, check=True)
         a, b, c = out.stdout.split()
         assert a == b == c, (env, out.stdout)
+
+
+_ONE_CHUNK = r"""
+import json, sys
+from stabkit.sweep import executors as X
+assert X.prestart()
+from stabkit.spec import load_default
+from stabkit.sweep import run_sweep
+res = run_sweep(load_default(), "virtual-wall", sys.argv[1:], duration=0.2)
+print(json.dumps({"spare_left": X.has_spare(), "executor": res.executor, "workers": res.n_workers,
+                  "points": {k: [str(x) for x in v.tolist()] for k, v in res.points.items()}}))
+"""
+
+
+def test_a_grid_of_one_chunk_runs_on_the_warm_worker_with_the_in_process_results():
+    """Small grids (one chunk: in-process before) go to the command's warm worker, beside the predictions."""
+    grid = ["K=0:100:12", "B=-0.01:0.05:12"]
+    got = _py(_ONE_CHUNK, *grid)
+    assert (got["spare_left"], got["executor"], got["workers"]) == (False, "local", 1)
+    ref = _py(_IN_PROCESS.replace("duration=0.5", "duration=0.2"), *grid)
+    assert set(ref) == set(got["points"]) and all(ref[k] == got["points"][k] for k in ref)

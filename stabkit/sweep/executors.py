@@ -19,7 +19,7 @@ from typing import Iterable
 from ..errors import InputError, SimulationError
 
 __all__ = ["connect", "start_method", "progress_bar", "run_in_process", "run_local", "run_dask", "prestart",
-           "keep_spare"]
+           "has_spare", "keep_spare"]
 
 _ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx|inproc)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):(\d{1,5})$")
 
@@ -188,6 +188,11 @@ def prestart() -> bool:
     ex.submit(_warm_worker)  # forks the worker now (fork launches a pool's processes at its first submit)
     _SPARE.append(ex)
     return True
+
+
+def has_spare() -> bool:
+    """Is a :func:`prestart` worker waiting for a run?"""
+    return bool(_SPARE)
 
 
 def keep_spare(n_workers: int) -> None:

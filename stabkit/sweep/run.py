@@ -299,8 +299,10 @@ def iter_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | 
         Local processes (default ``os.cpu_count()``); 1 runs in-process. By
         default a released-wall grid of one setup large enough for the
         kernels' parallel form runs on one process with a thread per core
-        instead (module docstring); an explicit ``n_workers`` is that many
-        single-threaded processes.
+        instead (module docstring), and a grid of one chunk runs in this
+        process, or on the worker that ``stabkit sweep`` forked ahead
+        (:func:`~stabkit.sweep.executors.prestart`) when there is one; an
+        explicit ``n_workers`` is that many single-threaded processes.
     chunk_size : int, optional
         Points per batched simulation (default :func:`plan_chunks`).
     max_memory : float, optional
@@ -350,6 +352,8 @@ def iter_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | 
     chunk = plan_chunks(n, per_member, chunk_size)
     slices = [(gi, g.index[lo:lo + chunk]) for gi, g in enumerate(groups) for lo in range(0, g.index.size, chunk)]
     local = min(n_workers, len(slices)) if scheduler is None else 0
+    # one chunk, and the command forked a warm worker: it runs the chunk beside the parent's predictions
+    spare = auto and local == 1 and X.has_spare()
     need = _check_memory(n, per_member, chunk, local, len(grid.axes), max_memory, scheduler)
 
     import cloudpickle
@@ -357,12 +361,12 @@ def iter_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | 
     blobs = [cloudpickle.dumps(g.setup) for g in groups]
 
     points_of = _PointsOf(grid, planned, groups)
-    tasks = [(blobs[gi] if scheduler is not None or local > 1 else groups[gi].setup, points_of(gi, idx))
+    tasks = [(blobs[gi] if scheduler is not None or local > 1 or spare else groups[gi].setup, points_of(gi, idx))
              for gi, idx in slices]
     batches = (_batches(groups, slices, duration, options, local, chunk, per_member)
                if scheduler is None and auto else None)
     plan = _Plan(tasks, slices, groups, points_of, grid, setup, duration, n_steps, chunk, need,
-                 (scheduler, local, progress, connect_timeout, worker_timeout, options), batches)
+                 (scheduler, local, progress, connect_timeout, worker_timeout, options, spare), batches)
     return SweepRun(plan)
 
 
@@ -571,8 +575,8 @@ class _Execution:
                 it.close()
         return fan_out(), stop
 
-    def run(self, scheduler, local, progress, connect_timeout, worker_timeout, options):
-        pooled = scheduler is None and local > 1
+    def run(self, scheduler, local, progress, connect_timeout, worker_timeout, options, spare=False):
+        pooled = scheduler is None and (local > 1 or spare)
         X.keep_spare((1 if self.batches is not None else local) if pooled else 0)
         method = X.start_method()  # decided before any thread of ours (a dask client's) starts
         it, stop = None, lambda abort=False: None
@@ -586,7 +590,7 @@ class _Execution:
                 self.executor = scheduler
                 self.used = len(client.scheduler_info().get("workers", {}))
                 it, stop = X.run_dask(run_chunk, client, self.tasks, self.duration, bar, options, worker_timeout)
-            elif local <= 1:
+            elif not pooled:
                 it, stop = X.run_in_process(run_chunk, self.tasks, self.duration, bar, options)
             else:
                 self.executor, self.used = "local", local
