@@ -24,7 +24,12 @@ def numba_threads() -> int:
     """numba's thread count in this process: its config once imported, else what its config will read.
 
     numba's default is the CPUs this process may run on (``os.sched_getaffinity``),
-    overridden by ``NUMBA_NUM_THREADS`` (numba.core.config); 0 without numba.
+    overridden by ``NUMBA_NUM_THREADS`` (numba.core.config).
+
+    Returns
+    -------
+    int
+        Threads; 0 without numba, 1 for a ``NUMBA_NUM_THREADS`` numba will refuse.
     """
     nb = sys.modules.get("numba")
     if nb is not None:

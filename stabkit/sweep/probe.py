@@ -57,7 +57,8 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["PERIODS", "MIN_COUNTS", "imposed_motion_work", "probe_amplitudes", "probe_wall_work"]
+__all__ = ["PERIODS", "MIN_COUNTS", "imposed_motion_work", "probe_amplitudes", "probe_wall_work",
+           "friction_probe_passive"]
 
 #: samples per period of the imposed motions (2 = Nyquist)
 PERIODS = (2, 3, 4, 6, 8, 12, 16, 32)
@@ -244,3 +245,41 @@ def probe_wall_work(params: Mapping[str, np.ndarray], T: float, delay: int, q: f
             best_A = np.where(worse, A, best_A)
     return {"probe_margin": best, "probe_passive": best >= -RTOL, "probe_period": best_P,
             "probe_amplitude": best_A}
+
+
+def friction_probe_passive(params: Mapping[str, np.ndarray], T: float, delay: int, q: float = 0.0,
+                           amplitude_ref: np.ndarray | float = 0.0, fractional_delay: float = 0.0) -> np.ndarray:
+    """Predicted passivity of the linear wall with Coulomb friction at the probe's amplitudes, per point.
+
+    True where no sinusoidal motion up to the largest of :func:`probe_amplitudes`
+    takes energy out of the port:
+    :func:`stabkit.analysis.passivity_friction.friction_passive_amplitude`
+    (every frequency, not only the probe's :data:`PERIODS`; motions linear
+    between samples; the quantizer and the saturation left out).
+
+    Parameters
+    ----------
+    params : dict of 1-D arrays
+        As :func:`probe_wall_work` (``K``, ``B``, ``b``, ``tau_max``; optional
+        ``coulomb``, ``current_lag``; ``tau_max`` only sets the amplitudes).
+    T, delay, q, amplitude_ref
+        As :func:`probe_wall_work`.
+    fractional_delay : float
+        The device's delay below a sample [s] (in the torque path).
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    from ..analysis.passivity_friction import friction_passive_amplitude
+
+    K = np.asarray(params["K"], float)
+    n = K.size
+    get = lambda k: np.broadcast_to(np.asarray(params.get(k, 0.0), float), (n,))  # noqa: E731
+    B, b, fc, lag = get("B"), get("b"), get("coulomb"), get("current_lag")
+    reach = np.nanmax(probe_amplitudes(K, B, params["tau_max"], T, q, amplitude_ref), axis=1)
+    ok = np.zeros(n, bool)
+    for lg in np.unique(lag):  # the torque path is per current loop
+        m = lag == lg
+        ok[m] = reach[m] <= friction_passive_amplitude(K[m], B[m], b[m], fc[m], T, delay, float(lg), fractional_delay)
+    return ok

@@ -99,7 +99,7 @@ from ..models.controllers import MotorOnly
 from ..models.environment import SpringDamperWall
 from ..models.operator import NoOperator
 from ..simulation.simulate import BATCH_PARAMS
-from .probe import probe_wall_work
+from .probe import friction_probe_passive, probe_wall_work
 from .rest import chatter_threshold, predict_rest
 
 __all__ = ["ScenarioSetup", "ScenarioBuilder", "SCENARIOS", "get_scenario", "virtual_wall_scenario",
@@ -299,7 +299,11 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
     ``predicted_passive``: Colgate & Schenkel (1997) for the wall with delay,
     ``K in passive_K_range(b + b_extra, B, T, d)`` (paper eq. 1 for d = 0:
     ``b > K T/2 + |B|``), exact with the motor's current loop and the device's
-    fractional delay (:mod:`stabkit.analysis.passivity_lag`). ``linear_stable``:
+    fractional delay (:mod:`stabkit.analysis.passivity_lag`); with Coulomb
+    friction (the device's plus the brake's residual), also where the motion is
+    predicted to come to rest and the friction keeps every imposed motion of the
+    probe from taking energy out
+    (:func:`stabkit.sweep.probe.friction_probe_passive`). ``linear_stable``:
     K inside an exact stable interval of
     :func:`stabkit.analysis.stability.stability_boundary` (ZOH plant, d samples
     of delay, the same current loop and fractional delay: the loop the
@@ -357,6 +361,10 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
         final_bounded = st | rest["predicted_final_bounded"]
         bounded = final_bounded & (rest["predicted_bounded"] | ~rest["predicted_final_bounded"])  # still climbing
         at_rest = rest["predicted_at_rest"] & bounded
+        if friction > 0:  # friction holds the probe's motions beyond Colgate & Schenkel where the motion settles
+            ps |= at_rest & friction_probe_passive(
+                {"K": K, "B": B, "b": b, "tau_max": tm, "coulomb": np.full(n, friction), "current_lag": lag},
+                T, d, q, amplitude_ref=release, fractional_delay=t_f)
         final_rest = rest["predicted_final_at_rest"] & final_bounded
         slow = (bounded != final_bounded) | (at_rest != final_rest)
         # predicted_stable predicts what `stable` measures (at_rest); the linear boundary is linear_stable
