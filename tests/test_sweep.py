@@ -482,7 +482,7 @@ def test_predictions_tabulate_the_describing_functions_once(monkeypatch):
         monkeypatch.setattr(describing, name, counted)
     s = virtual_wall_scenario(SPEC)
     p = s.predict({"K": np.linspace(1, 60, 40), "B": np.linspace(0, 0.004, 40), "J": np.repeat([1e-4, 2e-4], 20)})
-    assert calls == {"quantizer_df": 1, "saturation_df": 1} and int(p["predicted_at_rest"].sum()) > 0
+    assert calls == {"quantizer_df": 1, "saturation_df": 1} and sum(x is True for x in p["predicted_at_rest"]) > 0
 
 
 def test_compact_json_fast_path_matches_the_cleaning_path():

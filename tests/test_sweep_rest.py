@@ -101,25 +101,77 @@ def _boundary_distance(pred: np.ndarray) -> np.ndarray:
                     ndimage.distance_transform_cdt(~pred, metric="chessboard"))
 
 
-@pytest.mark.slow
-def test_bench_grid_predictions_agree_with_the_measurements():
-    """The bench's (K, B) grid, 5 s per point (README's sweep): bounded and at rest against their predictions.
+def _class_distance(pred: np.ndarray) -> np.ndarray:
+    """Grid steps (chessboard) from each cell to the nearest cell of another prediction (at rest, not, undecided)."""
+    cls = np.array([2 if x is None else int(bool(x)) for x in pred.ravel().tolist()]).reshape(pred.shape)
+    out = np.zeros(cls.shape, int)
+    for v in (0, 1, 2):
+        out = np.where(cls == v, ndimage.distance_transform_cdt(cls == v, metric="chessboard"), out)
+    return out
 
-    The linear boundary alone calls 93 % of the points' rest correctly (the encoder's cycles are
-    outside it); the describing-function flow 96 %, and what it misses sits next to its boundary.
+
+@pytest.fixture(scope="module")
+def bench_grid():
+    """The bench's 50 x 50 grid, 5 s per point (README's sweep)."""
+    return run_sweep(BENCH_SPEC, "virtual-wall", ["K=1:60:50", "B=0:0.005:50"], duration=5.0)
+
+
+def _decided_agreement(points: dict, pred: np.ndarray) -> tuple:
+    """(agreement of at_rest over the decided points, undecided share)."""
+    known = np.array([x is not None for x in pred.tolist()])
+    agree = np.array([bool(x) for x in pred.tolist()]) == np.asarray(points["at_rest"], bool)
+    return float(np.mean(agree[known])), float(np.mean(~known))
+
+
+@pytest.mark.slow
+def test_bench_grid_predictions_agree_with_the_measurements(bench_grid):
+    """Each measured property agrees with its prediction on >= 98 % of the (decided) points of the bench grid.
+
+    at_rest: the capture criterion (stabkit/sweep/capture.py) decides 96.5 % of the points and agrees on
+    98.0 % of those; the describing-function flow alone agreed on 96.2 % of all. Its misses are not all next
+    to a predicted boundary: about half are one grid step from one, four in five within two.
     """
-    r = run_sweep(BENCH_SPEC, "virtual-wall", ["K=1:60:25", "B=0:0.005:25"], duration=5.0)
+    r = bench_grid
     a = r.agreement
-    assert a["bounded"] >= 0.98
-    at_rest, pred = r.grid("at_rest"), r.grid("predicted_at_rest")
-    linear = float(np.mean(r.grid("linear_stable") == at_rest))
-    assert a["at_rest"] >= 0.955 and a["at_rest"] > linear + 0.02, (a["at_rest"], linear)
-    assert at_rest.sum() > 300 and (~at_rest).sum() > 150  # both sides are on the grid
-    dist = _boundary_distance(pred)[at_rest != pred]
-    assert np.mean(dist <= 1) >= 0.75 and np.mean(dist <= 2) >= 0.9, np.bincount(dist)
+    assert a["bounded"] >= 0.98 and a["passive"] >= 0.98 and a["at_rest"] >= 0.98, a
+    n = r.n_points
+    assert a["at_rest_predicted_points"] >= 0.96 * n and "bounded_predicted_points" not in a
+    pred, at_rest = r.grid("predicted_at_rest"), r.grid("at_rest")
+    assert _decided_agreement(r.points, r.points["predicted_at_rest"])[0] == pytest.approx(a["at_rest"])
+    known = np.vectorize(lambda x: x is not None, otypes=[bool])(pred)
+    miss = known & (np.vectorize(bool, otypes=[bool])(pred) != at_rest)
+    dist = _class_distance(pred)[miss]
+    assert np.mean(dist <= 1) >= 0.45 and np.mean(dist <= 2) >= 0.75, np.bincount(dist)
+    linear = float(np.mean(r.grid("linear_stable")[known] == at_rest[known]))
+    assert a["at_rest"] > linear + 0.025, (a["at_rest"], linear)
+    assert at_rest.sum() > 1200 and (~at_rest).sum() > 600  # both sides are on the grid
     # the encoder's cycles inside the linear boundary are predicted, not only the linear instability
-    inside = r.grid("linear_stable") & ~at_rest
-    assert inside.sum() >= 20 and np.mean(~pred[inside]) >= 0.6
+    inside = r.grid("linear_stable") & ~at_rest & known
+    assert inside.sum() >= 100 and np.mean(~np.vectorize(bool, otypes=[bool])(pred[inside])) >= 0.7
+    for k in ("bounded", "passive"):  # every miss of these next to their predicted boundary
+        p = r.grid(f"predicted_{k}").astype(bool)
+        assert np.all(_boundary_distance(p)[p != r.grid(k)] <= 2), k
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("what, factor", [("basin", 2.0), ("basin", 0.5), ("decay", 2.0), ("decay", 0.5)])
+def test_a_wrong_basin_or_decay_fails_the_bench_grid(bench_grid, monkeypatch, what, factor):
+    """The same measurements against the capture criterion with its basin width or its decrement off by 2."""
+    from stabkit.sweep import capture
+
+    pts = {"K": np.asarray(bench_grid.points["K"]), "B": np.asarray(bench_grid.points["B"])}
+    predict = _predictor(BENCH, BENCH_SPEC.motor, None, BENCH_SPEC.encoder, 0.01)
+    agree, undecided = _decided_agreement(bench_grid.points, predict(pts, duration=5.0)["predicted_at_rest"])
+    assert agree >= 0.98 and undecided <= 0.04  # the criterion as derived
+    if what == "basin":
+        real = capture.basin_survival
+        monkeypatch.setattr(capture, "basin_survival", lambda d, g, m=1: real(d, factor * g, m))
+    else:  # the decrement per period d = A (1 - exp(sigma 2 pi / w)) through sigma and friction's c
+        real = capture.capture_probability
+        monkeypatch.setattr(capture, "capture_probability",
+                            lambda A0, thr, q, T, sig, w, c: real(A0, thr, q, T, factor * sig, w, factor * c))
+    agree, undecided = _decided_agreement(bench_grid.points, predict(pts, duration=5.0)["predicted_at_rest"])
+    assert agree < 0.98 or undecided > 0.04, (agree, undecided)
 
 
 KNOB_4KHZ = """
@@ -222,6 +274,7 @@ def test_a_multi_count_orbit_coexists_with_rest_where_the_flow_predicts_rest():
     Bench K = 23.9, B = 0.00051: the critical gain is above 4/pi (the quantizer DF's largest value), so the
     flow predicts rest; the consistency method finds exact orbits of the sampled loop above the chatter
     threshold, and neighbouring releases end on either attractor (the transient decides, stabkit/sweep/rest.py).
+    The capture criterion (stabkit/sweep/capture.py) calls all three releases passing: 10 mrad is one of its misses.
     """
     from stabkit.analysis.quantizer_orbits import sampled_wall, symmetric_orbits
     from stabkit.models.plant import LinearPlant
@@ -243,3 +296,71 @@ def test_a_multi_count_orbit_coexists_with_rest_where_the_flow_predicts_rest():
     assert r.points["at_rest"].tolist() == [True, False, True], r.points["tail_ptp"] / q
     assert r.points["predicted_at_rest"].all()
     assert r.points["tail_ptp"][1] > thr and r.points["tail_ptp"][1] <= 2 * max(o.peak for o in big) * 1.05
+
+
+def _sampled_interval_widths(A: float, period: float, n: int, rng) -> np.ndarray:
+    """Consistency interval widths [q = 1] of sampled sinusoids, computed directly: the offsets for which every
+    sample of one period still rounds to its count, for random phases and periods within 5 %."""
+    W = np.empty(n)
+    for i in range(n):
+        P = period * (1.0 + 0.05 * rng.standard_normal())
+        th = A * np.sin(2 * np.pi * np.arange(int(P) + 1) / P + rng.uniform(0, 2 * np.pi))
+        c = np.floor(th + 0.5)
+        W[i] = np.min(c + 0.5 - th) + np.min(th - (c - 0.5))
+    return W
+
+
+@pytest.mark.parametrize("A, period", [(1.6, 40.0), (1.8, 50.0), (2.3, 46.0), (2.8, 64.0), (3.4, 40.0)])
+def test_basin_survival_is_the_sampled_consistency_interval(A, period):
+    """P(W > d) of the crossings' closed form against the interval of sampled sinusoids (within 0.05)."""
+    from stabkit.sweep.capture import basin_survival
+
+    W = _sampled_interval_widths(A, period, 6000, np.random.default_rng(7))
+    e = np.arange(1, int(np.floor(A + 0.5)) + 1) - 0.5
+    g = 2 * np.pi / period * np.sqrt(A ** 2 - e ** 2)  # the position step at each edge's crossings
+    for frac in (0.25, 0.5, 1.0, 2.0):
+        d = frac * W.mean()
+        assert abs(float(basin_survival(np.array(d), g, 4)) - np.mean(W > d)) < 0.05, (frac, d)
+
+
+def test_basin_survival_closed_form_is_the_min_of_uniform_phases():
+    """H(d) (1 + sum d/(g - d)) against W = min u + min (g - u), u ~ U(0, g) independent (Monte Carlo, 1 %)."""
+    from stabkit.sweep.capture import basin_survival
+
+    rng = np.random.default_rng(3)
+    g = np.array([0.05, 0.12, 0.2, 0.2, 0.31])
+    u = rng.uniform(0.0, 1.0, (200_000, g.size)) * g
+    W = u.min(axis=1) + (g - u).min(axis=1)
+    d = np.array([0.0, 0.005, 0.01, 0.02, 0.03, 0.045, 0.06])
+    got = basin_survival(d, np.broadcast_to(g, (d.size, g.size)))
+    np.testing.assert_allclose(got, [np.mean(W > x) for x in d], atol=0.01)
+    assert got[-1] == 0.0 and got[0] == 1.0  # wider than the narrowest gap: never; no decrement: always
+    # four crossings of one step are the same as the step listed four times
+    np.testing.assert_allclose(basin_survival(d, np.broadcast_to(g, (d.size, g.size)), 4),
+                               basin_survival(d, np.broadcast_to(np.repeat(g, 4), (d.size, 4 * g.size))))
+
+
+def test_capture_probability_is_the_survival_at_the_pole_decrement():
+    """The bench at K = 45, B = 0.003: python-control's dominant pole gives the decrement per period; the largest
+    survival over a dense window of amplitudes, edges crossed four times each, is capture_probability's."""
+    from stabkit.sweep.capture import capture_probability
+    from stabkit.sweep.rest import chatter_threshold
+
+    J, b, T, q = BENCH.J, BENCH.b, BENCH.T, BENCH_SPEC.encoder.resolution
+    K, B, A0 = 45.0, 0.003, 0.01
+    G = control.c2d(control.tf([1.0], [J, b, 0.0]), T, "zoh")
+    H = control.tf([K + B / T, -B / T], [1.0, 0.0], T)
+    p = control.poles(control.feedback(G, H))
+    z = p[np.argmax(np.abs(p))]
+    sig, w = math.log(abs(z)) / T, abs(np.angle(z)) / T
+    thr = 0.5 * float(chatter_threshold(q, A0))
+    best = 0.0
+    for A in np.linspace(thr, min(A0, thr + 4 * q), 4001):
+        d = A * (1 - math.exp(sig * 2 * math.pi / w))
+        g = [w * T * math.sqrt(A * A - e * e) for e in (np.arange(1, 20) - 0.5) * q if e < A]
+        if d < min(g):
+            H_ = np.prod([(1 - d / x) ** 4 for x in g])
+            best = max(best, H_ * (1 + 4 * sum(d / (x - d) for x in g)))
+    P, Ac = capture_probability(np.array([A0]), np.array([thr]), q, T, np.array([sig]), np.array([w]), np.zeros(1))
+    assert 0.05 < best < 0.95  # a point where the criterion is not trivially 0 or 1
+    assert P[0] == pytest.approx(best, abs=0.02) and thr <= Ac[0] <= A0

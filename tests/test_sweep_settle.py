@@ -116,12 +116,13 @@ def test_a_wrong_rate_fails_the_settle_time(releases, monkeypatch):
     friction's rate (the same threshold) it halves every time, outside the tolerance.
     """
     B, A0, sim = releases
-    poles, rates = rest.closed_loop_poles, rest.decay_rates
+    poles, rates = rest.closed_loop_poles, rest._rates
     monkeypatch.setattr(rest, "closed_loop_poles", lambda *a, **k: (2.0 * poles(*a, **k)[0], poles(*a, **k)[1]))
     pred = _predicted_settle(B, A0, 10.0)
     assert np.all(~np.isfinite(pred) | (np.abs(pred / sim - 1.0) > _REL)), (pred, sim)
     monkeypatch.setattr(rest, "closed_loop_poles", poles)
-    monkeypatch.setattr(rest, "decay_rates", lambda *a, **k: tuple(2.0 * x for x in rates(*a, **k)))
+    # the three rates of decay_rates doubled, the pole's frequency kept
+    monkeypatch.setattr(rest, "_rates", lambda *a, **k: (*(2.0 * x for x in rates(*a, **k)[:3]), rates(*a, **k)[3]))
     pred = _predicted_settle(B, A0, 10.0)
     assert np.all(np.isfinite(pred)) and np.all(np.abs(pred / sim - 1.0) > _REL), (pred, sim)
 

@@ -53,29 +53,45 @@ within 1 % on the desktop device (tests/test_sweep_settle.py).
 simulator's ``theta_limit``). Without saturation and quantization it is the
 linear boundary itself; with a saturating motor a linearly unstable wall
 settles on the saturation limit cycle instead (``N_s -> 0`` as A grows), so it
-is *bounded* but not at rest. ``predicted_at_rest``: the flow ends in the
-dead band (no cycle between it and the release), **or** Coulomb friction (the device's
-plus the brake's always-on residual) holds the quantized spring of a linearly
-stable loop, ``K <= 2 f_c / q``
+is *bounded* but not at rest.
+
+``predicted_at_rest`` of a linearly unstable loop, or one without encoder:
+the flow ends in the dead band (no cycle between it and the release), **or**
+Coulomb friction (the device's plus the brake's always-on residual) holds
+the quantized spring of a linearly stable loop, ``K <= 2 f_c / q``
 (:func:`~stabkit.analysis.quantization.quantization_K_max`, Abbott & Okamura
 2005).
 
-Any cycle the flow reaches counts as not at rest, the quantizer's first step
-included. A cycle of the first step alone (reading within +-1 count) stays
-within +-1.5 counts, under :func:`chatter_threshold`, so that choice is not
-the cycle's own size: it stands for the cycles the first harmonic misses. The
-exact periodic orbits of the sampled loop
-(:func:`~stabkit.analysis.quantizer_orbits.symmetric_orbits`, no harmonic
-approximation) include multi-count orbits above the chatter threshold beside
-the first step's, and also where the critical gain exceeds the quantizer DF's
-largest value 4/pi (where the flow predicts rest). Each consistent orbit is
-Lyapunov stable and so is rest, so a release that decays slowly through their
-amplitudes may be caught on one or pass them all: the transient decides, and
-this flow does not (README, "Sweeps", gives the bench's counts).
+Capture
+-------
+A linearly stable quantized loop (``g_c > 1``, not held by friction, released
+above the chatter threshold) is decided differently. Its exact periodic
+orbits (:func:`~stabkit.analysis.quantizer_orbits.symmetric_orbits`, no
+harmonic approximation) include multi-count orbits above the chatter
+threshold, also where ``g_c > 4/pi`` (where the flow above predicts rest),
+and the first harmonic's lobes predict cycles where the release passes them
+to rest. Each consistent orbit is Lyapunov stable and so is rest: a release
+that decays through their amplitudes is caught on one or passes them all.
+:mod:`stabkit.sweep.capture` compares, in closed form, the amplitude the
+release loses per period (the linear loop's dominant pole with friction's
+``c / A``) with the width of the orbits' consistency interval (the position
+steps of the samples around the quantizer's edges, their sub-sample phases
+uniform) and gives the probability that the interval is the wider one at
+the likeliest amplitude. ``predicted_at_rest`` is that probability below
+1/2; between 1/3 and 2/3 the point is undecided (the sweep's prediction is
+null there and not counted in the agreement). The flow's own end amplitude
+stays in ``predicted_amplitude``. On the bench's 50 x 50 grid (5 s, release
+10 mrad) this decides 96.5 % of the points and agrees on 98.0 % of those,
+against 96.2 % of all for the flow. The outcome itself is fragile there:
+moving the release by 5 % changes it at 55 % of the undecided points and at
+4 % of the decided ones, 38 of the 48 decided misses among them (README,
+"Sweeps").
 
 Transient
 ---------
-The flow says where the motion ends, not when; a run of finite length
+The flow says where the motion ends, not when (where the capture criterion
+decides a linearly stable loop, a passing release settles as the linear loop
+``dA/dt = sigma_lin A - c`` does, a caught one never); a run of finite length
 measures its last quarter (:func:`~stabkit.sweep.scenario.measure_released`).
 The slowly varying amplitude of the equivalent linear loop (Krylov-Bogoliubov
 averaging; Gelb & Vander Velde 1968, ch. 2) obeys
@@ -263,6 +279,12 @@ def decay_rates(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.n
     (sigma_lin, s, c) : tuple of ndarray
         [1/s], [1/s], [rad/s].
     """
+    return _rates(J, b, T, delay, K, B, gc, f_c, lag)[:3]
+
+
+def _rates(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.ndarray, gc: np.ndarray, f_c: float,
+           lag: float) -> tuple:
+    """:func:`decay_rates` and the dominant pole's frequency w_d [rad/s]: ``(sigma_lin, s, c, w_d)``."""
     K, B = np.asarray(K, float).reshape(-1), np.asarray(B, float).reshape(-1)
     sig, wd = closed_loop_poles(J, b, T, delay, K, B, lag=lag)
     lg = np.log(np.asarray(gc, float))
@@ -279,7 +301,7 @@ def decay_rates(J: float, b: float, T: float, delay: int, K: np.ndarray, B: np.n
     s = np.where(np.isfinite(s) & (s > 0), s, 0.0)
     with np.errstate(divide="ignore"):
         c = np.where(wd > 0, 2.0 * f_c / (math.pi * J * np.where(wd > 0, wd, 1.0)), np.inf) if f_c else np.zeros(K.size)
-    return sig, s, c
+    return sig, s, c, wd
 
 
 def final_amplitude(N: np.ndarray, A: np.ndarray, gc: np.ndarray, A0: np.ndarray) -> np.ndarray:
@@ -441,9 +463,12 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
         ``predicted_final_bounded``, ``predicted_final_at_rest`` (bool, the end
         state), ``predicted_settle_time`` [s] (the flow's time to the chatter
         threshold; inf: it never gets there; nan without a duration),
-        ``predicted_amplitude`` [rad] (0: rest, inf: unbounded), ``gain_margin``
-        (g_c; > 1: linearly stable), ``slow_transient`` (bool: the end state
-        and the run differ).
+        ``predicted_amplitude`` [rad] (the flow's end: 0 rest, inf unbounded),
+        ``gain_margin`` (g_c; > 1: linearly stable), ``slow_transient`` (bool:
+        the end state and the run differ), ``capture_probability`` and
+        ``capture_amplitude`` [rad] (module docstring, "Capture"; nan where it
+        does not apply), ``capture_undecided`` (bool: the probability is
+        between 1/3 and 2/3).
     """
     K, B, J, b = (np.asarray(points[k], float) for k in ("K", "B", "J", "b"))
     tmax, A0 = np.asarray(points["tau_max"], float), np.asarray(points["release"], float)
@@ -451,6 +476,7 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
     f = np.broadcast_to(np.asarray(friction, float), (n,))
     hold = _friction_holds(K, f, q, counts_per_rev)
     gc, Aend, settle, climbs = np.full(n, np.inf), np.zeros(n), np.full(n, np.nan), np.zeros(n, bool)
+    sig_all, wd_all, c_all = np.full(n, np.nan), np.full(n, np.nan), np.zeros(n)
     A = _amplitude_grid(q, A0, theta_limit)
     A_thr = 0.5 * chatter_threshold(q, A0)  # the tail's peak-to-peak is twice its amplitude
     lag = np.broadcast_to(np.asarray(points.get("current_lag", 0.0), float), (n,))
@@ -461,7 +487,8 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
         for fc in np.unique(f[m]):  # friction's decrement raises the margin at small amplitudes
             mf = np.flatnonzero(f[m] == fc)
             mm = m[mf]
-            rates = decay_rates(float(Jg), float(bg), T, delay, K[mm], B[mm], gc[mm], float(fc), float(lg))
+            *rates, wd = _rates(float(Jg), float(bg), T, delay, K[mm], B[mm], gc[mm], float(fc), float(lg))
+            sig_all[mm], c_all[mm], wd_all[mm] = rates[0], rates[2], wd
             for s in range(0, mf.size, _ROWS):  # blocks of rows: the (points x amplitudes) arrays stay in cache
                 r, rr = mf[s:s + _ROWS], mm[s:s + _ROWS]
                 gA = gc[rr] if fc == 0 else _coulomb_margin(gc[rr], rates[1][s:s + _ROWS], rates[2][s:s + _ROWS], A)
@@ -486,9 +513,10 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
                     if rising:
                         settle[rr] = np.where(A0[rr] <= A_thr[rr], 0.0, np.inf)
     bounded = Aend < theta_limit
-    # any cycle the release reaches is "not at rest", the first step's included: the release passes the exact
-    # multi-count orbits beside it on its way down (module docstring)
     at_rest = bounded & ((Aend == 0) | (hold & (gc > 1)))  # friction holds a linearly stable spring
+    # a linearly stable quantized loop: caught on an exact orbit or passing them (stabkit/sweep/capture.py)
+    loop = (sig_all, wd_all, c_all)
+    P, A_caught, undecided = _capture(q, T, A0, A_thr, gc, hold, bounded, loop, at_rest, settle, climbs, duration)
     if duration is None:
         run_bounded, run_rest = bounded, at_rest
     else:
@@ -496,7 +524,47 @@ def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: f
         run_rest = at_rest & (settle <= _TAIL * duration)
     return {"predicted_bounded": run_bounded, "predicted_at_rest": run_rest, "predicted_final_bounded": bounded,
             "predicted_final_at_rest": at_rest, "predicted_settle_time": settle, "predicted_amplitude": Aend,
-            "gain_margin": gc, "slow_transient": (bounded != run_bounded) | (at_rest != run_rest)}
+            "gain_margin": gc, "slow_transient": (bounded != run_bounded) | (at_rest != run_rest),
+            "capture_probability": P, "capture_amplitude": A_caught, "capture_undecided": undecided}
+
+
+def _capture(q: float, T: float, A0: np.ndarray, A_thr: np.ndarray, gc: np.ndarray, hold: np.ndarray,
+             bounded: np.ndarray, loop: tuple, at_rest: np.ndarray, settle: np.ndarray, climbs: np.ndarray,
+             duration: Optional[float]) -> tuple:
+    """Decide rest by the capture criterion where it applies; ``at_rest``, ``settle``, ``climbs`` in place.
+
+    It applies to a bounded, linearly stable loop (g_c > 1) with an encoder,
+    not held by friction, released above the chatter threshold
+    (:func:`~stabkit.sweep.capture.capture_probability`): at rest where the
+    release is less likely caught than not, its settle time then the
+    linear loop's ``dA/dt = sigma_lin A - c`` from A0 to the threshold.
+
+    Returns
+    -------
+    (P, A_caught, undecided) : tuple of ndarray
+        The capture probability and the amplitude where it is largest (nan
+        where the criterion does not apply), and the points where P is
+        within :data:`~stabkit.sweep.capture.UNDECIDED`.
+    """
+    from .capture import UNDECIDED, capture_probability
+
+    n = A0.size
+    P, A_caught, undecided = np.full(n, np.nan), np.full(n, np.nan), np.zeros(n, bool)
+    app = np.flatnonzero((gc > 1) & ~hold & bounded & (A0 > A_thr)) if q > 0 else np.zeros(0, int)
+    if not app.size:
+        return P, A_caught, undecided
+    sig, wd, c = (x[app] for x in loop)
+    P[app], A_caught[app] = capture_probability(A0[app], A_thr[app], q, T, sig, wd, c)
+    caught = P[app] >= 0.5
+    at_rest[app] = ~caught
+    undecided[app] = (P[app] > UNDECIDED[0]) & (P[app] < UNDECIDED[1])
+    if duration is not None:
+        climbs[app] = False
+        with np.errstate(divide="ignore", invalid="ignore"):
+            star = c / sig  # A(t) = (A0 - A*) e^{sigma t} + A*, A* = c / sigma < 0 for a decaying loop
+            t = np.log((A_thr[app] - star) / (A0[app] - star)) / sig
+        settle[app] = np.where(caught | ~(sig < 0) | ~np.isfinite(t), np.inf, t)
+    return P, A_caught, undecided
 
 
 #: the measured tail starts at this fraction of the run (stabkit/sweep/scenario.py, ``measure_released``)

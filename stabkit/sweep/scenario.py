@@ -357,11 +357,17 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
         at_rest = rest["predicted_at_rest"] & bounded
         final_rest = rest["predicted_final_at_rest"] & final_bounded
         slow = (bounded != final_bounded) | (at_rest != final_rest)
+        # where neither capture nor passage is twice as likely (stabkit/sweep/capture.py) rest is not predicted:
+        # a null prediction, not counted in the agreement
+        undecided = rest["capture_undecided"] & bounded & (at_rest == final_rest)
+        rest_or_none = at_rest.astype(object)
+        rest_or_none[undecided] = None
         # predicted_stable predicts what `stable` measures (at_rest); the linear boundary is linear_stable
-        return {"predicted_bounded": bounded, "predicted_at_rest": at_rest, "predicted_stable": at_rest,
+        return {"predicted_bounded": bounded, "predicted_at_rest": rest_or_none, "predicted_stable": rest_or_none,
                 "predicted_passive": ps, "linear_stable": st, "gain_margin": rest["gain_margin"],
                 "predicted_final_bounded": final_bounded, "predicted_final_at_rest": final_rest,
                 "predicted_settle_time": rest["predicted_settle_time"],
+                "capture_probability": rest["capture_probability"],
                 "flags": point_flags(K, release, tm, q, slow)}
 
     return predict
