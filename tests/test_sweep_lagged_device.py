@@ -4,7 +4,8 @@ On the untuned 2 kHz wheel (analyses/wheel2k_untuned.toml: d = 1 + 100 us, 250 u
 the sweep used to predict passivity and stability of the bare mechanism (passive up to 40 N m/rad
 at B = 0), and called two walls passive on which the imposed-motion probes extract energy.
 (a) every point predicted passive is measured passive (the measurement can only refute it);
-(b) predicted_passive and linear_stable at each point equal the exact bounds of the lagged loop,
+(b) linear_stable at each point equals the exact bound of the lagged loop and predicted_passive holds
+    wherever that loop is passive (beyond, the Coulomb friction may hold the probed amplitudes),
     computed point by point (stabkit bounds' numbers; the stability boundary is checked against a
     simulation in tests/test_bounds_full_loop.py).
 """
@@ -30,7 +31,10 @@ def test_wheel_sweep_predicts_the_lagged_loop():
     b = dev.b + WHEEL.brake.viscous
     loop = {"current_lag": WHEEL.motor.current_lag, "fractional_delay": dev.fractional_delay}
     for K, B, ps, st in zip(p["K"], p["B"], pred, p["linear_stable"].astype(bool)):
-        assert ps == (K <= passive_K_max(b, B, dev.T, dev.delay, **loop) * (1 + 1e-9)), (K, B)
+        # Colgate & Schenkel's passive walls are predicted passive; beyond, the wheel's Coulomb friction may
+        # keep the probed amplitudes passive (stabkit/analysis/passivity_friction.py; checked above)
+        if K <= passive_K_max(b, B, dev.T, dev.delay, **loop) * (1 + 1e-9):
+            assert ps, (K, B)
         assert st == (K < stability_boundary(dev.J, b, dev.T, B, dev.delay, closed_form=False, **loop).K_max), (K, B)
 
 

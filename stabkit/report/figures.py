@@ -94,7 +94,9 @@ def kb_plane_figure(region: Any, passive_B: np.ndarray, passive_K: np.ndarray,
                 label="simulated: stable" + (", not passive" if "passive" in points else ""))
         ax.plot(points["B"][~st], points["K"][~st], "x", ms=5, color="#b3261e", label="simulated: unstable")
         if "predicted_stable" in points:
-            off = ((np.asarray(points["predicted_stable"], bool) != st)
+            pred = np.asarray(points["predicted_stable"], object)  # None: undecided, not a disagreement
+            decided = np.array([v is not None for v in pred], bool)
+            off = ((decided & (np.where(decided, pred, False).astype(bool) != st))
                    | (np.asarray(points["predicted_passive"], bool) != np.asarray(points["passive"], bool)))
             ax.plot(points["B"][off], points["K"][off], "s", ms=10, mfc="none", mec="#ff7f00", mew=1.6,
                     label=f"simulation ≠ analysis ({int(off.sum())} points)")

@@ -79,8 +79,10 @@ def draw_boundaries(ax: Any, result: Any) -> None:
     for col, (ls, _) in BOUNDARIES.items():
         if col not in result.points:
             continue
-        z = result.grid(col).astype(float)
-        if z.min() < 0.5 < z.max() and len(v0) > 1 and len(v1) > 1:
+        # a null prediction (no analysis applies, or undecided: stabkit/sweep/capture.py) is a gap in the contour
+        z = np.array([np.nan if v is None else float(v) for v in result.grid(col).ravel()]).reshape(result.shape)
+        known = z[np.isfinite(z)]
+        if known.size and known.min() < 0.5 < known.max() and len(v0) > 1 and len(v1) > 1:
             ax.contour(np.asarray(v1), np.asarray(v0), z, levels=[0.5], colors="k", linestyles=ls, linewidths=1.4)
 
 

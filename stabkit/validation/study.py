@@ -318,7 +318,8 @@ def _kb_map(spec: Spec, K_max: float) -> KBMap:
         sw = _sweep(spec, "virtual-wall", [f"K={0.05 * k_hi:.6g}:{k_hi:.6g}:14", f"B={B[0]:.6g}:{B[-1]:.6g}:10"], 1.0)
         points = {"K": np.asarray(sw.points["K"]), "B": np.asarray(sw.points["B"]),
                   "stable": np.asarray(sw.points["stable"], bool), "passive": np.asarray(sw.points["passive"], bool),
-                  "predicted_stable": np.asarray(sw.points["predicted_stable"], bool),
+                  # None: undecided (stabkit/sweep/capture.py), neither stable nor unstable
+                  "predicted_stable": np.asarray(sw.points["predicted_stable"], object),
                   "predicted_passive": np.asarray(sw.points["predicted_passive"], bool)}
         agreement = dict(sw.agreement)
     return KBMap(region, B_p, Kp, points, agreement)
