@@ -329,7 +329,7 @@ def test_maps_of_a_sweep_with_null_predictions(tmp_path):
     m = res.agreement["passive_predicted_points"]
     assert 0 < m < res.n_points and predicted <= m
     assert f"<td>{measured}</td><td>{predicted}</td>" in page and f"of {m} points with a prediction" in page
-    assert "no prediction (simulation says yes)" in page or "no prediction (simulation says no)" in page
+    assert "no prediction or undecided (simulation says yes)" in page or "no prediction or undecided (simulation says no)" in page
 
 
 def test_energy_stiffness_bounding_reports_its_observer():

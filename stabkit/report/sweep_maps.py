@@ -86,9 +86,12 @@ def caption(result: Any, units: Units = Units()) -> str:
             f"{' / '.join(k.replace('_', ' ') for k in kinds)} (left to right). Bounded: no growth in the last quarter "
             f"(predicted: the exact linear boundary, and the motor's saturation cycle, reached within the run); at "
             f"rest: no sustained cycle above the chatter threshold (predicted: describing functions of the quantizer "
-            f"and saturation from the release, Coulomb friction, and the amplitude's settle time within the first "
-            f"three quarters of the run); passive: Colgate–Schenkel. Lines: the exact linear boundary (dotted), the "
-            f"predicted boundaries of bounded (dashed) and at rest (solid). Agreement: {agree}.")
+            f"and saturation from the release, Coulomb friction, the amplitude's settle time within the first "
+            f"three quarters of the run, and, for a linearly stable quantized loop, whether the decaying release is "
+            f"caught on an exact orbit of the quantizer; white and pale blue cells: undecided, the simulation says "
+            f"no, yes); passive: Colgate–Schenkel, and with Coulomb friction the amplitudes it keeps passive. Lines: "
+            f"the exact linear boundary (dotted), the edges of the regions predicted bounded (dashed) and at rest "
+            f"(solid). Agreement, over the points with a prediction: {agree}.")
 
 
 def maps_figure(result: Any, units: Units = Units(), fig_id: str = "fig-sweep") -> Figure:

@@ -36,8 +36,8 @@ _LABELS = {"K": "virtual stiffness [N m/rad]", "B": "virtual damping [N m s/rad]
 
 
 #: colours of the points where no analysis applies (a null prediction): simulation says no, yes
-NO_PREDICTION = (("#ffffff", "no prediction (simulation says no)"),
-                 ("#bcd6ee", "no prediction (simulation says yes)"))
+NO_PREDICTION = (("#ffffff", "no prediction or undecided (simulation says no)"),
+                 ("#bcd6ee", "no prediction or undecided (simulation says yes)"))
 
 
 def _patch(colour: str, label: str) -> Any:
@@ -79,10 +79,10 @@ def draw_boundaries(ax: Any, result: Any) -> None:
     for col, (ls, _) in BOUNDARIES.items():
         if col not in result.points:
             continue
-        # a null prediction (no analysis applies, or undecided: stabkit/sweep/capture.py) is a gap in the contour
-        z = np.array([np.nan if v is None else float(v) for v in result.grid(col).ravel()]).reshape(result.shape)
-        known = z[np.isfinite(z)]
-        if known.size and known.min() < 0.5 < known.max() and len(v0) > 1 and len(v1) > 1:
+        # the edge of the region predicted "yes": a null prediction (no analysis applies, or undecided:
+        # stabkit/sweep/capture.py) is outside it, and its cells show in their own colours
+        z = np.array([v is not None and bool(v) for v in result.grid(col).ravel()], float).reshape(result.shape)
+        if z.min() < 0.5 < z.max() and len(v0) > 1 and len(v1) > 1:
             ax.contour(np.asarray(v1), np.asarray(v0), z, levels=[0.5], colors="k", linestyles=ls, linewidths=1.4)
 
 
