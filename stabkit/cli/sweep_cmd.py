@@ -67,8 +67,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..sweep import executors
+    from ..sweep import run as _sweep_machinery  # noqa: F401  (before the fork: the worker inherits it)
 
-    # the local worker warms up (imports, numba's start-up) while this process reads the spec and plans
+    # the local worker starts numba (its import and first cache load) while this process reads the spec and plans
     spare = args.scheduler is None and args.workers is None and executors.prestart()
     try:
         return _run(args)
