@@ -364,3 +364,17 @@ def test_capture_probability_is_the_survival_at_the_pole_decrement():
     P, Ac = capture_probability(np.array([A0]), np.array([thr]), q, T, np.array([sig]), np.array([w]), np.zeros(1))
     assert 0.05 < best < 0.95  # a point where the criterion is not trivially 0 or 1
     assert P[0] == pytest.approx(best, abs=0.02) and thr <= Ac[0] <= A0
+
+
+def test_undecided_points_are_flagged_and_warned():
+    """Where predicted_at_rest is null (capture and rest about equally likely) the point's flags say
+    'undecided', nowhere else, and the sweep's warnings count them."""
+    from stabkit.spec import load_default
+    from stabkit.sweep import run_sweep
+
+    r = run_sweep(load_default(), "virtual-wall", ["K=1:60:20", "B=0:0.005:20"], duration=1.0, n_workers=1)
+    pred = list(r.points["predicted_at_rest"])
+    flagged = ["undecided" in f for f in r.points["flags"]]
+    assert any(p is None for p in pred) and flagged == [p is None for p in pred]
+    line = [w for w in r.warnings if "flagged undecided" in w]
+    assert len(line) == 1 and line[0].startswith(f"{sum(flagged)} of 400 points")

@@ -36,7 +36,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "tau_max < K * release or < K * 2 counts, the linear loop is never rendered: release closer, lower K or "
         "raise tau_max (--param tau_max=... or [motor] tau_max); 'slow-transient' - the predicted motion "
         "settles (predicted_settle_time) or reaches its cycle only after the measured tail starts, so the run "
-        "measures the transient: lengthen --duration to test the end state (predicted_final_*).",
+        "measures the transient: lengthen --duration to test the end state (predicted_final_*); 'undecided' - "
+        "capture on a quantizer orbit and rest are about equally likely: predicted_at_rest is null there and left "
+        "out of the agreement.",
     )
     add_spec_argument(p)
     add_hardware_flags(p)

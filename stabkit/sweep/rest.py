@@ -392,7 +392,7 @@ def _amplitude_grid(q: float, release: np.ndarray, theta_limit: float) -> np.nda
 
 
 def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: float,
-                slow: Optional[np.ndarray] = None) -> np.ndarray:
+                slow: Optional[np.ndarray] = None, undecided: Optional[np.ndarray] = None) -> np.ndarray:
     """Per point, why the sweep cannot measure what its predictions are about ("" when nothing).
 
     ``short-release``: the release distance is under 2 encoder counts (the
@@ -402,8 +402,10 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
     two counts of the wall, so the loop the linear boundary describes is
     never rendered. ``slow-transient`` (where ``slow``): the predicted end
     state is reached only after the measured tail starts (``predict_rest``'s
-    ``slow_transient``), so the run measures the transient. Several flags are
-    joined with ``+``.
+    ``slow_transient``), so the run measures the transient. ``undecided``
+    (where ``undecided``): capture on a quantizer orbit and rest are about
+    equally likely (:mod:`stabkit.sweep.capture`), ``predicted_at_rest`` is
+    null. Several flags are joined with ``+``.
 
     Parameters
     ----------
@@ -413,6 +415,8 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
         Encoder step [rad] (0: no encoder).
     slow : ndarray of bool, optional
         The points whose run ends before its transient does.
+    undecided : ndarray of bool, optional
+        The points whose rest is not predicted.
 
     Returns
     -------
@@ -421,9 +425,11 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
     K, release, tau_max = np.broadcast_arrays(*(np.asarray(v, float) for v in (K, release, tau_max)))
     short = (release < 2.0 * q) if q > 0 else np.zeros(K.shape, bool)
     sat = (tau_max < K * release) | (tau_max < K * 2.0 * q)
-    out = np.full(K.shape, "", dtype="<U48")
+    out = np.full(K.shape, "", dtype="<U64")
+    none = np.zeros(K.shape, bool)
     for name, on in (("short-release", short), ("motor-saturates", sat),
-                     ("slow-transient", np.zeros(K.shape, bool) if slow is None else np.asarray(slow, bool))):
+                     ("slow-transient", none if slow is None else np.asarray(slow, bool)),
+                     ("undecided", none if undecided is None else np.asarray(undecided, bool))):
         out = np.where(on, np.char.add(np.char.add(out, np.where(out != "", "+", "")), name), out)
     return out
 

@@ -756,6 +756,9 @@ FLAG_ADVICE = {
     "slow-transient": "the predicted motion settles (or reaches its cycle) only after the measured tail starts "
                       "(predicted_settle_time > 0.75 duration): the run measures the transient; lengthen the "
                       "duration to test the end state (predicted_final_*)",
+    "undecided": "capture on a quantizer orbit and rest are about equally likely (capture_probability between 1/3 "
+                 "and 2/3): predicted_at_rest is null there and the at_rest agreement leaves them out; a release a "
+                 "few per cent longer or shorter may end either way",
 }
 
 

@@ -378,7 +378,7 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
                 "predicted_final_bounded": final_bounded, "predicted_final_at_rest": final_rest,
                 "predicted_settle_time": rest["predicted_settle_time"],
                 "capture_probability": rest["capture_probability"],
-                "flags": point_flags(K, release, tm, q, slow)}
+                "flags": point_flags(K, release, tm, q, slow, undecided)}
 
     return predict
 
