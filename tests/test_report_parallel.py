@@ -21,15 +21,20 @@ from devices import SMALL_DEVICE_TOML
 SMALL = SMALL_DEVICE_TOML + "[motor]\ntau_max = 0.5\n[encoder]\ncounts_per_rev = 4000\n"
 
 
+def forking(m, fork: bool) -> None:
+    """Through the monkeypatch context ``m``: forked children on (whatever the load) or off."""
+    m.setattr(warmup, "spare_cpu", lambda: True)
+    # earlier tests of the session may have launched numba's thread pool; these children run serial kernels
+    m.setattr(warmup, "_fork_safe", lambda: True)
+    if fork:
+        m.delenv("STABKIT_NO_FORK", raising=False)
+    else:
+        m.setenv("STABKIT_NO_FORK", "1")
+
+
 def _page(study, fork: bool, monkeypatch) -> str:
     with monkeypatch.context() as m:
-        m.setattr(warmup, "spare_cpu", lambda: True)
-        # earlier tests of the session may have launched numba's thread pool; these children draw only
-        m.setattr(warmup, "_fork_safe", lambda: True)
-        if fork:
-            m.delenv("STABKIT_NO_FORK", raising=False)
-        else:
-            m.setenv("STABKIT_NO_FORK", "1")
+        forking(m, fork)
         return make_report_html(study, date="fixed")
 
 
@@ -102,14 +107,8 @@ def _study_page(spec, fork: bool, monkeypatch, sabotage: bool = False) -> str:
     from stabkit.validation import study as S
 
     with monkeypatch.context() as m:
-        m.setattr(warmup, "spare_cpu", lambda: True)
-        # earlier tests may have launched numba's thread pool; the child's (K, B) sweep runs serial kernels
-        m.setattr(warmup, "_fork_safe", lambda: True)
+        forking(m, fork)
         m.setattr(warmup, "start", lambda: None)  # kernels compiled: no warm-up child
-        if fork:
-            m.delenv("STABKIT_NO_FORK", raising=False)
-        else:
-            m.setenv("STABKIT_NO_FORK", "1")
         if sabotage:  # the analyses fail in the child only: the parent computes them itself
             parent, real = os.getpid(), S._analyses
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 
 from ..analysis.stability import plant_stability_boundary, stability_boundary
 from ..models.plant import LinearPlant
@@ -375,6 +375,9 @@ def validate(spec: Spec, progress: bool = False, runs: dict[str, Any] | None = N
     (:func:`check_practical`); each simulation is checked against the memory
     limit and the remaining work budget (:data:`VALIDATE_MAX_WORK`) before it
     allocates, and a refusal names ``[device] T`` (or ``J``) of the spec.
+    With a CPU idle, a forked child shares the verdict groups
+    (:func:`stabkit.validation.warmup.share_tasks`); the verdicts, their
+    order and ``runs`` are those of one process.
 
     Parameters
     ----------
@@ -390,34 +393,125 @@ def validate(spec: Spec, progress: bool = False, runs: dict[str, Any] | None = N
     ValidationRun
         ``verdicts``, ``all_agree``, ``as_dict()``; shown as a table in a notebook.
     """
+    return validate_beside(spec, None, progress, runs)[0]
+
+
+def validate_beside(spec: Spec, beside: Callable[[], Any] | None, progress: bool = False,
+                    runs: dict[str, Any] | None = None) -> tuple[ValidationRun, tuple[bool, Any]]:
+    """:func:`validate`, with ``beside()`` computed first by the forked child that shares the verdict groups.
+
+    Parameters
+    ----------
+    spec : Spec
+    beside : callable or None
+        Independent work for the child before its first group (the report's analyses).
+    progress : bool
+    runs : dict, optional
+        As :func:`validate`'s.
+
+    Returns
+    -------
+    (ValidationRun, (bool, object))
+        The validation, and ``(True, beside())`` from the child, or ``(False, None)``
+        when no child computed it (none started, or it failed): then compute it here.
+    """
+    from . import warmup
+
     check_practical(spec)
     tasks = validation_tasks(spec)
     runs = {} if runs is None else runs
-    verdicts: list[Verdict] = []
-    iterator: Iterable = tasks
+    local = _Touched(runs)  # each process's own: the child's is its copy at the fork
+    # the budget shared with the child when there is one (one process's budget either way)
+    budget = warmup.SharedBudget(VALIDATE_MAX_WORK) if warmup.can_fork() else [VALIDATE_MAX_WORK]
+    token = WORK_BUDGET.set(budget)
+    try:
+        done, head = _run_tasks(spec, tasks, local, progress, beside)
+    finally:
+        WORK_BUDGET.reset(token)
+    # the scenario runs in the order one process adds them: by group, each in the order it asks for them
+    for i in range(len(tasks)):
+        for name, res in done[i][1]:
+            runs.setdefault(name, res)
+    verdicts = tuple(v for i in range(len(tasks)) for v in done[i][0])
+    return ValidationRun(spec, verdicts, runs), head
+
+
+class _Touched(dict):
+    """Scenario runs by name that lists the names a verdict group asks for (``in``, ``[]``), in order."""
+
+    def __init__(self, *a: Any) -> None:
+        super().__init__(*a)
+        self.asked: list[str] = []
+
+    def __contains__(self, name: object) -> bool:
+        self._ask(name)
+        return super().__contains__(name)
+
+    def __getitem__(self, name: str) -> Any:
+        self._ask(name)
+        return super().__getitem__(name)
+
+    def _ask(self, name: Any) -> None:
+        if name not in self.asked:
+            self.asked.append(name)
+
+
+def _run_tasks(spec: Spec, tasks: list, local: _Touched, progress: bool,
+               beside: Callable[[], Any] | None) -> tuple[dict[int, tuple[list, list]], tuple[bool, Any]]:
+    """Every group's (verdicts, scenario runs it used), by index; shared with a forked child if one helps."""
+    from . import warmup
+
+    def run(i: int) -> tuple[list, list]:
+        return _run_group(spec, *tasks[i], local)
+
+    share = warmup.share_tasks(len(tasks), run, beside)
+    order = iter(range(len(tasks)))
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(tasks, desc="validating", unit="check", leave=False)
-        iterator = bar
-    token = WORK_BUDGET.set([VALIDATE_MAX_WORK])
+        bar = tqdm(total=len(tasks), desc="validating", unit="check", leave=False)
+    done: dict[int, tuple[list, list]] = {}
+    head: tuple[bool, Any] = (False, None)
     try:
-        for label, thunk in iterator:
+        while (i := share.claim() if share is not None else next(order, None)) is not None:
             if bar is not None:
-                bar.set_postfix_str(label)
-            try:
-                verdicts.extend(thunk(runs))
-            except SimulationError as exc:
-                field = getattr(exc, "field", None)
-                if field is None:
-                    raise
-                dev = spec.device
-                what = (f"J = {dev.J:g} kg m^2" if field == "substeps" else f"T = {dev.T:g} s")
-                raise SpecError(spec.source, "device", f"{what}: the validation's '{label}' cannot run: "
-                                f"{str(exc).split(': ', 1)[1].split('; use ')[0]}; a longer T or a larger J") from None
+                bar.set_postfix_str(tasks[i][0])
+            done[i] = run(i)
+            if bar is not None:
+                bar.update(1)
+        if share is not None:
+            head, theirs = share.result()
+            share = None
+            done.update(theirs)
+            if bar is not None:
+                bar.update(len(theirs))
+        for i in range(len(tasks)):  # the groups a failed child left
+            if i not in done:
+                done[i] = run(i)
+    except BaseException:
+        if share is not None:
+            share.stop()
+        raise
     finally:
-        WORK_BUDGET.reset(token)
         if bar is not None:
             bar.close()
-    return ValidationRun(spec, tuple(verdicts), runs)
+    return done, head
+
+
+def _run_group(spec: Spec, label: str, thunk: Callable[[dict[str, Any]], list[Verdict]],
+               runs: _Touched) -> tuple[list, list]:
+    """One verdict group: its verdicts and the scenario runs it asked for; a work refusal names the spec field."""
+    runs.asked = []
+    try:
+        verdicts = thunk(runs)
+    except SimulationError as exc:
+        field = getattr(exc, "field", None)
+        if field is None:
+            raise
+        dev = spec.device
+        what = (f"J = {dev.J:g} kg m^2" if field == "substeps" else f"T = {dev.T:g} s")
+        raise SpecError(spec.source, "device", f"{what}: the validation's '{label}' cannot run: "
+                        f"{str(exc).split(': ', 1)[1].split('; use ')[0]}; a longer T or a larger J") from None
+    used = [(name, dict.__getitem__(runs, name)) for name in runs.asked if dict.__contains__(runs, name)]
+    return list(verdicts), used

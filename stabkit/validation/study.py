@@ -21,7 +21,7 @@ from ..analysis.zwidth import zwidth
 from ..models.environment import SpringDamperWall, UnilateralWall
 from ..spec import Spec
 from .headline import Headline, headline
-from .run import ValidationRun, validate
+from .run import ValidationRun, validate_beside
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,25 +165,25 @@ def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validat
 def _study(spec: Spec, say: Callable[[str], None], validation_progress: bool, child: Any) -> Study:
     """:func:`run_study`'s computation; ``child`` is :func:`warmup.start`'s (awaited before the validation).
 
-    With the kernels compiled (no warm-up child) and a CPU idle, the analyses
-    run in a forked child (:func:`warmup.fork_call`) while this process runs
-    the validation: they are independent, each about a second. Otherwise (and
-    if the child fails) they run here first, as the progress messages say.
+    With the kernels compiled (no warm-up child) and a CPU idle, a forked
+    child computes the analyses (about a second), then shares the
+    validation's verdict groups with this process
+    (:func:`~stabkit.validation.run.validate_beside`): they are independent.
+    Otherwise (and if the child fails) the analyses run here first, as the
+    progress messages say.
     """
     from . import warmup
 
-    job = None
-    if child is None:
+    beside = None
+    if child is None and warmup.can_fork():
         _warm_shared(spec)  # before the fork: then neither process repeats it
-        job = warmup.fork_call(lambda: _analyses(spec, lambda _msg: None))
-    an = _analyses(spec, say) if job is None else None
+        beside = lambda: _analyses(spec, lambda _msg: None)  # noqa: E731
+    an = _analyses(spec, say) if beside is None else None
     say("validation")
     warmup.finish(child)
-    val = validate(spec, progress=validation_progress)
-    if job is not None:
-        ok, an = job.result()
-        if not ok:
-            an = _analyses(spec, lambda _msg: None)
+    val, (ok, theirs) = validate_beside(spec, beside, progress=validation_progress)
+    if beside is not None:
+        an = theirs if ok else _analyses(spec, lambda _msg: None)
         for step in _STEPS + (("the spec's sweep",) if spec.report_sweep is not None else ()):
             say(step)  # the progress bar counts them
     head = headline(spec, an.bounds.quantization_K_max, an.brake_B, an.K_wall, an.zwidth, val.verdicts)

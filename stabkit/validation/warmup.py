@@ -24,7 +24,8 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["start", "finish", "spare_cpu", "Forked", "fork_call"]
+__all__ = ["start", "finish", "spare_cpu", "Forked", "fork_call", "can_fork", "SharedTasks", "share_tasks",
+           "SharedBudget"]
 
 #: seconds the report waits for the child before it compiles the kernel itself
 WAIT = 600.0
@@ -140,8 +141,14 @@ class Forked:
     def __init__(self, proc: Any, conn: Any) -> None:
         self._proc, self._conn = proc, conn
 
-    def result(self) -> tuple[bool, Any]:
+    def result(self, patient: bool = False) -> tuple[bool, Any]:
         """Wait (at most :data:`FORK_WAIT` s) for the child's value, then end the child.
+
+        Parameters
+        ----------
+        patient : bool
+            Wait on past :data:`FORK_WAIT` s while the child keeps using CPU time (a long
+            computation, not a hang; where that cannot be told, not past it).
 
         Returns
         -------
@@ -151,7 +158,7 @@ class Forked:
         """
         ok, value = False, None
         try:
-            if self._conn.poll(FORK_WAIT):
+            if self._ready(patient):
                 status, value = self._conn.recv()
                 ok = status == "ok"
         except (EOFError, OSError):  # the child died before it sent anything
@@ -163,6 +170,27 @@ class Forked:
                 self._proc.kill()
                 self._proc.join()
         return ok, (value if ok else None)
+
+
+    def _ready(self, patient: bool) -> bool:
+        """Whether the child's value arrived within :data:`FORK_WAIT` s (or, ``patient``, while it computes)."""
+        cpu = _cpu_seconds(self._proc.pid)
+        while not self._conn.poll(FORK_WAIT):
+            now = _cpu_seconds(self._proc.pid)
+            if not patient or now is None or cpu is None or now <= cpu:
+                return False
+            cpu = now
+        return True
+
+
+def _cpu_seconds(pid: int | None) -> float | None:
+    """User + system CPU time of process ``pid`` [clock ticks], None where /proc cannot tell."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            fields = f.read().rsplit(b")", 1)[1].split()
+        return float(int(fields[11]) + int(fields[12]))  # utime, stime (proc(5), counted after the name)
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _forked_main(conn: Any, fn: Callable[[], Any]) -> None:
@@ -216,6 +244,19 @@ def _numba_pool_launched() -> bool:
     return True
 
 
+def can_fork() -> bool:
+    """Whether a forked helper can save time here: not turned off, ``fork`` available, safe, a CPU idle.
+
+    ``STABKIT_NO_FORK`` set means never.
+
+    Returns
+    -------
+    bool
+    """
+    return not (os.environ.get("STABKIT_NO_FORK") or "fork" not in multiprocessing.get_all_start_methods()
+                or not _fork_safe() or not spare_cpu())
+
+
 def fork_call(fn: Callable[[], Any]) -> Forked | None:
     """Start ``fn()`` in a forked child when that can save time: a CPU idle and fork available.
 
@@ -234,8 +275,7 @@ def fork_call(fn: Callable[[], Any]) -> Forked | None:
     Forked or None
         None: not started (compute ``fn()`` here).
     """
-    if (os.environ.get("STABKIT_NO_FORK") or "fork" not in multiprocessing.get_all_start_methods()
-            or not _fork_safe() or not spare_cpu()):
+    if not can_fork():
         return None
     ctx = multiprocessing.get_context("fork")
     recv, send = ctx.Pipe(duplex=False)
@@ -248,3 +288,136 @@ def fork_call(fn: Callable[[], Any]) -> Forked | None:
         return None
     send.close()  # the child holds the only writing end: its exit ends the pipe
     return Forked(proc, recv)
+
+
+# --------------------------------------------------------------------------- tasks shared with a forked child
+class SharedBudget:
+    """A number this process and its forked children draw from, used as ``budget[0] -= work``.
+
+    Stands in for the one-element list of :data:`stabkit.simulation.setup.WORK_BUDGET`: a read
+    then a write of index 0 charges the difference to the shared value under its lock, so that
+    two processes charging at once lose no charge.
+
+    Parameters
+    ----------
+    value : float
+        The amount at the start.
+    """
+
+    def __init__(self, value: float) -> None:
+        self._value = multiprocessing.get_context("fork").Value("d", value)
+        self._read = value
+
+    def __getitem__(self, index: int) -> float:
+        if index != 0:
+            raise IndexError(index)
+        self._read = self._value.value
+        return self._read
+
+    def __setitem__(self, index: int, value: float) -> None:
+        if index != 0:
+            raise IndexError(index)
+        with self._value.get_lock():
+            self._value.value += value - self._read
+            self._read = self._value.value
+
+
+class SharedTasks:
+    """Tasks ``0 .. n-1`` claimed in order by this process and one forked child (see :func:`share_tasks`).
+
+    Parameters
+    ----------
+    counter : multiprocessing.Value
+        The next unclaimed index, shared with the child.
+    n : int
+        Number of tasks.
+    job : Forked
+        The child; its value is ``(first, done)`` (:func:`_share_main`).
+    """
+
+    def __init__(self, counter: Any, n: int, job: Forked) -> None:
+        self._counter, self._n, self._job = counter, n, job
+
+    def claim(self) -> int | None:
+        """The next unclaimed task for this process, None when every task is claimed."""
+        return _claim(self._counter, self._n)
+
+    def result(self) -> tuple[tuple[bool, Any], dict[int, Any]]:
+        """Wait for the child (:meth:`Forked.result`): what it returned.
+
+        Returns
+        -------
+        ((bool, object), dict)
+            ``(True, first())`` or ``(False, None)`` when ``first`` failed in the child (or there was
+            none), and the values of the tasks the child finished, by index. A task the child
+            claimed and did not finish (it raised, the child died or hung) is missing: the caller
+            runs it itself.
+        """
+        ok, value = self._job.result(patient=True)
+        if not ok:
+            return (False, None), {}
+        return value
+
+    def stop(self) -> None:
+        """End the child now (this process failed: its work is not needed)."""
+        self._job._proc.kill()
+        self._job._conn.close()
+        self._job._proc.join()
+
+
+def _claim(counter: Any, n: int) -> int | None:
+    with counter.get_lock():
+        i = counter.value
+        if i >= n:
+            return None
+        counter.value = i + 1
+    return i
+
+
+def _share_main(counter: Any, n: int, task: Callable[[int], Any],
+                first: Callable[[], Any] | None) -> tuple[tuple[bool, Any], dict[int, Any]]:
+    """The child's work: ``first()``, then tasks claimed in order until none is left or one raises."""
+    head: tuple[bool, Any] = (False, None)
+    if first is not None:
+        try:
+            head = (True, first())
+        except Exception:  # noqa: BLE001 - the parent computes it itself
+            head = (False, None)
+    done: dict[int, Any] = {}
+    while (i := _claim(counter, n)) is not None:
+        try:
+            done[i] = task(i)
+        except Exception:  # noqa: BLE001 - the parent runs it again, and raises if it raises there
+            break
+    return head, done  # sent at the end: a large value sent earlier would block the child on the pipe
+
+
+def share_tasks(n: int, task: Callable[[int], Any], first: Callable[[], Any] | None = None) -> SharedTasks | None:
+    """Run tasks ``0 .. n-1`` in this process and in a forked child, each claiming the next one.
+
+    The child first computes ``first()`` (if given), then claims tasks in
+    index order, as this process does through :meth:`SharedTasks.claim`;
+    each task runs once, in whichever process claimed it. The tasks must be
+    independent of each other's side effects in the other process (each
+    process keeps its own); their values must pickle. Started only when
+    :func:`can_fork`.
+
+    Parameters
+    ----------
+    n : int
+        Number of tasks.
+    task : callable
+        ``task(i)`` in the child; its value comes back in :meth:`SharedTasks.result`.
+    first : callable, optional
+        The child's work before its first task.
+
+    Returns
+    -------
+    SharedTasks or None
+        None: no child (run every task here).
+    """
+    if n == 0 and first is None or not can_fork():
+        return None
+    counter = multiprocessing.get_context("fork").Value("i", 0)
+    job = fork_call(lambda: _share_main(counter, n, task, first))
+    return SharedTasks(counter, n, job) if job is not None else None
