@@ -14,6 +14,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -166,15 +167,47 @@ def test_warmup_waits_for_an_idle_cpu(monkeypatch):
     from stabkit.validation import warmup
 
     monkeypatch.setattr(warmup, "_general_cached", lambda: False)
-    monkeypatch.setattr(warmup.os, "getloadavg", lambda: (64.0, 64.0, 64.0))
+    monkeypatch.setattr(warmup, "_free_cpus", lambda: 1.2)  # another process takes most of the second CPU
     assert warmup.start() is None
-    monkeypatch.setattr(warmup.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
-    monkeypatch.setattr(warmup.os, "cpu_count", lambda: 4)
+    monkeypatch.setattr(warmup, "_free_cpus", lambda: 2.0)
     monkeypatch.setattr(warmup, "_CHILD", "pass")
     child = warmup.start()
     assert child is not None
     warmup.finish(child)
     assert child.returncode == 0
+    # where the idle time cannot be read: the load average
+    monkeypatch.setattr(warmup, "_free_cpus", lambda: None)
+    monkeypatch.setattr(warmup.os, "getloadavg", lambda: (64.0, 64.0, 64.0))
+    assert warmup.start() is None
+    monkeypatch.setattr(warmup.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(warmup.os, "cpu_count", lambda: 4)
+    child = warmup.start()
+    assert child is not None
+    warmup.finish(child)
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/stat"), reason="the idle time is read from /proc/stat")
+def test_free_cpus_sees_busy_cpus_and_counts_this_process_tree():
+    """Busy children not yet reaped count as other processes; a reaped child's CPU time counts as ours."""
+    from stabkit.validation import warmup
+
+    spin = "import time\nt = time.process_time()\nwhile time.process_time() - t < 1.5: pass"
+    warmup._free_cpus()
+    busy = [subprocess.Popen([sys.executable, "-c", spin]) for _ in range(2 * (os.cpu_count() or 1))]
+    time.sleep(1.0)
+    free = warmup._free_cpus()  # this process slept; every CPU ran a spinning child
+    for p in busy:
+        p.wait()
+    assert free is not None and free < 1.0 + warmup.SPARE_MIN
+    warmup._free_cpus()
+    before = os.times()
+    t0 = time.monotonic()
+    subprocess.run([sys.executable, "-c", spin.replace("1.5", "0.5")], check=True)
+    after = os.times()
+    time.sleep(max(0.0, warmup.WINDOW_MIN - (time.monotonic() - t0)))
+    used = after.children_user + after.children_system - before.children_user - before.children_system
+    dt = time.monotonic() - t0
+    assert warmup._free_cpus() >= used / dt - 0.05  # at least our own child's share, whatever the load
 
 
 def test_warmup_finish_stops_a_child_that_takes_too_long(monkeypatch):

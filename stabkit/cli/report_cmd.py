@@ -21,6 +21,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..validation.warmup import fewer_collections
+
+    with fewer_collections():  # the imports below too (a report's module graph)
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from ..output import check_target
     from ..report import write_report  # lazy: keep start-up of other commands fast
     from ..validation.study import run_study

@@ -15,13 +15,14 @@ def make_report_html(study, command: str = "stabkit report", date: str | None = 
     """The report page of a computed :class:`~stabkit.validation.study.Study`."""
     import matplotlib
 
+    from ..validation.warmup import fewer_collections
     from .svg import STYLE
 
     matplotlib.use("Agg")
     date = date or _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    with matplotlib.rc_context(STYLE):  # the one font scale of every figure
+    with matplotlib.rc_context(STYLE), fewer_collections():  # the one font scale of every figure
         doc = build_document(study, command, date)
-    return render_html(doc)
+        return render_html(doc)
 
 
 def write_report(study, path, command: str = "stabkit report", date: str | None = None) -> Path:

@@ -421,11 +421,15 @@ def validate_beside(spec: Spec, beside: Callable[[], Any] | None, progress: bool
     tasks = validation_tasks(spec)
     runs = {} if runs is None else runs
     local = _Touched(runs)  # each process's own: the child's is its copy at the fork
+    shared = warmup.can_fork()
+    if shared:
+        _import_control()
     # the budget shared with the child when there is one (one process's budget either way)
-    budget = warmup.SharedBudget(VALIDATE_MAX_WORK) if warmup.can_fork() else [VALIDATE_MAX_WORK]
+    budget = warmup.SharedBudget(VALIDATE_MAX_WORK) if shared else [VALIDATE_MAX_WORK]
     token = WORK_BUDGET.set(budget)
     try:
-        done, head = _run_tasks(spec, tasks, local, progress, beside)
+        with warmup.fewer_collections():
+            done, head = _run_tasks(spec, tasks, local, progress, beside)
     finally:
         WORK_BUDGET.reset(token)
     # the scenario runs in the order one process adds them: by group, each in the order it asks for them
@@ -434,6 +438,14 @@ def validate_beside(spec: Spec, beside: Callable[[], Any] | None, progress: bool
             runs.setdefault(name, res)
     verdicts = tuple(v for i in range(len(tasks)) for v in done[i][0])
     return ValidationRun(spec, verdicts, runs), head
+
+
+def _import_control() -> None:
+    """python-control, imported before a fork so that the child inherits it (the cross-checks need it)."""
+    try:
+        import control  # noqa: F401 - imported for its side effect, the module cache
+    except ImportError:  # the checks that need it say so themselves
+        pass
 
 
 class _Touched(dict):

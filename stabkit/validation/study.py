@@ -157,7 +157,8 @@ def run_study(spec: Spec, progress: Callable[[str], None] | None = None, validat
     say = progress or (lambda _msg: None)
     child = warmup.start()  # the general kernel compiles beside the analyses on a fresh install
     try:
-        return _study(spec, say, validation_progress, child)
+        with warmup.fewer_collections():
+            return _study(spec, say, validation_progress, child)
     finally:
         warmup.finish(child)
 

@@ -17,22 +17,51 @@ process, as before.
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 import multiprocessing
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 __all__ = ["start", "finish", "spare_cpu", "Forked", "fork_call", "can_fork", "SharedTasks", "share_tasks",
-           "SharedBudget"]
+           "SharedBudget", "fewer_collections"]
 
+#: allocations between two collections of the cyclic garbage collector's youngest generation in a report
+GC_THRESHOLD = 10_000
 #: seconds the report waits for the child before it compiles the kernel itself
 WAIT = 600.0
 #: seconds :meth:`Forked.result` waits for a forked computation before the caller does it itself
 FORK_WAIT = 120.0
 
 _CHILD = "from stabkit.validation.warmup import _compile_general; _compile_general()"
+
+
+@contextlib.contextmanager
+def fewer_collections(threshold: int = GC_THRESHOLD) -> Iterator[None]:
+    """Run a block with the cyclic garbage collector's youngest generation collected less often.
+
+    Python collects after 700 net allocations by default; a report allocates
+    millions of objects (matplotlib's artists, sympy's expressions, the
+    verdicts), nearly all freed by reference counting, and its collections
+    took about 8 % of its CPU time (0.7 s of 9 s, ``gc.callbacks``), 0.26 s
+    at 10 000 with the same peak memory. The old thresholds come back after
+    the block.
+
+    Parameters
+    ----------
+    threshold : int
+        The youngest generation's threshold inside the block (never lowered).
+    """
+    old = gc.get_threshold()
+    gc.set_threshold(max(old[0], threshold), *old[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*old)
 
 
 def _general_cached() -> bool:
@@ -48,19 +77,74 @@ def _general_cached() -> bool:
 
 
 def spare_cpu() -> bool:
-    """Whether a CPU is free for a helper process: load average below the CPUs minus one.
+    """Whether a CPU is free for a helper process beside this one.
 
-    Measured: on a 2-core machine at load 7 the warm-up child made the cold
-    report 17 % slower, competing with this process.
+    Measured where the kernel tells (Linux ``/proc/stat``): the CPUs idle
+    since the previous call (or this module's import), plus the CPU this
+    process and its finished children used meanwhile (their own work does
+    not count against them), must exceed this process's one CPU by
+    :data:`SPARE_MIN`. Elsewhere: the load average below the CPUs minus one.
+    On a 2-core machine at load 7 the warm-up child made the cold report
+    17 % slower, competing with this process; a 1-minute load average also
+    counts this process's own previous report, which an idle-time sample
+    over the last second does not.
 
     Returns
     -------
     bool
     """
+    free = _free_cpus()
+    if free is not None:
+        return free - 1.0 >= SPARE_MIN
     try:
         return os.getloadavg()[0] < (os.cpu_count() or 1) - 1
     except OSError:  # no load average on this platform
         return (os.cpu_count() or 1) > 1
+
+
+#: CPUs beyond this process's own that :func:`spare_cpu` asks to be free
+SPARE_MIN = 0.5
+#: shortest window [s] of a new :func:`_free_cpus` measurement (a shorter one repeats the last)
+WINDOW_MIN = 0.2
+#: longest window [s]: an older sample is stale (a notebook), a new WINDOW_MIN one is taken
+WINDOW_MAX = 30.0
+
+
+def _sample() -> tuple[float, float, float] | None:
+    """(time [s], idle CPU-seconds of the machine, CPU-seconds of this process and its reaped children)."""
+    try:
+        with open("/proc/stat", "rb") as f:
+            fields = f.readline().split()  # cpu user nice system idle iowait ... (proc(5)), in clock ticks
+        idle = (int(fields[4]) + int(fields[5])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+    t = os.times()
+    return time.monotonic(), idle, t.user + t.system + t.children_user + t.children_system
+
+
+_last: list[Any] = [_sample(), None]  # the previous sample, and the value measured from it
+
+
+def _free_cpus() -> float | None:
+    """CPUs idle or used by this process tree, on average over the last window; None where not measurable."""
+    now = _sample()
+    before, value = _last
+    if now is None or before is None:
+        return None
+    dt = now[0] - before[0]
+    if dt < WINDOW_MIN and value is not None:
+        return value
+    if dt < WINDOW_MIN or dt > WINDOW_MAX:
+        if dt > WINDOW_MAX:
+            before = now
+        time.sleep(WINDOW_MIN - (dt if dt < WINDOW_MIN else 0.0))
+        now = _sample()
+        if now is None:
+            return None
+        dt = now[0] - before[0]
+    value = ((now[1] - before[1]) + (now[2] - before[2])) / dt
+    _last[:] = [now, value]
+    return value
 
 
 def start() -> Any:
