@@ -1,7 +1,14 @@
 """Start-up time of ``stabkit report``: import, first report on a fresh install, later reports.
 
 ``python benchmarks/bench_startup.py [--spec FILE] [--repeat N] [--no-old] [--old-root DIR]
-[--force-helpers] [--json]``
+[--force-helpers] [--no-compile] [--json]``
+
+First it byte-compiles the checkout(s) (``python -m compileall -q stabkit``,
+unless ``--no-compile``): an installed stabkit has its ``.pyc`` files, but a
+machine with ``PYTHONDONTWRITEBYTECODE=1`` never writes them, and every
+fresh process would then compile stabkit's modules from source. That cost is
+its own line (``stabkit's modules from source``): the warm report with the
+``.pyc`` files of stabkit ignored (the other packages keep theirs).
 
 Every figure is the wall time and the CPU time (user + system, with the
 processes it waited for: the warm-up child, the forked analyses and sections) of a
@@ -50,6 +57,10 @@ ROOT = Path(__file__).resolve().parents[1]
 _REPORT = ("import sys; {pre}sys.argv = ['stabkit', 'report'{spec}, '-o', {out!r}, '--quiet']; "
            "from stabkit.cli.main import main; sys.exit(main())")
 _OLD = "import stabkit.simulation.engine_numba as e; e._PARALLEL_WORK = 0; "
+# stabkit's .pyc files unread: SourceLoader.get_code skips the bytecode when path_stats raises OSError
+_NO_PYC = ("import importlib._bootstrap_external as _E; _ps = _E.SourceFileLoader.path_stats; "
+           "_E.SourceFileLoader.path_stats = lambda self, p: (_ for _ in ()).throw(OSError(p)) "
+           "if p.startswith({root!r}) else _ps(self, p); ")
 # (_spare_cpu: its name in checkouts before it was public)
 _FORCE = "import stabkit.validation.warmup as w; w.spare_cpu = w._spare_cpu = lambda: True; "
 
@@ -87,7 +98,7 @@ class _Path:
     """One way of running ``stabkit report``, with its own new, empty caches under ``tmp``."""
 
     def __init__(self, tmp: Path, tag: str, spec: str | None, old: bool = False, warmup: bool = True,
-                 force: bool = False, fork: bool = True, root: Path | None = None) -> None:
+                 force: bool = False, fork: bool = True, root: Path | None = None, pyc: bool = True) -> None:
         nb, sc = tmp / f"numba-{tag}", tmp / f"cache-{tag}"
         nb.mkdir()
         sc.mkdir()
@@ -95,7 +106,8 @@ class _Path:
         self.env = _env(str(nb), "" if emulated else str(sc), warmup=warmup and not emulated, root=root or ROOT)
         if emulated or not fork:
             self.env["STABKIT_NO_FORK"] = "1"
-        pre = (_OLD if emulated else "") + (_FORCE if force and not emulated else "")
+        pre = ((_OLD if emulated else "") + (_FORCE if force and not emulated else "")
+               + ("" if pyc else _NO_PYC.format(root=str((root or ROOT) / "stabkit"))))
         self.code = _REPORT.format(pre=pre, spec=f", {spec!r}" if spec else "", out=str(tmp / f"{tag}.html"))
 
     def run(self) -> tuple[float, float]:
@@ -123,14 +135,17 @@ def _rows(tmp: Path, spec: str | None, repeat: int, no_old: bool, force: bool,
     if old is not None:
         rows["pre-change path, cold"] = old.run()
     serial = _Path(tmp, "serial", spec, force=force, fork=False).share_cache(new)
-    warm: dict[str, list[tuple[float, float]]] = {"new": [], "serial": [], "old": []}
+    source = _Path(tmp, "source", spec, force=force, pyc=False).share_cache(new)
+    warm: dict[str, list[tuple[float, float]]] = {"new": [], "serial": [], "source": [], "old": []}
     for _ in range(repeat):  # alternated, so that a change of the machine's load hits every path
         warm["new"].append(new.run())
         warm["serial"].append(serial.run())
+        warm["source"].append(source.run())
         if old is not None:
             warm["old"].append(old.run())
     rows[WARM] = _median(warm["new"])
     rows["stabkit report, warm, one process (STABKIT_NO_FORK)"] = _median(warm["serial"])
+    rows["stabkit report, warm, stabkit's modules from source"] = _median(warm["source"])
     if old is not None:
         rows["pre-change path, warm"] = _median(warm["old"])
     return rows
@@ -149,14 +164,20 @@ def main() -> None:
     ap.add_argument("--old-root", default=None, help="a checkout of the pre-change code (its own path)")
     ap.add_argument("--force-helpers", action="store_true",
                     help="start the warm-up child and the forked children whatever the load")
+    ap.add_argument("--no-compile", action="store_true",
+                    help="do not byte-compile the checkout(s) first (python -m compileall -q stabkit)")
     ap.add_argument("--json", action="store_true", help="also print the figures as one JSON object")
     args = ap.parse_args()
     spec = str(Path(args.spec).resolve()) if args.spec else None
+    if not args.no_compile:
+        for root in [ROOT] + ([Path(args.old_root).resolve()] if args.old_root else []):
+            subprocess.run([sys.executable, "-m", "compileall", "-q", "stabkit"], cwd=root, check=True)
     with tempfile.TemporaryDirectory(prefix="stabkit-bench-startup-") as d:
         rows = _rows(Path(d), spec, max(1, args.repeat), args.no_old, args.force_helpers,
                      Path(args.old_root).resolve() if args.old_root else None)
     base_w, base_c = rows[BASELINE]
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; stabkit "
+          + ("byte-compiled first (compileall)" if not args.no_compile else "as found (no compileall)"))
     print(f"{'figure':52s} {'wall s':>7s} {'x base':>7s} {'CPU s':>7s} {'x base':>7s}")
     for name, (w, c) in rows.items():
         extra = ""
