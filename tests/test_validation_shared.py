@@ -112,3 +112,24 @@ def test_a_validation_over_the_budget_is_refused_when_shared(bench, monkeypatch)
     monkeypatch.setattr(R, "VALIDATE_MAX_WORK", 2e5)  # the bench needs about 2.5e7
     with pytest.raises(SpecError, match="cannot run"):
         _validate(bench, True, monkeypatch)
+
+
+def test_preload_loads_the_specialisations_the_validation_runs():
+    """In a new process: after ``preload`` the validation's passivity (general kernel) and forced-response
+    (wall kernel) runs add no specialisation: the child of a shared validation inherits the ones it needs."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("from stabkit.validation import warmup; from stabkit.simulation import kernel_numba as KN, "
+            "kernel_wall as KW; n = lambda: [len(k._kernel.dispatcher(False).signatures) for k in (KN, KW)]; "
+            "warmup.preload(); print(*n()); from stabkit.spec import load_default; "
+            "from stabkit.validation.study import damped_device; "
+            "from stabkit.validation.passivity_checks import passivity_verdicts; "
+            "from stabkit.validation.linear_checks import forced_response_verdict; s = load_default(); "
+            "d = damped_device(s); v = passivity_verdicts(d, motor=s.motor, brake=s.brake, n_motions=2); "
+            "f = forced_response_verdict(d, 20.0, motor=s.motor); print(*n(), len(v), f.agree)")
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.split() == ["1", "1", "1", "1", "2", "True"]

@@ -422,8 +422,9 @@ def validate_beside(spec: Spec, beside: Callable[[], Any] | None, progress: bool
     runs = {} if runs is None else runs
     local = _Touched(runs)  # each process's own: the child's is its copy at the fork
     shared = warmup.can_fork()
-    if shared:
+    if shared:  # what both processes need, loaded once before the fork
         _import_control()
+        warmup.preload()
     # the budget shared with the child when there is one (one process's budget either way)
     budget = warmup.SharedBudget(VALIDATE_MAX_WORK) if shared else [VALIDATE_MAX_WORK]
     token = WORK_BUDGET.set(budget)
