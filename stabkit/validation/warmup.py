@@ -55,6 +55,11 @@ def fewer_collections(threshold: int = GC_THRESHOLD) -> Iterator[None]:
     ----------
     threshold : int
         The youngest generation's threshold inside the block (never lowered).
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        The block's context (``with fewer_collections(): ...``).
     """
     old = gc.get_threshold()
     gc.set_threshold(max(old[0], threshold), *old[1:])
@@ -442,7 +447,13 @@ class SharedTasks:
         self._counter, self._n, self._job = counter, n, job
 
     def claim(self) -> int | None:
-        """The next unclaimed task for this process, None when every task is claimed."""
+        """The next unclaimed task for this process.
+
+        Returns
+        -------
+        int or None
+            Its index; None when every task is claimed.
+        """
         return _claim(self._counter, self._n)
 
     def result(self) -> tuple[tuple[bool, Any], dict[int, Any]]:
