@@ -133,3 +133,16 @@ def test_preload_loads_the_specialisations_the_validation_runs():
     env = dict(os.environ, PYTHONPATH=str(root))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.split() == ["1", "1", "1", "1", "2", "True"]
+
+
+def _fork_in_a_pool_worker(_: int) -> bool:
+    return warmup.fork_call(lambda: 5) is None
+
+
+def test_no_fork_in_a_daemonic_process(monkeypatch):
+    """A multiprocessing pool's worker (daemonic) may not start children: validate runs there in one process."""
+    monkeypatch.setattr(warmup, "spare_cpu", lambda: True)
+    monkeypatch.setattr(warmup, "_fork_safe", lambda: True)
+    monkeypatch.delenv("STABKIT_NO_FORK", raising=False)
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.map(_fork_in_a_pool_worker, [0]) == [True]

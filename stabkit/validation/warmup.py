@@ -362,6 +362,7 @@ def can_fork() -> bool:
     bool
     """
     return not (os.environ.get("STABKIT_NO_FORK") or "fork" not in multiprocessing.get_all_start_methods()
+                or multiprocessing.current_process().daemon  # a pool's worker: it may have no children
                 or not _fork_safe() or not spare_cpu())
 
 
