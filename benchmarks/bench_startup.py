@@ -29,7 +29,7 @@ fresh ``python`` process (this checkout first on ``PYTHONPATH``):
 * the pre-change path, in the same run (unless ``--no-old``): with
   ``--old-root DIR``, the checkout in DIR (say ``git worktree add DIR REV``)
   run the same way with its own empty caches; without, this checkout with the
-  kernels' parallel form for every run (``engine_numba._PARALLEL_WORK = 0``),
+  kernels' parallel form for every run (``parallel_form.PARALLEL_WORK = 0``),
   no warm-up child, no forked children and no formula cache
   (``STABKIT_CACHE_DIR=""``); cold and warm.
 
@@ -54,9 +54,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# the console script's own entry (run(): its exit path included)
 _REPORT = ("import sys; {pre}sys.argv = ['stabkit', 'report'{spec}, '-o', {out!r}, '--quiet']; "
-           "from stabkit.cli.main import main; sys.exit(main())")
-_OLD = "import stabkit.simulation.engine_numba as e; e._PARALLEL_WORK = 0; "
+           "from stabkit.cli.main import run; run()")
+# the parallel form for every run: its threshold lives in parallel_form (engine_numba before)
+_OLD = ("import importlib.util as _u, stabkit.simulation.engine_numba as e; e._PARALLEL_WORK = 0; "
+        "p = __import__('stabkit.simulation.parallel_form', fromlist=['_']) "
+        "if _u.find_spec('stabkit.simulation.parallel_form') else e; p.PARALLEL_WORK = 0; ")
 # stabkit's .pyc files unread: SourceLoader.get_code skips the bytecode when path_stats raises OSError
 _NO_PYC = ("import importlib._bootstrap_external as _E; _ps = _E.SourceFileLoader.path_stats; "
            "_E.SourceFileLoader.path_stats = lambda self, p: (_ for _ in ()).throw(OSError(p)) "
