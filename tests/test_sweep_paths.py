@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -337,3 +338,16 @@ def test_energy_stiffness_bounding_reports_its_observer():
     spec = load_spec()
     res = run_sweep(spec, "stiffness-bounding", ["environment.K=40:120:2"], n_workers=1, duration=0.5)
     assert "min_observer" in res.points and np.all(np.isfinite(res.points["min_observer"]))
+
+
+def test_a_filter_nothing_reads_is_warned():
+    """Sweeping scenario.velocity_filter_hz of a released spring-damper wall changes no column: said once."""
+    spec = load_spec(Path(__file__).resolve().parents[1] / "analyses" / "linear_filtered.toml")
+    r = run_sweep(spec, "released-unfiltered", ["scenario.velocity_filter_hz=20:2000:2", "K=5000:30000:3"],
+                  duration=0.2, n_workers=1)
+    notes = [w for w in r.warnings if "velocity_filter_hz changes nothing" in w]
+    assert len(notes) == 1
+    tail = np.asarray(r.points["tail_ptp"], float).reshape(r.shape)
+    assert np.array_equal(tail[0], tail[1])  # the claim itself: the two filters' runs are the same
+    other = run_sweep(spec, "released-unfiltered", ["K=5000:30000:3"], duration=0.2, n_workers=1)
+    assert not any("changes nothing" in w for w in other.warnings)

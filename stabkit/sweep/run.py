@@ -366,7 +366,8 @@ def iter_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | 
     batches = (_batches(groups, slices, duration, options, local, chunk, per_member)
                if scheduler is None and auto else None)
     plan = _Plan(tasks, slices, groups, points_of, grid, setup, duration, n_steps, chunk, need,
-                 (scheduler, local, progress, connect_timeout, worker_timeout, options, spare), batches)
+                 (scheduler, local, progress, connect_timeout, worker_timeout, options, spare), batches,
+                 _inert_axes(setup, grid))
     return SweepRun(plan)
 
 
@@ -392,6 +393,7 @@ class _Plan:
     need: int
     how: tuple
     batches: Optional[list] = None  # chunk indices run together on one worker's threads (_batches)
+    notes: tuple = ()  # warnings about the grid itself (_inert_axes)
 
 
 class SweepRun:
@@ -436,7 +438,7 @@ class SweepRun:
             n_steps=p.n_steps, n_points=self.n_points, points={}, columns=tally.columns, agreement=tally.agreement(),
             scenario_steps_per_s=float(steps / ex.wall) if ex.wall > 0 else math.inf, wall_time=float(ex.wall),
             executor=ex.executor, n_workers=int(ex.used), chunk_size=p.chunk, n_chunks=len(p.slices),
-            memory_estimate=p.need, warnings=flag_warnings(tally.flags), counts=tally.counts())
+            memory_estimate=p.need, warnings=p.notes + flag_warnings(tally.flags), counts=tally.counts())
 
 
 def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | Axis], **options: Any) -> SweepResult:
@@ -496,6 +498,22 @@ def _prepare(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | Ax
     if short:
         _check_values(Grid(tuple(short)))
     return setup, grid, planned, make_groups(spec, grid, planned, setup, build)
+
+
+def _inert_axes(setup: ScenarioSetup, grid: Grid) -> tuple:
+    """Warnings for swept fields that nothing in the scenario reads (the columns then do not change).
+
+    ``scenario.velocity_filter_hz`` of a released wall: its spring-damper is paper eq. (1) on the
+    encoder reading, whose B uses the unfiltered difference, and the motor-only controller reads no
+    velocity (docs/spec.md, ``velocity_filter_hz``).
+    """
+    from .scenario import measure_released
+
+    if setup.measure is measure_released and any(a.name == "scenario.velocity_filter_hz" for a in grid.axes):
+        return (f"scenario.velocity_filter_hz changes nothing in {setup.name!r}: its spring-damper wall's B uses "
+                f"the unfiltered difference and the motor-only controller reads no velocity (a unilateral wall's B, "
+                f"the bounding controllers and the active spring read the filtered one)",)
+    return ()
 
 
 def _check_duration(setup: Optional[ScenarioSetup], duration: Any) -> float:
