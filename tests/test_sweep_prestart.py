@@ -89,20 +89,15 @@ def test_a_run_that_needs_another_pool_drops_the_spare_and_can_fork_again():
 
 def test_a_refused_command_leaves_no_worker_behind():
     """A bad --param is refused after the worker was forked: exit 2, one line, the worker gone."""
-    code = ("import os, subprocess, sys\n"
+    code = ("import subprocess, sys\n"
             "p = subprocess.run([sys.executable, '-m', 'stabkit', 'sweep', '--param', 'K=1:2:zero'],"
             " capture_output=True, text=True)\n"
-            "print(p.returncode, len(p.stderr.strip().splitlines()))\n"
-            "print(os.getpid())\n")
+            "print(p.returncode, len(p.stderr.strip().splitlines()))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
-    rc, lines = out.stdout.split()[:2]
-    assert (rc, lines) == ("2", "1")
-    parent = out.stdout.split()[2]
-    # no process whose parent was the command (it has exited: an orphan would now belong to init)
-    # nor any stabkit sweep left running from it
+    assert out.stdout.split() == ["2", "1"]
+    # a forked worker keeps its parent's command line: none may be left running
     left = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert "K=1:2:zero" not in left, left
-    assert parent.isdigit()
 
 
 def test_numbas_thread_count_is_read_without_numba():

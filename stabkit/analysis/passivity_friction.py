@@ -112,15 +112,7 @@ def linear_motion_ratio(K: np.ndarray, B: np.ndarray, T: float, delay: int, thet
     ndarray
         ``r`` per point.
     """
-    th = np.array([float(theta)])
-    r_K = passivity_function(np.array([1.0]), np.array([1.0]), T, delay, th)[0]
-    r_B = passivity_function(np.array([1.0, -1.0]) / T, np.array([1.0, 0.0]), T, delay, th)[0]
-    if current_lag > 0 or fractional_delay > 0:
-        mu = torque_path_terms(th, T, current_lag, fractional_delay)[0][0]
-        z = complex(np.exp(1j * theta))
-        g_K, g_B = z ** (-delay), z ** (-delay) * (1.0 - 1.0 / z) / T  # G per unit K and per unit B
-        r_K -= T * (g_K * mu).real
-        r_B -= T * (g_B * mu).real
+    r_K, r_B = (v[0] for v in _ratio_terms(np.array([float(theta)]), T, delay, current_lag, fractional_delay))
     return np.asarray(K, float) * r_K + np.asarray(B, float) * r_B
 
 

@@ -86,9 +86,7 @@ that motion, well below the commanded K).
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-import sys
 from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
@@ -436,19 +434,6 @@ def _predictor(device: Device, motor: Motor, brake: Optional[Brake], encoder: Op
     return _wall_predictor(device, b_extra, motor, encoder, friction, theta0, theta_w, theta_limit)
 
 
-def _numba_installed() -> bool:
-    """Is numba there for the kernels, without importing it here?
-
-    The sweep's parent plans and predicts, its workers run the kernels: numba's
-    import (about 0.3 s) is left to them. Once :mod:`stabkit.simulation._jit` is
-    imported its answer (numba imported) is used.
-    """
-    jit = sys.modules.get("stabkit.simulation._jit")
-    if jit is not None:
-        return bool(jit.HAVE_NUMBA)
-    return importlib.util.find_spec("numba") is not None
-
-
 def _released_options(device: Device, motor: Motor, brake: Optional[Brake], extra: Mapping[str, Any]) -> dict:
     """simulate options of a released-device scenario: measurements in the kernel when the run can take it.
 
@@ -459,9 +444,11 @@ def _released_options(device: Device, motor: Motor, brake: Optional[Brake], extr
     no ``engine``/``substeps`` override. Otherwise the series are recorded
     every ~1 ms and measured afterwards (same results).
     """
+    from ..simulation.parallel_form import numba_threads  # (numba itself: the worker's import)
+
     opts = {"record_every": _record_every_1ms(device.T)}
     opts.update(extra)
-    fast = (_numba_installed() and brake is None and device.coulomb == 0 and motor.current_lag == 0
+    fast = (numba_threads() > 0 and brake is None and device.coulomb == 0 and motor.current_lag == 0
             and abs(device.b / device.J) * device.T <= 0.5
             and opts.get("engine", "auto") != "numpy" and opts.get("substeps", 1) == 1
             and not opts.get("keep_series", False))
