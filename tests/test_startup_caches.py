@@ -1,11 +1,13 @@
-"""Start-up caches: the shipped describing-function closed forms and the report's formula cache.
+"""Start-up caches: the shipped describing-function closed forms, the formula and Jury caches.
 
 The closed forms of :mod:`stabkit.analysis.describing` are printed once from
 their sympy derivation into ``stabkit/analysis/_describing_forms.py``; here
 they are re-derived and compared with the shipped text, and checked against
 the defining first-harmonic integrals computed by quadrature. The report's
-formulas go through :mod:`stabkit.report.disk_cache`: a corrupt, foreign or
-unwritable cache must give the same formulas as a fresh derivation.
+formulas go through :mod:`stabkit.disk_cache`: a corrupt, foreign or
+unwritable cache must give the same formulas as a fresh derivation. The Jury
+conditions of :mod:`stabkit.analysis.stability` go through the same cache as
+integer polynomial terms: read back, they must equal the sympy conditions.
 """
 from __future__ import annotations
 
@@ -22,7 +24,8 @@ import pytest
 from scipy.integrate import quad
 
 from stabkit.analysis import describing as D
-from stabkit.report import disk_cache, formulas as FM
+from stabkit import disk_cache
+from stabkit.report import formulas as FM
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -150,6 +153,63 @@ def test_cache_off_and_key_follows_sources(tmp_path, monkeypatch, fresh):
     a.write_text("x = 2")
     assert disk_cache.cache_key("f", [1], [a]) != k1
     assert disk_cache.cache_key("f", [2], [a]) != disk_cache.cache_key("f", [1], [a])
+
+
+# --------------------------------------------------------------------------- the Jury terms (analysis.stability)
+def _jury_direct(d, values):
+    """Each Jury condition's (X, Y) evaluated by sympy substitution (exact rationals, then float)."""
+    import sympy as sp
+    from stabkit.analysis.stability import jury_conditions
+
+    syms, conds, _ = jury_conditions(d)
+    sub = dict(zip(syms, (sp.Rational(v) for v in values)))
+    return [(float(X.subs(sub)), None if Y is None else float(Y.subs(sub))) for X, Y in conds]
+
+
+@pytest.mark.parametrize("d", [0, 1])
+def test_cached_jury_terms_are_the_sympy_conditions(tmp_path, monkeypatch, d):
+    from stabkit.analysis import stability as S
+
+    monkeypatch.setenv("STABKIT_CACHE_DIR", str(tmp_path))
+    S._jury_numeric.cache_clear()
+    S._jury_numeric(d)  # derives and writes
+    S._jury_numeric.cache_clear()
+    monkeypatch.setattr(S, "_jury_terms", lambda d: pytest.fail("derived again despite a valid cache entry"))
+    _, pairs = S._jury_numeric(d)  # read back
+    S._jury_numeric.cache_clear()
+    rng = np.random.default_rng(d)
+    for _ in range(20):
+        v = [float(x) for x in rng.uniform(-2, 2, size=6)]
+        for (X, Y), (x, y) in zip(pairs, _jury_direct(d, v)):
+            assert X(*v) == pytest.approx(x, rel=1e-12, abs=1e-12)
+            assert (Y is None) == (y is None) and (Y is None or Y(*v) == pytest.approx(y, rel=1e-12, abs=1e-12))
+
+
+@pytest.mark.parametrize("content", ["{not json", json.dumps({"key": "other", "value": {}})])
+def test_corrupt_jury_cache_is_rederived(tmp_path, monkeypatch, content):
+    from stabkit.analysis import stability as S
+
+    monkeypatch.setenv("STABKIT_CACHE_DIR", str(tmp_path))
+    S._jury_numeric.cache_clear()
+    S._jury_numeric(1)
+    (path,) = tmp_path.glob("jury-*.json")
+    good = json.loads(path.read_text())
+    for bad in (content, json.dumps({"key": good["key"], "value": {"factors": [[["x", 1]]], "pairs": []}})):
+        path.write_text(bad)
+        S._jury_numeric.cache_clear()
+        lims = S.closed_form_interval(1e-4, 2.5e-3, 2e-4, B=1e-3, delay=1)
+        assert lims[0][1] == pytest.approx(S.stability_boundary(1e-4, 2.5e-3, 2e-4, B=1e-3, delay=1).K_max, rel=1e-6)
+        assert json.loads(path.read_text()) == good  # rewritten
+    S._jury_numeric.cache_clear()
+
+
+def test_warm_closed_form_does_not_import_sympy(tmp_path):
+    code = ("import sys; from stabkit.analysis.stability import closed_form_interval as c; "
+            "print(c(1e-4, 2.5e-3, 2e-4, B=1e-3, delay=1)[0][1]); print('sympy' in sys.modules)")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), STABKIT_CACHE_DIR=str(tmp_path))
+    cold, warm = (subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                                 check=True).stdout.split() for _ in range(2))
+    assert cold[1] == "True" and warm == [cold[0], "False"]
 
 
 # --------------------------------------------------------------------------- the kernel warm-up child

@@ -554,24 +554,84 @@ def jury_conditions(delay: int = 0):
     return (K, g1, g0, n1, n0, beta), conds, chi.all_coeffs()
 
 
-@functools.lru_cache(maxsize=None)
-def _jury_numeric(d: int):
-    """Lambdified Jury factors: boundary polynomials in K and the test."""
+_EPS = float(np.finfo(float).eps)
+
+#: a polynomial as its terms: ``[[exponents of (K, g1, g0, n1, n0, beta)], integer coefficient]``
+Terms = list
+
+
+def _jury_terms(d: int) -> dict[str, Any]:
+    """The Jury conditions of :func:`jury_conditions` as integer polynomial terms (JSON-safe).
+
+    ``factors``: the boundary polynomials in K, each a list of coefficients
+    (descending powers of K), each coefficient a polynomial in (g1, g0, n1,
+    n0, beta); ``pairs``: each condition's ``(X, Y)`` as polynomials in
+    (K, g1, g0, n1, n0, beta), ``Y`` None for ``X > 0``. ``chi`` has integer
+    coefficients, and so has every Jury row built from it.
+    """
     import sympy as sp
 
     syms, conds, _ = jury_conditions(d)
     K, params = syms[0], syms[1:]
+
+    def terms(e: Any, gens: Sequence[Any]) -> Terms:
+        return [[list(ex), int(c)] for ex, c in sp.Poly(e, *gens).terms()]
+
     factors = []
     for X, Y in conds:
         for e in ([X] if Y is None else [X - Y, X + Y]):
-            if not e.has(K):
-                continue
-            coeffs = sp.Poly(e, K).all_coeffs()
-            factors.append(sp.lambdify(params, coeffs, modules="math"))
-    pairs = [(sp.lambdify((K,) + params, X, modules="math"),
-              None if Y is None else sp.lambdify((K,) + params, Y, modules="math"))
-             for X, Y in conds]
-    return factors, pairs
+            if e.has(K):
+                factors.append([terms(c, params) for c in sp.Poly(e, K).all_coeffs()])
+    pairs = [[terms(X, syms), None if Y is None else terms(Y, syms)] for X, Y in conds]
+    return {"factors": factors, "pairs": pairs}
+
+
+def _valid_terms(doc: Any) -> bool:
+    """Whether ``doc`` has the shape :func:`_jury_terms` writes (a cache file read back)."""
+    def poly(p: Any, n: int) -> bool:
+        return isinstance(p, list) and all(
+            isinstance(t, list) and len(t) == 2 and isinstance(t[1], int) and isinstance(t[0], list)
+            and len(t[0]) == n and all(isinstance(e, int) and e >= 0 for e in t[0]) for t in p)
+    try:
+        return (all(isinstance(f, list) and all(poly(c, 5) for c in f) for f in doc["factors"])
+                and all(len(xy) == 2 and poly(xy[0], 6) and (xy[1] is None or poly(xy[1], 6))
+                        for xy in doc["pairs"]))
+    except (TypeError, KeyError):
+        return False
+
+
+def _evaluate(terms: Terms, values: Sequence[float]) -> float:
+    """The polynomial ``terms`` at ``values``; 0 where its monomials cancel below their rounding.
+
+    A coefficient that is zero for the exact parameters (chi(1) = 1 + g1 + g0
+    of a plant with an integrator) evaluates to a few ulp of either sign from
+    rounded ones; a Jury factor with that coefficient would get a spurious
+    root near K = 0. A sum under 8 ulp of its monomials' magnitudes is zero.
+    """
+    parts = [c * math.prod(v**e for v, e in zip(values, ex)) for ex, c in terms]
+    total = math.fsum(parts)
+    return 0.0 if abs(total) <= 8 * _EPS * math.fsum(map(abs, parts)) else total
+
+
+@functools.lru_cache(maxsize=None)
+def _jury_numeric(d: int) -> tuple[list, list]:
+    """The Jury factors (boundary polynomials in K) and conditions, as numeric functions.
+
+    The terms come from :func:`_jury_terms` through the user's cache
+    (:mod:`stabkit.disk_cache`, keyed by this file's source): a warm process
+    evaluates them without importing sympy.
+    """
+    from ..disk_cache import cached_json
+
+    doc = cached_json("jury", [d], [__file__], lambda: _jury_terms(d), validate=_valid_terms)
+
+    def factor(coeffs: list[Terms]) -> Any:
+        return lambda *p: [_evaluate(c, p) for c in coeffs]
+
+    def cond(X: Terms | None) -> Any:
+        return None if X is None else (lambda *v: _evaluate(X, v))
+
+    return [factor(f) for f in doc["factors"]], [(cond(X), cond(Y)) for X, Y in doc["pairs"]]
 
 
 def closed_form_interval(J: float, b: float, T: float, B: float = 0.0, delay: int = 0,

@@ -2,7 +2,7 @@
 
 Closed forms come from the analysis modules' own sympy derivations; the
 relations around them are written with the same symbols. The MathML is kept
-in the user's cache (:mod:`stabkit.report.disk_cache`, keyed by the versions
+in the user's cache (:mod:`stabkit.disk_cache`, keyed by the versions
 and by the sources of the derivation), so that only the first report of a
 device shape imports sympy for it.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .disk_cache import cached_json
+from ..disk_cache import cached_json
 from .document import Formula
 
 # the files whose code decides the formulas' text (part of the cache key)

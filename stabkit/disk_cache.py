@@ -1,13 +1,15 @@
-"""A small on-disk JSON cache for the report's sympy-derived text (the formulas' MathML).
+"""A small on-disk JSON cache for values derived with sympy (the report's MathML, the Jury terms).
 
 Deriving and printing the report's formulas with sympy takes seconds in
 every process, for a text that only depends on a few integers and on the
-code. The cache keeps that text in one JSON file per key under the user's
-cache directory: ``$STABKIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/stabkit``,
+code; the Jury conditions of :mod:`stabkit.analysis.stability` are integer
+polynomials whose derivation (and sympy's import) cost most of a second.
+The cache keeps such values in one JSON file per key under the user's cache
+directory: ``$STABKIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/stabkit``,
 else ``~/.cache/stabkit`` (``STABKIT_CACHE_DIR=""`` turns the cache off).
 
 The key holds the stabkit and sympy versions and a hash of the source files
-the text is computed from, so an edited derivation is never served stale.
+the value is computed from, so an edited derivation is never served stale.
 Any problem with the cache (a directory that cannot be created or written, a
 truncated, corrupt or foreign file) falls back to computing the value; a file
 is written to a temporary name and renamed, so a reader never sees half of one.
@@ -64,7 +66,7 @@ def cache_key(name: str, params: Any, sources: Iterable[str | Path]) -> str:
     -------
     str
     """
-    from .. import __version__
+    from . import __version__
 
     h = hashlib.sha256()
     h.update(json.dumps([_FORMAT, name, __version__, _version("sympy"), params], sort_keys=True).encode())
