@@ -174,6 +174,96 @@ def test_a_wrong_basin_or_decay_fails_the_bench_grid(bench_grid, monkeypatch, wh
     assert agree < 0.98 or undecided > 0.04, (agree, undecided)
 
 
+#: the releases of the calibration grid [rad]: 9 from 0.9 to 1.1 times the bench's 10 mrad (10 mrad included)
+RELEASES = np.linspace(0.009, 0.011, 9)
+
+
+@pytest.fixture(scope="module")
+def release_grid():
+    """The bench grid of :func:`bench_grid` released from each of :data:`RELEASES` (50 x 50 x 9, 5 s)."""
+    r = run_sweep(BENCH_SPEC, "virtual-wall", ["K=1:60:50", "B=0:0.005:50", "operator.theta0=0.009:0.011:9"],
+                  duration=5.0)
+    assert np.allclose(r.grid("operator.theta0")[0, 0], RELEASES) and np.allclose(r.grid("K")[:, 0, 0], np.linspace(1, 60, 50))
+    return r
+
+
+def _release_predictions(theta0: float) -> tuple[np.ndarray, np.ndarray]:
+    """(predicted_at_rest, capture_probability) of the bench's 50 x 50 grid released at ``theta0``."""
+    K, B = np.meshgrid(np.linspace(1, 60, 50), np.linspace(0, 0.005, 50), indexing="ij")
+    out = _predictor(BENCH, BENCH_SPEC.motor, None, BENCH_SPEC.encoder, float(theta0))(
+        {"K": K.ravel(), "B": B.ravel()}, duration=5.0)
+    return (np.array(out["predicted_at_rest"], dtype=object).reshape(K.shape),
+            np.asarray(out["capture_probability"], float).reshape(K.shape))
+
+
+def _calibration(release_grid) -> tuple[float, float, float]:
+    """(worst |measured - predicted| capture frequency over the probability deciles, Brier score, linear's Brier).
+
+    Every run of the 9 releases is one trial: caught (not at rest) or not, against the capture probability
+    predicted for its release; deciles with fewer than 100 runs are left out. The linear boundary predicts
+    probability 0 on every linearly stable point.
+    """
+    caught = ~release_grid.grid("at_rest").astype(bool)
+    p = np.stack([_release_predictions(t)[1] for t in RELEASES], axis=-1)
+    ok = np.isfinite(p)  # linearly stable points (capture is a question only there)
+    worst = 0.0
+    for lo in np.arange(0.0, 1.0, 0.1):
+        sel = ok & (p >= lo) & (p < lo + 0.1 + (1e-9 if lo >= 0.85 else 0.0))
+        if sel.sum() >= 100:
+            worst = max(worst, abs(float(caught[sel].mean() - p[sel].mean())))
+    return worst, float(np.mean((p[ok] - caught[ok]) ** 2)), float(np.mean(caught[ok]))
+
+
+@pytest.mark.slow
+def test_every_bench_miss_is_release_fragile_or_next_to_a_boundary(release_grid, bench_grid):
+    """The decided misses of the 10 mrad grid are points whose outcome the release decides, or boundary cells.
+
+    A point is release-fragile where its 9 releases (0.9 to 1.1 times 10 mrad) do not all end alike: no
+    prediction of K and B alone can agree with every run there. Every other miss must be within one grid
+    step of a predicted boundary (at rest, not at rest or undecided).
+    """
+    rest = release_grid.grid("at_rest").astype(bool)
+    i0 = int(np.argmin(np.abs(RELEASES - 0.01)))
+    np.testing.assert_array_equal(rest[:, :, i0], bench_grid.grid("at_rest"))  # one axis more, the same runs
+    fragile = rest.any(axis=2) & ~rest.all(axis=2)
+    pred, _ = _release_predictions(RELEASES[i0])
+    known = np.vectorize(lambda x: x is not None, otypes=[bool])(pred)
+    miss = known & (np.vectorize(bool, otypes=[bool])(pred) != rest[:, :, i0])
+    assert 30 <= miss.sum() <= 0.02 * known.sum() and 150 <= fragile.sum() <= 400, (miss.sum(), fragile.sum())
+    far = miss & ~fragile & (_class_distance(pred) > 1)
+    assert not far.any(), [(k, b) for k, b in zip(release_grid.grid("K")[:, :, 0][far], release_grid.grid("B")[:, :, 0][far])]
+    assert np.mean(fragile[miss]) >= 0.9  # nearly all of them are the release's doing
+    # the check can fail: the linear boundary as the prediction misses the encoder's robust cycles inside it
+    linear = bench_grid.grid("linear_stable").astype(bool)
+    lin_miss = (linear != rest[:, :, i0]) & ~fragile & (_boundary_distance(linear) > 1)
+    assert lin_miss.sum() >= 10, lin_miss.sum()
+
+
+@pytest.mark.slow
+def test_capture_probability_is_calibrated_over_releases(release_grid):
+    """Of the runs predicted caught with probability p, a fraction p ends on a cycle (within 0.15 per decile)."""
+    worst, brier, linear = _calibration(release_grid)
+    assert worst <= 0.15, worst
+    assert brier < 0.5 * linear, (brier, linear)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("what, factor", [("basin", 2.0), ("basin", 0.5), ("decay", 2.0), ("decay", 0.5)])
+def test_a_wrong_basin_or_decay_is_not_calibrated(release_grid, monkeypatch, what, factor):
+    """The same runs against the capture probability with its basin width or its decrement off by 2."""
+    from stabkit.sweep import capture
+
+    if what == "basin":
+        real = capture.basin_survival
+        monkeypatch.setattr(capture, "basin_survival", lambda d, g, m=1: real(d, factor * g, m))
+    else:
+        real = capture.capture_probability
+        monkeypatch.setattr(capture, "capture_probability",
+                            lambda A0, thr, q, T, sig, w, c: real(A0, thr, q, T, factor * sig, w, factor * c))
+    worst, _, _ = _calibration(release_grid)
+    assert worst > 0.15, worst
+
+
 KNOB_4KHZ = """
 [device]
 J = 2e-5
