@@ -12,6 +12,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
+from pathlib import Path
 
 import control
 import numpy as np
@@ -20,12 +22,15 @@ from scipy import ndimage
 
 from stabkit.cli import main as cli_main
 from stabkit.models.actuators import Motor
+from stabkit.spec import load_spec
 from stabkit.sweep import run_sweep, virtual_wall_scenario
 from stabkit.sweep.rest import final_amplitude, point_flags
 from stabkit.sweep.wall_loop import gain_margins
 from stabkit.sweep.scenario import _predictor
 
 from devices import BENCH, BENCH_SPEC
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _poles_radius(J, b, T, K, B, g=1.0):
@@ -196,22 +201,26 @@ def _release_predictions(theta0: float) -> tuple[np.ndarray, np.ndarray]:
             np.asarray(out["capture_probability"], float).reshape(K.shape))
 
 
-def _calibration(release_grid) -> tuple[float, float, float]:
+def _deciles(p: np.ndarray, caught: np.ndarray) -> tuple[float, float, float]:
     """(worst |measured - predicted| capture frequency over the probability deciles, Brier score, linear's Brier).
 
-    Every run of the 9 releases is one trial: caught (not at rest) or not, against the capture probability
-    predicted for its release; deciles with fewer than 100 runs are left out. The linear boundary predicts
-    probability 0 on every linearly stable point.
+    Every run is one trial: caught (not at rest) or not, against its predicted capture probability ``p``
+    (NaN where the loop is linearly unstable: left out); deciles with fewer than 100 runs are left out.
+    The linear boundary predicts probability 0 on every linearly stable point.
     """
-    caught = ~release_grid.grid("at_rest").astype(bool)
-    p = np.stack([_release_predictions(t)[1] for t in RELEASES], axis=-1)
-    ok = np.isfinite(p)  # linearly stable points (capture is a question only there)
+    ok = np.isfinite(p)
     worst = 0.0
     for lo in np.arange(0.0, 1.0, 0.1):
         sel = ok & (p >= lo) & (p < lo + 0.1 + (1e-9 if lo >= 0.85 else 0.0))
         if sel.sum() >= 100:
             worst = max(worst, abs(float(caught[sel].mean() - p[sel].mean())))
     return worst, float(np.mean((p[ok] - caught[ok]) ** 2)), float(np.mean(caught[ok]))
+
+
+def _calibration(release_grid) -> tuple[float, float, float]:
+    """:func:`_deciles` of the release grid, the probabilities predicted again for each release."""
+    caught = ~release_grid.grid("at_rest").astype(bool)
+    return _deciles(np.stack([_release_predictions(t)[1] for t in RELEASES], axis=-1), caught)
 
 
 @pytest.mark.slow
@@ -262,6 +271,22 @@ def test_a_wrong_basin_or_decay_is_not_calibrated(release_grid, monkeypatch, wha
                             lambda A0, thr, q, T, sig, w, c: real(A0, thr, q, T, factor * sig, w, factor * c))
     worst, _, _ = _calibration(release_grid)
     assert worst > 0.15, worst
+
+
+@pytest.mark.slow
+def test_capture_probability_is_calibrated_on_a_coarse_knob(tmp_path):
+    """analyses/knob4k.toml (4 kHz, 1024 counts) without its brake's residual, released from 45 to 55 mrad."""
+    text = (ROOT / "analyses" / "knob4k.toml").read_text()
+    text, n = re.subn(r"(?m)^residual\s*=.*$", "residual = 0.0", text)
+    assert n == 1
+    (tmp_path / "knob.toml").write_text(text)
+    r = run_sweep(load_spec(tmp_path / "knob.toml"), "virtual-wall",
+                  ["K=0.2:10:50", "B=0:0.001:50", "theta0=0.045:0.055:9"], duration=2.0)
+    p = np.asarray(r.points["capture_probability"], float)
+    caught = ~np.asarray(r.points["at_rest"], bool)
+    assert np.sum(np.isfinite(p) & (p > 0.1) & (p < 0.9)) >= 1000  # the grid has runs to calibrate on
+    worst, brier, linear = _deciles(p, caught)
+    assert worst <= 0.15 and brier < 0.5 * linear, (worst, brier, linear)
 
 
 KNOB_4KHZ = """
