@@ -5,7 +5,11 @@ python-control closed-loop poles (the loop scaled by g_c is marginal); the
 amplitude flow against a brute-force walk of the amplitude ODE on a
 hand-made N(A); the measurements of the linear (unquantized, unsaturated)
 wall against its closed-loop poles; the bench's 25 x 25 grid against the
-simulation; the flags against their definition written out here.
+simulation; the flags against their definition written out here. The
+capture probability is a probability of the release: it is checked for
+calibration against the runs of the same grids released from several
+distances (the bench and a coarse 4 kHz knob), and a deliberately wrong one
+must fail that check.
 """
 from __future__ import annotations
 
