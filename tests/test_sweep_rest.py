@@ -151,6 +151,14 @@ def test_bench_grid_predictions_agree_with_the_measurements(bench_grid):
     miss = known & (np.vectorize(bool, otypes=[bool])(pred) != at_rest)
     dist = _class_distance(pred)[miss]
     assert np.mean(dist <= 1) >= 0.45 and np.mean(dist <= 2) >= 0.75, np.bincount(dist)
+    # the misses the capture probabilities expect (a sum over the decided points, written out here)
+    P = np.asarray(r.points["capture_probability"], float)
+    pb = np.array([bool(x) for x in r.points["predicted_at_rest"].tolist()])
+    dec = np.array([x is not None for x in r.points["predicted_at_rest"].tolist()])
+    p_miss = np.where(dec & np.isfinite(P), np.where(pb, P, 1 - P), 0.0)
+    assert a["at_rest_expected_disagreements"] == pytest.approx(p_miss.sum(), abs=0.05)
+    observed = a["at_rest_sim_only"] + a["at_rest_analysis_only"]
+    assert abs(observed - p_miss.sum()) <= 3 * math.sqrt(np.sum(p_miss * (1 - p_miss))), (observed, p_miss.sum())
     linear = float(np.mean(r.grid("linear_stable")[known] == at_rest[known]))
     assert a["at_rest"] > linear + 0.025, (a["at_rest"], linear)
     assert at_rest.sum() > 1200 and (~at_rest).sum() > 600  # both sides are on the grid

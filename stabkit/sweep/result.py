@@ -186,6 +186,15 @@ class SweepResult(Result):
         m = self.agreement.get(f"{kind}_predicted_points")
         return "" if m is None else f", of {m} points with a prediction"
 
+    def expected_text(self, kind: str) -> str:
+        """``"; N expected from the capture probabilities"`` where the sweep predicts capture, else ``""``.
+
+        The at-rest prediction on a quantized wall is a probability of the release (stabkit/sweep/capture.py):
+        this many disagreements are what the probabilities themselves expect.
+        """
+        e = self.agreement.get(f"{kind}_expected_disagreements")
+        return "" if e is None else f"; {e:g} expected from the capture probabilities"
+
     def as_text(self) -> str:
         """A short human summary."""
         a = self.agreement
@@ -197,7 +206,7 @@ class SweepResult(Result):
                 continue  # the same column as at_rest
             lines.append(f"  measured {k:<9} {self.count(k)[0]}, predicted "
                          f"{self.count(k)[1]}, agreement {a[k]:.1%}{self.predicted_text(k)} (sim only "
-                         f"{a[f'{k}_sim_only']}, analysis only {a[f'{k}_analysis_only']})")
+                         f"{a[f'{k}_sim_only']}, analysis only {a[f'{k}_analysis_only']}{self.expected_text(k)})")
         for k in self._unpredicted():
             lines.append(f"  measured {k:<9} {int(np.sum(self.points[k]))} of {self.n_points}, no prediction at any "
                          "point (none applies here: README.md, 'Sweeps', and stabkit/sweep/general.py say "
@@ -215,7 +224,7 @@ class SweepResult(Result):
         a = self.agreement
         rows = "".join(
             f"<tr><th style='text-align:left'>{k}</th><td>{self.count(k)[0]}</td>"
-            f"<td>{self.count(k)[1]}</td><td>{100 * a[k]:.1f} %{e(self.predicted_text(k))}</td>"
+            f"<td>{self.count(k)[1]}</td><td>{100 * a[k]:.1f} %{e(self.predicted_text(k))}{e(self.expected_text(k))}</td>"
             f"<td>{a[f'{k}_sim_only']}</td><td>{a[f'{k}_analysis_only']}</td></tr>"
             for k in self.kinds() if not (k == "stable" and "at_rest" in a))
         warn = "".join(f"<p>warning: {e(w)}</p>" for w in self.warnings)

@@ -683,6 +683,18 @@ def _takes_duration(predict: Any) -> bool:
     return "duration" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
 
 
+def _expected_misses(capture: Any, predicted_rest: np.ndarray, known: np.ndarray) -> float:
+    """How many decided points the capture probabilities expect to disagree (a sum of probabilities).
+
+    A release caught on a quantizer orbit with probability P (stabkit/sweep/capture.py) misses a
+    prediction of rest with probability P and one of a cycle with 1 - P. Where P is NaN (a linearly
+    unstable loop, no quantizer orbit to decide) the prediction is not a question of the release: 0.
+    """
+    P = np.asarray(capture, float)
+    miss = np.where(predicted_rest, P, 1.0 - P)
+    return float(np.sum(np.where(np.isfinite(miss) & known, miss, 0.0)))
+
+
 class _Tally:
     """Agreement of simulation and analysis, counted block by block (the rows need not be kept).
 
@@ -713,6 +725,9 @@ class _Tally:
             c["analysis_only"] += int(np.sum(~s & pb & known))
             c["measured"] += int(s.sum())
             c["predicted"] += int(np.sum(pb & known))
+            if key == "at_rest" and "capture_probability" in block:
+                c["expected_misses"] = c.get("expected_misses", 0.0) + _expected_misses(
+                    block["capture_probability"], pb, known)
         if "flags" in block:
             for f in np.asarray(block["flags"]).tolist():
                 for kind in str(f).split("+"):
@@ -734,6 +749,8 @@ class _Tally:
             out[f"{key}_analysis_only"] = c["analysis_only"]
             if c["known"] < self.n:
                 out[f"{key}_predicted_points"] = c["known"]
+            if "expected_misses" in c:
+                out[f"{key}_expected_disagreements"] = round(c["expected_misses"], 1)
         return out
 
     def counts(self) -> dict:
