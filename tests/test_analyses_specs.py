@@ -141,14 +141,6 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
          "observer reaches -1.51 mJ against the floor of -0.27 mJ; with 81920 counts (-0.22 against -0.29) or a "
          "100 Hz velocity filter (-0.19 against -0.29) the floor holds; the operator stays passive"),
     ],
-    "master2k_untuned": [
-        (r"^power-flow sharing alone: the observer falls by the energy the spring creates$",
-         "written for a review and not tuned: the observer reaches -5.706 mJ against the floor of -5.696 mJ "
-         "(-(W_ret - W_in) = -5.531 mJ less one sample's cost, 0.165 mJ), 0.2 % beyond it. The floor leaves out "
-         "the energy a delayed spring creates, k t_d int omega^2 dt (Diolaiti et al. 2006: the delay acts as "
-         "negative damping k t_d): with t_d = 2 T + 0.1 ms + the 80 us current loop + T/2 it is 0.2-0.8 mJ over "
-         "this push (k1 to k2), larger than the miss. The verdict's floor needs that term for delayed devices"),
-    ],
     "softhand_bench": [
         (r"^energy bounding keeps the operator passive on the active spring$",
          "a real finding: the paper's observer (sec. 4.1) credits the brake at the speed before it engaged (it "

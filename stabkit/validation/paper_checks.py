@@ -9,7 +9,9 @@
     times |omega_hat| T in the sample that crosses zero, the command being at
     most min(tau_max, max|tau_h|)). Power-flow sharing alone on the same
     motion drives the observer down by the energy the active spring creates
-    (W_ret - W_in over one push) and the operator gains energy.
+    (W_ret - W_in over one push; on a delayed device t_obs int k omega^2 dt more,
+    the delayed spring's negative damping as the observer counts it) and the
+    operator gains energy.
 (e) Stiffness bounding on the 85 N m/rad wall (paper sec. 5.2, Fig. 9), from
     the torque displayed at the shaft (motor and brake as applied): the
     motor displays at most k_lim = 2b/T, the brake the rest (K - k_lim) until
@@ -224,7 +226,7 @@ def _fig8_energy_verdicts(eb: Any, ps: Any | None, tau_max: float, T: float, del
         detail="the spring creates (k2 - k1) x^2 / 2; the brake must dissipate it",
     ))
     if ps is not None:
-        out.append(_power_sharing_observer_verdict(ps, T, side, ps_filter_hz))
+        out.append(_power_sharing_observer_verdict(ps, T, side, ps_filter_hz, delay))
         out.append(_power_sharing_gain_verdict(ps, side))
     return out
 
@@ -264,16 +266,21 @@ def _turns(x: np.ndarray, h: float) -> int:
     return turns
 
 
-def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1, filter_hz: float | None = None) -> Verdict:
+def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1, filter_hz: float | None = None,
+                                    delay: int = 0) -> Verdict:
     """Power sharing alone (eq. 8-10 without eq. 11): the observer falls by the energy the spring creates.
 
     Over one compression and release the motor absorbs at least ``W_in`` and returns at most
     ``W_ret`` (:func:`_one_push`), so the observer, which counts the motor's energy, ends the
     push at ``W_in - W_ret`` or above; it must come within :data:`PUSH_SHARE` of it, and not
     below it by more than one sample's cost at the torques commanded (the velocity estimate's
-    error; with a velocity filter, :func:`_filter_slop` samples more). With several compressions (a hand bouncing on the spring) each creates energy and the
-    one-push figure is no floor: the observer must then fall ten samples' cost at the torques
-    commanded beyond the estimate's error, clearly more than sampling alone can do.
+    error; with a velocity filter, :func:`_filter_slop` samples more). A delayed command (``delay``
+    samples and the run's fractional delay) makes the spring create more than the static
+    integrals, ``t_obs int k omega^2 dt`` as the observer counts it: the floor is lowered by that
+    and its remainder bound (:func:`delayed_spring_creation`; nothing without a delay). With several
+    compressions (a hand bouncing on the spring) each creates energy and the one-push figure is no
+    floor: the observer must then fall ten samples' cost at the torques commanded beyond the
+    estimate's error, clearly more than sampling alone can do.
     """
     name = "power-flow sharing alone: the observer falls by the energy the spring creates"
     x, w_in, w_ret, one_push = _one_push(ps, side)
@@ -284,18 +291,23 @@ def _power_sharing_observer_verdict(ps: Any, T: float, side: int = 1, filter_hz:
     tau_cmd = min(float(np.ravel(ps.params["tau_max"])[0]), float(np.max(np.abs(ps.series["tau_h"]))))
     s0, slop = one_sample_bound(tau_cmd, ps.series["omega_hat"], T), _filter_slop(ps, T, filter_hz, tau_cmd)
     sample = s0 * (1.0 + slop)  # the velocity estimate's worst error over the run: one sample, and the filter's
+    t_obs, first, rest = delayed_spring_creation(ps, T, delay, side) if one_push else (0.0, 0.0, 0.0)
+    late = first + rest  # the delayed spring's creation the static integrals leave out, and its remainder's bound
     detail = (f"eq. 10 without eq. 11: nothing stops the motor returning what the spring creates; one push to "
               f"x_max = {x:.4g}: W_ret - W_in = {w_ret:.4g} - {w_in:.4g} J")
+    what = f"{sample:.3g} J (one sample's cost" + (", and the velocity filter's slop" if filter_hz else "") + ")"
+    if late > 0:
+        what += f" - {late:.3g} J (the delayed spring, t_obs int k omega^2 dt + remainder)"
+        detail += (f"; the command {t_obs * 1e3:.3g} ms older than the displacement the observer pairs it with "
+                   f"creates {first:.4g} J more (+ {rest:.3g} J remainder bound)")
     if one_push and created > 0:
         return Verdict(name=name, predicted=-created, measured=e_min, unit="J",
-                       tolerance=f"-(W_ret - W_in) - {sample:.3g} J (one sample's cost"
-                                 + (", and the velocity filter's slop" if filter_hz else "")
-                                 + f") ... {PUSH_SHARE:g} (W_ret - W_in) below 0",
-                       agree=bool(-created - sample <= e_min <= -PUSH_SHARE * created), detail=detail)
+                       tolerance=f"-(W_ret - W_in) - {what} ... {PUSH_SHARE:g} (W_ret - W_in) below 0",
+                       agree=bool(-created - sample - late <= e_min <= -PUSH_SHARE * created), detail=detail)
     if one_push:  # the motor saturates before k2 x exceeds what it absorbed: nothing to return
         return Verdict(name=name, predicted=0.0, measured=e_min, unit="J",
-                       tolerance=f">= -one sample's cost ({sample:.3g} J): W_ret <= W_in, no energy created",
-                       agree=bool(e_min >= -sample), detail=detail)
+                       tolerance=f">= -{what}: W_ret <= W_in, no energy created",
+                       agree=bool(e_min >= -sample - late), detail=detail)
     clear = s0 * (10.0 + slop)  # ten samples' cost beyond the estimate's error
     return Verdict(name=name, predicted=f"< {-clear:.3g} J (10 samples' cost at the torques commanded"
                                         + (" beyond the velocity filter's slop)" if slop else ")"),
@@ -319,6 +331,120 @@ def _filter_slop(ps: Any, T: float, filter_hz: float | None, tau_cmd: float) -> 
     a = math.exp(-2 * math.pi * float(filter_hz) * T)
     c = np.clip(np.asarray(ps.series["S"]).reshape(-1) * np.asarray(ps.series["tau_h"]).reshape(-1), -tau_cmd, tau_cmd)
     return a / (1 - a) * (2.0 + float(np.sum(np.abs(np.diff(c)))) / tau_cmd)
+
+
+def observer_delay(T: float, delay: int = 0, fractional_delay: float = 0.0) -> float:
+    """How long before the displacement it is paired with the observer's motor command read the angle [s].
+
+    The sec. 4.1 observer adds ``-c_h(k) dtheta*(k)`` at sample k: ``c_h(k) = (1 - w) c(k - d) +
+    w c(k - d - 1)`` is the command held over [kT, (k+1)T) (the delay line's output, ``w = t_f / T``
+    the fractional delay's share; ``engine_numpy._Loop.actuate``), ``dtheta*(k)`` the displacement over
+    [(k-1)T, kT], centred at ``(k - 1/2) T``. The command read the angle at ``(k - d) T - t_f`` on
+    average, so ``t_obs = d T + t_f - T/2``: the rendered spring's delay ``t_d = d T + t_f + T/2 +
+    current_lag`` (Diolaiti et al. 2006) less the sample by which the observer's velocity precedes the
+    held torque and less the current loop, which the observer, counting commands, does not see.
+
+    Parameters
+    ----------
+    T : float
+        Sampling period [s].
+    delay : int
+        Samples of computational delay.
+    fractional_delay : float
+        The fractional delay the run integrated [s] (``SimResult.fractional_delay``).
+
+    Returns
+    -------
+    float
+        ``t_obs`` [s]; <= 0 (the observer pairs the command with an earlier motion) without a delay
+        and with a fractional delay of at most T/2.
+    """
+    return int(delay) * T + float(fractional_delay) - 0.5 * T
+
+
+def _counted_slope(ps: Any, side: int = 1) -> np.ndarray:
+    """Per sample, the slope [N m/rad] along the penetration of the motor command the observer counts.
+
+    The spring's law is ``tau_h = -k (theta* - theta_w)``, its k (k1 or k2) chosen by the sign of
+    omega_hat (the simulator's ``kchoice``), so ``|tau_h| / |theta* - theta_w|`` is the k in use; the
+    motor renders ``S tau_h`` (eq. 10) clipped at tau_max, and where that is below ``|tau_h|`` (the
+    share saturated at tau_sat, or clipped) the counted command does not move with the angle: slope 0.
+    """
+    p = ps.params
+    th_q = np.asarray(ps.series["theta_q"]).reshape(-1)
+    tau_h = np.abs(np.asarray(ps.series["tau_h"]).reshape(-1))
+    S = np.asarray(ps.series["S"]).reshape(-1)
+    x = side * (th_q - float(np.ravel(p["theta_w"])[0]))
+    cmd = np.minimum(np.abs(S) * tau_h, float(np.ravel(p["tau_max"])[0]))
+    full = (x > 0) & (tau_h > 0) & (cmd >= tau_h * (1.0 - 1e-12))
+    return np.where(full, tau_h / np.where(x > 0, x, 1.0), 0.0)
+
+
+def delayed_spring_creation(ps: Any, T: float, delay: int = 0, side: int = 1) -> tuple[float, float, float]:
+    """What a delayed command makes the observer count created beyond the static integrals [J].
+
+    Returns ``(t_obs, first, remainder)``; the observer's excess over ``W_ret - W_in`` is ``first``
+    within ``remainder`` (``first = remainder = 0`` when ``t_obs <= 0``, see below).
+
+    On a piece of the law linear in the angle, of slope k along the penetration x, the static
+    integrals sum ``k xbar_k dx_k`` (``xbar_k`` the mean of x over the sample: exact, trapezoid), the
+    observer ``k x_h(k) dx_k`` with ``x_h`` the held command's angle, read :func:`observer_delay`
+    ``t_obs`` earlier. Expanding ``x(s) = x(c) + omega(c) (s - c) + r(s)`` about ``c = (k - 1/2) T``
+    gives ``xbar_k - x_h(k) = t_obs omega + r``: the delay acts as a negative damper k t_obs (Diolaiti
+    et al. 2006), which absorbs less while compressing and returns more while releasing, so
+
+        first = t_obs sum_k k_e(k) omega(kT)^2 T  ~  t_obs (k1 int_compress omega^2 dt + k2 int_release omega^2 dt),
+
+    ``k_e`` the counted slope (:func:`_counted_slope`: 0 where the motor's share saturates). First order
+    in t_obs; the rest is bounded, not neglected:
+
+    * ``|r(s)| <= |s - c| TV(omega)`` over the samples the pairing spans (the weights' distances from c
+      sum to ``d T + t_f``), and pairing ``omega(c) dx_k`` for ``omega(kT)^2 T`` costs ``2 t_obs T
+      (|omega| + TV) TV`` more: ``(d T + t_f + 2 t_obs) sum_k k_e (|omega| + TV_k) TV_k T``, TV_k the variation of the
+      sampled true velocity over samples k - d - 2 .. k + 1;
+    * a kink of the law inside the pairing's span ``(d + 1) T + t_f`` (contact, saturation) changes the
+      slope by ``|dk|`` over a motion of at most ``|omega|`` times that span: ``sum |dk| omega^2 ((d + 1) T
+      + t_f)^2``, with the larger omega^2 of the two samples beside the kink;
+    * the law switching between k1 and k2 (and S between beta and 1) with the sign of omega_hat
+      switches late, when the motion has already turned: the held command of the old law absorbs
+      more or returns less, raising the observer, so it needs no term.
+
+    Quantization and the velocity filter are the verdict's own allowances (one sample's cost,
+    :func:`_filter_slop`). With ``t_obs <= 0`` (no delay) the observer pairs the command with a later
+    angle than the static integrals and counts less than they do: nothing is added, the floor is the
+    undelayed one.
+
+    Parameters
+    ----------
+    ps : SimResult
+        Scalar power-sharing run with series (``theta_q``, ``omega``, ``tau_h``, ``S``).
+    T : float
+        Sampling period [s].
+    delay : int
+        Samples of computational delay.
+    side : int
+        The active spring's side (+1: it acts at theta > theta_w).
+
+    Returns
+    -------
+    tuple of float
+        ``(t_obs [s], first [J], remainder [J])``.
+    """
+    d, t_f = int(delay), float(getattr(ps, "fractional_delay", 0.0) or 0.0)
+    t_obs = observer_delay(T, d, t_f)
+    if t_obs <= 0.0:
+        return t_obs, 0.0, 0.0
+    k_e = _counted_slope(ps, side)
+    om = np.asarray(ps.series["omega"]).reshape(-1)
+    first = t_obs * float(np.sum(k_e * om * om)) * T
+    # total variation of the sampled velocity over samples k - d - 2 .. k + 1 (the pairing's span, and one more)
+    cum = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(om, prepend=om[0])))])
+    i = np.arange(om.size)
+    tv = cum[np.minimum(i + 2, om.size)] - cum[np.clip(i - d - 2, 0, om.size)]
+    smooth = (d * T + t_f + 2.0 * t_obs) * float(np.sum(k_e * (np.abs(om) + tv) * tv)) * T
+    j = np.nonzero(np.diff(k_e))[0]
+    kinks = float(np.sum(np.abs(np.diff(k_e))[j] * np.maximum(om[j] ** 2, om[j + 1] ** 2))) * ((d + 1) * T + t_f) ** 2
+    return t_obs, first, smooth + kinks
 
 
 def _spring_work(k: float, limit: float, x: float) -> float:
