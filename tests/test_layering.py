@@ -20,7 +20,7 @@ ROOT = Path(stabkit.__file__).resolve().parent
 
 # Layer of each package / top-level module; lower numbers sit lower.
 LAYER = {
-    "stabkit": 0, "errors": 0, "_checks": 0, "output": 0, "plotting": 0,
+    "stabkit": 0, "errors": 0, "_checks": 0, "output": 0, "plotting": 0, "disk_cache": 0,
     "models": 1,
     "spec": 2,
     "analysis": 3,
