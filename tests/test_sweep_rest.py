@@ -155,7 +155,8 @@ def test_bench_grid_predictions_agree_with_the_measurements(bench_grid):
     P = np.asarray(r.points["capture_probability"], float)
     pb = np.array([bool(x) for x in r.points["predicted_at_rest"].tolist()])
     dec = np.array([x is not None for x in r.points["predicted_at_rest"].tolist()])
-    p_miss = np.where(dec & np.isfinite(P), np.where(pb, P, 1 - P), 0.0)
+    final = np.asarray(r.points["predicted_final_at_rest"], bool)
+    p_miss = np.where(dec & np.isfinite(P) & (final == pb), np.where(pb, P, 1 - P), 0.0)
     assert a["at_rest_expected_disagreements"] == pytest.approx(p_miss.sum(), abs=0.05)
     observed = a["at_rest_sim_only"] + a["at_rest_analysis_only"]
     assert abs(observed - p_miss.sum()) <= 3 * math.sqrt(np.sum(p_miss * (1 - p_miss))), (observed, p_miss.sum())

@@ -689,6 +689,8 @@ def _expected_misses(capture: Any, predicted_rest: np.ndarray, known: np.ndarray
     A release caught on a quantizer orbit with probability P (stabkit/sweep/capture.py) misses a
     prediction of rest with probability P and one of a cycle with 1 - P. Where P is NaN (a linearly
     unstable loop, no quantizer orbit to decide) the prediction is not a question of the release: 0.
+    ``known`` leaves out the points whose prediction capture does not decide (the caller drops
+    those whose run ends before the predicted transient).
     """
     P = np.asarray(capture, float)
     miss = np.where(predicted_rest, P, 1.0 - P)
@@ -726,8 +728,10 @@ class _Tally:
             c["measured"] += int(s.sum())
             c["predicted"] += int(np.sum(pb & known))
             if key == "at_rest" and "capture_probability" in block:
+                # where the run ends before the predicted transient, the run's prediction is not capture's
+                final = np.asarray(block.get("predicted_final_at_rest", pb), bool)
                 c["expected_misses"] = c.get("expected_misses", 0.0) + _expected_misses(
-                    block["capture_probability"], pb, known)
+                    block["capture_probability"], pb, known & (final == pb))
         if "flags" in block:
             for f in np.asarray(block["flags"]).tolist():
                 for kind in str(f).split("+"):
