@@ -137,16 +137,19 @@ def capture_probability(A0: np.ndarray, A_thr: np.ndarray, q: float, T: float, s
         return P, Ac
     top = np.minimum(A0[ok], A_thr[ok] + _SPAN * q)
     u = np.linspace(0.0, 1.0, _N_A)
-    A = A_thr[ok, None] + u[None, :] * (top - A_thr[ok])[:, None]  # (points, amplitudes)
     edges = (np.arange(1, int(math.floor(float(top.max()) / q + 0.5)) + 1) - 0.5) * q
-    w = omega[ok, None]
-    rate = (sigma[ok, None] - c[ok, None] / A) * (2.0 * math.pi / w)
-    d = A * -np.expm1(np.minimum(rate, 700.0))  # the decrement per period
-    for s in range(0, ok.size, 256):  # blocks: the (points, amplitudes, edges) array stays small
-        r = slice(s, s + 256)
-        span = np.sqrt(np.clip(A[r, :, None] ** 2 - edges ** 2, 0.0, None))
-        p = basin_survival(d[r], w[r, :, None] * T * span, _CROSSINGS)
+    # blocks of points: the (points, amplitudes) and (points, amplitudes, edges) arrays stay small at any grid size
+    for s in range(0, ok.size, 256):
+        k = ok[s:s + 256]
+        lo = A_thr[k]
+        A = lo[:, None] + u[None, :] * (top[s:s + 256] - lo)[:, None]  # (points, amplitudes)
+        w = omega[k, None]
+        rate = (sigma[k, None] - c[k, None] / A) * (2.0 * math.pi / w)
+        d = A * -np.expm1(np.minimum(rate, 700.0))  # the decrement per period
+        span = np.sqrt(np.clip(A[:, :, None] ** 2 - edges ** 2, 0.0, None))
+        p = basin_survival(d, w[:, :, None] * T * span, _CROSSINGS)
         j = np.argmax(p, axis=1)
-        P[ok[r]] = p[np.arange(p.shape[0]), j]
-        Ac[ok[r]] = A[r][np.arange(p.shape[0]), j]
+        rows = np.arange(p.shape[0])
+        P[k] = p[rows, j]
+        Ac[k] = A[rows, j]
     return P, Ac

@@ -425,13 +425,18 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
     K, release, tau_max = np.broadcast_arrays(*(np.asarray(v, float) for v in (K, release, tau_max)))
     short = (release < 2.0 * q) if q > 0 else np.zeros(K.shape, bool)
     sat = (tau_max < K * release) | (tau_max < K * 2.0 * q)
-    out = np.full(K.shape, "", dtype="<U64")
     none = np.zeros(K.shape, bool)
-    for name, on in (("short-release", short), ("motor-saturates", sat),
-                     ("slow-transient", none if slow is None else np.asarray(slow, bool)),
-                     ("undecided", none if undecided is None else np.asarray(undecided, bool))):
-        out = np.where(on, np.char.add(np.char.add(out, np.where(out != "", "+", "")), name), out)
-    return out
+    kinds = (("short-release", short), ("motor-saturates", sat),
+             ("slow-transient", none if slow is None else np.asarray(slow, bool)),
+             ("undecided", none if undecided is None else np.asarray(undecided, bool)))
+    # one bit per flag, then one string per combination present: the text is as wide as the longest
+    # one used (a 10^6-point grid's flags built as joined <U64 strings took over a GiB at their peak)
+    code = np.zeros(K.shape, np.uint8)
+    for bit, (_, on) in enumerate(kinds):
+        code |= np.asarray(on, bool).astype(np.uint8) << bit
+    used, inverse = np.unique(code, return_inverse=True)
+    text = ["+".join(name for bit, (name, _) in enumerate(kinds) if c >> bit & 1) for c in used.tolist()]
+    return np.asarray(text, dtype=str)[inverse.reshape(K.shape)] if text else np.zeros(K.shape, "<U1")
 
 
 def predict_rest(points: Mapping[str, np.ndarray], *, T: float, delay: int, q: float,

@@ -31,7 +31,7 @@ import dataclasses
 import math
 import os
 import time
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -470,6 +470,9 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
             if k not in cols:
                 cols[k] = (np.full(run.n_points, None, dtype=object) if v.dtype == object
                            else np.zeros(run.n_points, v.dtype))
+            elif np.result_type(cols[k], v) != cols[k].dtype and v.dtype != cols[k].dtype:
+                # a later block's None (object) or longer text (flags): widen, never truncate or coerce
+                cols[k] = cols[k].astype(object if v.dtype == object else np.result_type(cols[k], v))
             cols[k][block.index] = v
     points = {k: cols[k] for k in run.result.columns} if cols else {}
     for v in points.values():
@@ -613,11 +616,13 @@ class _Execution:
             else:
                 self.executor, self.used = "local", local
                 it, stop = self._local(local, method, bar, options)
-            # the analysis runs here while the workers simulate (in-process: before the chunks)
-            pred = _predictions(self.groups, self.points_of, self.n, self.duration)
-            for i, out in self._in_order(it):
-                idx = self.slices[i][1]
-                yield idx, out, {k: v[idx] for k, v in pred.items()}
+            # the analysis runs here while the workers simulate (in-process: before the chunks), one setup
+            # group at a time: the next chunk's group is predicted before waiting for that chunk
+            pred = _GroupPredictions(self.groups, self.points_of, self.duration)
+            pred.prepare(self.slices[0][0])
+            for i, out in self._in_order(it, lambda j: pred.prepare(self.slices[j][0])):
+                gi, idx = self.slices[i]
+                yield idx, out, pred.at(gi, idx)
             self.wall = time.perf_counter() - t0
             aborted = False
         finally:
@@ -629,12 +634,22 @@ class _Execution:
             if client is not None:
                 X.close_quietly(client, lost=aborted)
 
-    def _in_order(self, it):
-        """The chunks' results in chunk order (those that finish early wait, a few at a time), checked."""
+    def _in_order(self, it, before_wait: Callable[[int], None] = lambda j: None):
+        """The chunks' results in chunk order (those that finish early wait, a few at a time), checked.
+
+        ``before_wait(j)`` runs before waiting on the pool while chunk ``j`` is the next one due.
+        """
         early: dict[int, dict] = {}
         keys: Optional[set] = None
         nxt = 0
-        for i, out in it:
+        it = iter(it)
+        while True:
+            if nxt < len(self.slices):
+                before_wait(nxt)
+            try:
+                i, out = next(it)
+            except StopIteration:
+                break
             if keys is None:
                 keys = set(out)
                 for key in ("stable", "passive"):
@@ -649,27 +664,50 @@ class _Execution:
                 nxt += 1
 
 
-def _predictions(groups, points_of, n: int, duration: Optional[float] = None) -> dict:
-    """Each group's ``predict`` on its points (batch names), put together in grid order.
+class _GroupPredictions:
+    """Each setup group's ``predict`` on its points (batch names), one or two groups held at a time.
 
-    A ``predict`` that takes a ``duration`` keyword is given the run's length
-    (the released wall predicts what a run that long measures, :mod:`stabkit.sweep.rest`).
+    The chunks come in group order (:func:`iter_sweep` lays them out so), so the predictions of the
+    group being written and of the next one are all that is kept: a grid of many setups (a J or b
+    axis) never holds the predictions of all its points. A ``predict`` that takes a ``duration``
+    keyword is given the run's length (the released wall predicts what a run that long measures,
+    :mod:`stabkit.sweep.rest`).
     """
-    out: dict[str, np.ndarray] = {}
-    for gi, g in enumerate(groups):
-        kw = {"duration": duration} if duration is not None and _takes_duration(g.setup.predict) else {}
-        for k, v in g.setup.predict(points_of(gi, g.index), **kw).items():
+
+    def __init__(self, groups: Sequence[Any], points_of: Any, duration: Optional[float] = None):
+        self.groups, self.points_of, self.duration = groups, points_of, duration
+        self._held: dict[int, tuple[np.ndarray, dict]] = {}
+        self._keys: Optional[list] = None
+
+    def prepare(self, gi: int) -> None:
+        """Predict group ``gi`` if it is not held (dropping the groups before it)."""
+        if gi in self._held:
+            return
+        for old in [k for k in self._held if k < gi]:
+            del self._held[old]
+        g = self.groups[gi]
+        kw = {"duration": self.duration} if self.duration is not None and _takes_duration(g.setup.predict) else {}
+        out: dict[str, np.ndarray] = {}
+        for k, v in g.setup.predict(self.points_of(gi, g.index), **kw).items():
             v = np.asarray(v)
-            v = np.broadcast_to(v, (g.index.size,)) if v.ndim == 0 else v.reshape(g.index.size)
-            if k not in out:
-                out[k] = np.full(n, None, dtype=object) if v.dtype == object else np.zeros(n, v.dtype)
-            elif v.dtype == object and out[k].dtype != object:
-                out[k] = out[k].astype(object)
-            out[k][g.index] = v
-    for key in ("stable", "passive"):
-        if f"predicted_{key}" not in out:
-            raise SimulationError(f"predict() returned no 'predicted_{key}'")
-    return out
+            out[k] = np.broadcast_to(v, (g.index.size,)) if v.ndim == 0 else v.reshape(g.index.size)
+        for key in ("stable", "passive"):
+            if f"predicted_{key}" not in out:
+                raise SimulationError(f"predict() returned no 'predicted_{key}'")
+        if self._keys is None:
+            self._keys = list(out)
+        elif sorted(out) != sorted(self._keys):
+            raise SimulationError(f"predict() returned the columns {sorted(out)} for one setup and "
+                                  f"{sorted(self._keys)} for another")
+        order = np.argsort(g.index, kind="stable")
+        self._held[gi] = (order, out)
+
+    def at(self, gi: int, idx: np.ndarray) -> dict:
+        """The predictions of the grid points ``idx`` (flat indices, all of group ``gi``), in that order."""
+        self.prepare(gi)
+        order, out = self._held[gi]
+        pos = order[np.searchsorted(self.groups[gi].index, idx, sorter=order)]
+        return {k: out[k][pos] for k in self._keys}
 
 
 def _takes_duration(predict: Any) -> bool:
