@@ -123,13 +123,19 @@ _PAGE_CSS = ("body{font-family:system-ui,sans-serif;max-width:60rem;margin:1.5re
              "td,th{padding:.2rem .6rem;border-bottom:1px solid #ccc;text-align:right}th:first-child{text-align:left}")
 
 
+def _expected(result: Any, kind: str) -> str:
+    """The disagreements the capture probabilities expect, as the result words them ("" if none)."""
+    text = getattr(result, "expected_text", None)
+    return text(kind) if callable(text) else ""
+
+
 def maps_page(result: Any, units: Units = Units(), command: str = "stabkit sweep") -> str:
     """A self-contained HTML page (no external resources) with the maps and the agreement table."""
     e = html.escape
     a = result.agreement
     rows = "".join(
         f"<tr><th>{k}</th><td>{result.count(k)[0]}</td><td>{result.count(k)[1] if a.get(k) is not None else ''}</td>"
-        + (f"<td>{100 * a[k]:.1f} %{e(result.predicted_text(k))}</td><td>{a[f'{k}_sim_only']}</td>"
+        + (f"<td>{100 * a[k]:.1f} %{e(result.predicted_text(k))}{e(_expected(result, k))}</td><td>{a[f'{k}_sim_only']}</td>"
            f"<td>{a[f'{k}_analysis_only']}</td></tr>" if a.get(k) is not None else
            "<td>no prediction</td><td></td><td></td></tr>")
         for k in _kinds(result))
