@@ -172,6 +172,27 @@ def test_bench_grid_predictions_agree_with_the_measurements(bench_grid):
 
 
 @pytest.mark.slow
+def test_capture_saturates_flags_where_the_capture_criterion_leaves_its_model(bench_grid):
+    """The flag is K capture_amplitude > tau_max (written out here), and it marks where the at_rest misses are.
+
+    The capture criterion takes the loop as linear on the orbit the release is likeliest caught on; where that
+    orbit saturates the motor its probability is not calibrated (README, "Sweeps"), and the decided at_rest
+    agreement there is far below the rest of the grid's.
+    """
+    p = bench_grid.points
+    A_c, K = np.asarray(p["capture_amplitude"], float), np.asarray(p["K"], float)
+    with np.errstate(invalid="ignore"):
+        expect = np.isfinite(A_c) & (K * A_c > BENCH_SPEC.motor.tau_max)
+    flagged = np.array(["capture-saturates" in f.split("+") for f in np.asarray(p["flags"]).tolist()])
+    np.testing.assert_array_equal(flagged, expect)
+    assert 200 <= flagged.sum() <= 600, flagged.sum()
+    dec = np.array([x is not None for x in p["predicted_at_rest"].tolist()])
+    agree = np.array([bool(x) for x in p["predicted_at_rest"].tolist()]) == np.asarray(p["at_rest"], bool)
+    assert np.mean(agree[dec & ~flagged]) >= 0.99 and np.mean(agree[dec & flagged]) < 0.95
+    assert np.sum(~agree[dec & flagged]) >= 0.5 * np.sum(~agree[dec])  # most of the misses are there
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("what, factor", [("basin", 2.0), ("basin", 0.5), ("decay", 2.0), ("decay", 0.5)])
 def test_a_wrong_basin_or_decay_fails_the_bench_grid(bench_grid, monkeypatch, what, factor):
     """The same measurements against the capture criterion with its basin width or its decrement off by 2."""

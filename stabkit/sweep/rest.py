@@ -392,7 +392,8 @@ def _amplitude_grid(q: float, release: np.ndarray, theta_limit: float) -> np.nda
 
 
 def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: float,
-                slow: Optional[np.ndarray] = None, undecided: Optional[np.ndarray] = None) -> np.ndarray:
+                slow: Optional[np.ndarray] = None, undecided: Optional[np.ndarray] = None,
+                capture_saturated: Optional[np.ndarray] = None) -> np.ndarray:
     """Per point, why the sweep cannot measure what its predictions are about ("" when nothing).
 
     ``short-release``: the release distance is under 2 encoder counts (the
@@ -405,7 +406,11 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
     ``slow_transient``), so the run measures the transient. ``undecided``
     (where ``undecided``): capture on a quantizer orbit and rest are about
     equally likely (:mod:`stabkit.sweep.capture`), ``predicted_at_rest`` is
-    null. Several flags are joined with ``+``.
+    null. ``capture-saturates`` (where ``capture_saturated``): the likeliest
+    quantizer orbit of the capture criterion saturates the motor (``K
+    capture_amplitude > tau_max``); the criterion assumes a linear loop on
+    that orbit, and there its probability is not calibrated (README, "Sweeps").
+    Several flags are joined with ``+``.
 
     Parameters
     ----------
@@ -417,6 +422,8 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
         The points whose run ends before its transient does.
     undecided : ndarray of bool, optional
         The points whose rest is not predicted.
+    capture_saturated : ndarray of bool, optional
+        The points whose likeliest capture orbit saturates the motor.
 
     Returns
     -------
@@ -428,7 +435,8 @@ def point_flags(K: np.ndarray, release: np.ndarray, tau_max: np.ndarray, q: floa
     none = np.zeros(K.shape, bool)
     kinds = (("short-release", short), ("motor-saturates", sat),
              ("slow-transient", none if slow is None else np.asarray(slow, bool)),
-             ("undecided", none if undecided is None else np.asarray(undecided, bool)))
+             ("undecided", none if undecided is None else np.asarray(undecided, bool)),
+             ("capture-saturates", none if capture_saturated is None else np.asarray(capture_saturated, bool)))
     # one bit per flag, then one string per combination present: the text is as wide as the longest
     # one used (a 10^6-point grid's flags built as joined <U64 strings took over a GiB at their peak)
     code = np.zeros(K.shape, np.uint8)

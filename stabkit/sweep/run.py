@@ -836,6 +836,10 @@ FLAG_ADVICE = {
     "undecided": "capture on a quantizer orbit and rest are about equally likely (capture_probability between 1/3 "
                  "and 2/3): predicted_at_rest is null there and the at_rest agreement leaves them out; a release a "
                  "few per cent longer or shorter may end either way",
+    "capture-saturates": "the quantizer orbit the release is likeliest caught on saturates the motor (K * "
+                         "capture_amplitude > tau_max): the capture criterion assumes a linear loop there and its "
+                         "capture_probability is not calibrated (README, 'Sweeps'); read predicted_at_rest there with "
+                         "care, or lower K or raise tau_max",
 }
 
 

@@ -370,13 +370,16 @@ def _wall_predictor(device: Device, b_extra: float, motor: Optional[Motor] = Non
         undecided = rest["capture_undecided"] & bounded & (at_rest == final_rest)
         rest_or_none = at_rest.astype(object)
         rest_or_none[undecided] = None
+        A_c = rest["capture_amplitude"]
+        with np.errstate(invalid="ignore"):
+            capture_saturated = np.isfinite(A_c) & (K * A_c > tm)  # the criterion's linear loop is not what runs
         # predicted_stable predicts what `stable` measures (at_rest); the linear boundary is linear_stable
         return {"predicted_bounded": bounded, "predicted_at_rest": rest_or_none, "predicted_stable": rest_or_none,
                 "predicted_passive": ps, "linear_stable": st, "gain_margin": rest["gain_margin"],
                 "predicted_final_bounded": final_bounded, "predicted_final_at_rest": final_rest,
                 "predicted_settle_time": rest["predicted_settle_time"],
-                "capture_probability": rest["capture_probability"],
-                "flags": point_flags(K, release, tm, q, slow, undecided)}
+                "capture_probability": rest["capture_probability"], "capture_amplitude": A_c,
+                "flags": point_flags(K, release, tm, q, slow, undecided, capture_saturated)}
 
     return predict
 
