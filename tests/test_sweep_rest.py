@@ -399,7 +399,8 @@ def test_help_says_what_to_change(capsys):
     with pytest.raises(SystemExit):
         cli_main.main(["sweep", "--help"])
     out = "".join(capsys.readouterr().out.split())  # argparse wraps lines (and hyphenated words)
-    for needle in ("short-release", "motor-saturates", "bounded", "atrest", "theta0", "tau_max"):
+    for needle in ("short-release", "motor-saturates", "undecided", "capture-saturates", "bounded", "atrest",
+                   "theta0", "tau_max"):
         assert needle in out, needle
 
 
@@ -527,3 +528,28 @@ def test_undecided_points_are_flagged_and_warned():
     assert any(p is None for p in pred) and flagged == [p is None for p in pred]
     line = [w for w in r.warnings if "flagged undecided" in w]
     assert len(line) == 1 and line[0].startswith(f"{sum(flagged)} of 400 points")
+
+
+def test_run_sweep_widens_a_column_a_later_block_needs(monkeypatch):
+    """Blocks of one grid may differ in a column's dtype (a group's flags longer, a null prediction later):
+    the assembled column keeps every value, none truncated or coerced to False."""
+    import types
+
+    from stabkit.sweep import run as R
+
+    blocks = [R.SweepBlock(np.array([0, 1]), {"flags": np.array(["", ""]), "predicted_at_rest": np.array([True, False])}),
+              R.SweepBlock(np.array([2, 3]), {"flags": np.array(["motor-saturates", "undecided"]),
+                                              "predicted_at_rest": np.array([None, True], dtype=object)})]
+
+    class Fake:
+        n_points = 4
+
+        def __iter__(self):
+            yield from blocks
+            self.result = types.SimpleNamespace(columns=("flags", "predicted_at_rest"))
+
+    monkeypatch.setattr(R, "iter_sweep", lambda *a, **k: Fake())
+    monkeypatch.setattr(R.dataclasses, "replace", lambda res, points: points)
+    points = R.run_sweep(None, "x", [])
+    assert points["flags"].tolist() == ["", "", "motor-saturates", "undecided"]
+    assert points["predicted_at_rest"].tolist() == [True, False, None, True]

@@ -38,7 +38,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "settles (predicted_settle_time) or reaches its cycle only after the measured tail starts, so the run "
         "measures the transient: lengthen --duration to test the end state (predicted_final_*); 'undecided' - "
         "capture on a quantizer orbit and rest are about equally likely: predicted_at_rest is null there and left "
-        "out of the agreement.",
+        "out of the agreement; 'capture-saturates' - the quantizer orbit the release is likeliest caught on "
+        "saturates the motor (K * capture_amplitude > tau_max), where the capture criterion's linear loop is not "
+        "what runs: read predicted_at_rest there with care, or lower K or raise tau_max.",
     )
     add_spec_argument(p)
     add_hardware_flags(p)

@@ -470,9 +470,9 @@ def run_sweep(spec: Any, scenario: str | ScenarioSetup, params: Sequence[str | A
             if k not in cols:
                 cols[k] = (np.full(run.n_points, None, dtype=object) if v.dtype == object
                            else np.zeros(run.n_points, v.dtype))
-            elif np.result_type(cols[k], v) != cols[k].dtype and v.dtype != cols[k].dtype:
+            elif np.result_type(cols[k], v) != cols[k].dtype:
                 # a later block's None (object) or longer text (flags): widen, never truncate or coerce
-                cols[k] = cols[k].astype(object if v.dtype == object else np.result_type(cols[k], v))
+                cols[k] = cols[k].astype(np.result_type(cols[k], v))
             cols[k][block.index] = v
     points = {k: cols[k] for k in run.result.columns} if cols else {}
     for v in points.values():
@@ -619,7 +619,6 @@ class _Execution:
             # the analysis runs here while the workers simulate (in-process: before the chunks), one setup
             # group at a time: the next chunk's group is predicted before waiting for that chunk
             pred = _GroupPredictions(self.groups, self.points_of, self.duration)
-            pred.prepare(self.slices[0][0])
             for i, out in self._in_order(it, lambda j: pred.prepare(self.slices[j][0])):
                 gi, idx = self.slices[i]
                 yield idx, out, pred.at(gi, idx)
