@@ -159,3 +159,20 @@ def test_quantization_plot_and_brake_plot_run():
     assert ax.get_xlabel()
     ax = brake_damping(85.0, b, T, B_brake=6e-3).plot()
     assert ax.get_xlabel()
+
+
+def test_bounds_table_and_headline_take_the_same_friction(tmp_path):
+    """The brake's residual rubs always: ``stabkit bounds``' 2 f_c/Delta row and the headline's quantization
+    candidate both use f_c = coulomb + residual (hand numbers: 2 (0.05 + 0.1) / 1e-5 = 30000 N/m)."""
+    from stabkit.analysis.bounds import spec_bounds
+    from stabkit.spec import load_spec
+
+    path = tmp_path / "pinch.toml"
+    path.write_text('axis = "linear"\n[device]\nJ = 0.05\nb = 0.8\nT = 6.6667e-4\ndelay = 1\ncoulomb = 0.05\n'
+                    "[motor]\ntau_max = 4.0\n[brake]\ntau_max = 15.0\nresidual = 0.1\n"
+                    "[encoder]\nresolution = 1.0e-5\n")
+    r = spec_bounds(load_spec(path))
+    assert r.quantization_K_max == pytest.approx(2 * (0.05 + 0.1) / 1e-5, rel=1e-12)
+    cands = [c for cfg in r.configurations for c in cfg.candidates if c.name == "quantization with friction"]
+    assert cands and all(c.value == pytest.approx(r.quantization_K_max, rel=1e-12) for c in cands)
+    assert "residual 0.1" in r.as_text()

@@ -65,6 +65,9 @@ class DeviceBounds(Result):
     brake_viscous : float
         The brake's always-on viscous drag [N m s/rad] that :func:`spec_bounds`
         adds to ``b`` (0 without a brake or from :func:`device_bounds`).
+    brake_residual : float
+        The brake's always-on residual torque [N m] that ``quantization_K_max``
+        adds to ``coulomb`` (0 without a brake).
     current_lag : float
         The motor's current-loop time constant [s] that ``passive_K_max``,
         ``stable_K_max`` and ``b_min`` include (0: the held command is the
@@ -84,7 +87,8 @@ class DeviceBounds(Result):
         Brake damping B_brake with b + B_brake = b_min(K, B, d) [N m s/rad],
         0 if b already suffices (needs K). B = 0, d = 0: TK/2 - b (paper sec. 2).
     quantization_K_max : float or None
-        2 f_c / Delta [N m/rad] (needs Coulomb friction > 0 and an encoder).
+        2 f_c / Delta [N m/rad], f_c = ``coulomb + brake_residual`` (needs
+        that friction > 0 and an encoder).
     """
 
     J: float
@@ -110,6 +114,7 @@ class DeviceBounds(Result):
     configurations: tuple[ConfigurationLimits, ...] = ()
     brake_viscous: float = 0.0
     current_lag: float = 0.0
+    brake_residual: float = 0.0
 
     _units = {
         "J": "kg m^2", "b": "N m s/rad", "T": "s", "delay": "samples", "K": "N m/rad",
@@ -117,6 +122,7 @@ class DeviceBounds(Result):
         "passive_K_max": "N m/rad", "stable_K_max": "N m/rad", "stable_K_min": "N m/rad",
         "stable_omega": "rad/s", "b_min": "N m s/rad", "brake_damping_min": "N m s/rad",
         "quantization_K_max": "N m/rad", "fractional_delay": "s", "k_lim_delay": "N m/rad", "current_lag": "s",
+        "brake_residual": "N m",
     }
     _labels = {
         "k_lim_delay": "k_lim",
@@ -148,6 +154,7 @@ class DeviceBounds(Result):
             + (f" (the mechanism's {self.b - self.brake_viscous:g} + the brake's always-on drag "
                f"{self.brake_viscous:g})" if self.brake_viscous else "") + f", T = {self.T:g} s, "
             f"delay = {self.delay} samples{frac}, coulomb = {self.coulomb:g} N m"
+            + (f" (+ the brake's always-on residual {self.brake_residual:g} N m in f_c)" if self.brake_residual else "")
             + (f", current loop {self.current_lag:g} s (in the passive and stable K_max and b_min)"
                if self.current_lag else ""),
             (f"wall:   K = {_num(self.K)} N m/rad, B = {self.B:g} N m s/rad" if self.K is not None else
@@ -235,7 +242,7 @@ WALL_RANGES = {"K": (0.0, 1e9, "N m/rad"), "B": (-1e6, 1e6, "N m s/rad")}
 
 
 def device_bounds(device: Device, encoder: Encoder | None = None, K: float | None = None, B: float = 0.0,
-                  current_lag: float = 0.0) -> DeviceBounds:
+                  current_lag: float = 0.0, brake_residual: float = 0.0) -> DeviceBounds:
     """Every analytic limit of ``device`` for the wall (K, B) (see module docstring).
 
     Parameters
@@ -248,6 +255,9 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
         Virtual damping [N m s/rad], any sign.
     current_lag : float
         The motor's current-loop time constant [s] (``Motor.current_lag``; 0: none).
+    brake_residual : float
+        The brake's residual torque [N m] (``Brake.residual``): it rubs always, so the
+        quantization bound's friction is ``device.coulomb + brake_residual``.
 
     Returns
     -------
@@ -287,15 +297,16 @@ def device_bounds(device: Device, encoder: Encoder | None = None, K: float | Non
     q_max = None
     k_spring, _, k_formula = spring_limit(device.b, device.T, d, device.fractional_delay)
     resolution = encoder.resolution if encoder is not None else None
-    if encoder is not None and device.coulomb > 0:
-        q_max = quantization_bound(device.b, device.T, device.coulomb, resolution=resolution, B=B).quantization_K_max
+    f_c = device.coulomb + nonnegative("brake_residual", as_float("brake_residual", brake_residual))
+    if encoder is not None and f_c > 0:  # the friction that always rubs (limits._quantization's f_c)
+        q_max = quantization_bound(device.b, device.T, f_c, resolution=resolution, B=B).quantization_K_max
     return DeviceBounds(
         J=device.J, b=device.b, T=device.T, delay=d, K=K, B=B, coulomb=device.coulomb,
         resolution=resolution, k_lim=device.k_lim, passive_K_max=_or_none(k_passive),
         stable_K_max=stab.K_max, stable_K_min=stab.K_min, stable_crossing=stab.crossing,
         stable_omega=stab.omega_cross, b_min=b_min, brake_damping_min=brake_min,
         quantization_K_max=q_max, fractional_delay=device.fractional_delay, k_lim_delay=k_spring,
-        k_lim_formula=k_formula, current_lag=current_lag,
+        k_lim_formula=k_formula, current_lag=current_lag, brake_residual=f_c - device.coulomb,
     )
 
 
@@ -320,7 +331,8 @@ def spec_bounds(spec: Any, K: float | None = None, B: float = 0.0) -> DeviceBoun
     # the brake's viscous drag acts always, like b (paper sec. 2): the device's numbers include it
     visc = spec.brake.viscous if spec.brake is not None else 0.0
     dev = dataclasses.replace(spec.device, b=spec.device.b + visc) if visc else spec.device
-    r = device_bounds(dev, spec.encoder, K=K, B=B, current_lag=spec.motor.current_lag if spec.motor else 0.0)
+    r = device_bounds(dev, spec.encoder, K=K, B=B, current_lag=spec.motor.current_lag if spec.motor else 0.0,
+                      brake_residual=spec.brake.residual if spec.brake is not None else 0.0)
     return dataclasses.replace(r, configurations=configuration_limits(spec, wall_K=K), brake_viscous=visc)
 
 

@@ -170,7 +170,8 @@ def bounds_section(study: Study) -> Section:
         rows.append([f"brake damping for K = {fmt(b.K, K)}", fmt(b.brake_damping_min, B), "b + B_brake ≥ b_min"])
     q = b.quantization_K_max
     rows.append(["quantization K_max = 2 f_c/Δ", fmt(q, K) if q is not None else "n/a",
-                 "Abbott & Okamura 2005" if q is not None else
+                 ("Abbott & Okamura 2005" + (", f_c = coulomb + the brake's residual" if b.brake_residual else ""))
+                 if q is not None else
                  ("no Coulomb friction: the condition admits no K > 0" if b.resolution else "no encoder")])
     t1 = Table(["bound", "value", "note"], rows, title="Limits of the device")
     rows2 = [[u.text(r.label), fmt(r.B, B), fmt(r.b_total, B), fmt(r.passive_K_max, K),

@@ -231,7 +231,8 @@ def _analyses(spec: Spec, say: Callable[[str], None]) -> _Analyses:
     # the loop the simulator integrates: the brake's drag in b, the current loop, the fractional delay
     lag = spec.motor.current_lag if spec.motor is not None else 0.0
     loop = {"current_lag": lag, "fractional_delay": dev.fractional_delay}
-    bounds = device_bounds(dev, spec.encoder, K=K_wall, current_lag=lag)
+    bounds = device_bounds(dev, spec.encoder, K=K_wall, current_lag=lag,
+                           brake_residual=spec.brake.residual if spec.brake is not None else 0.0)
     brake_B = bounds.brake_damping_min if spec.brake is not None and K_wall is not None else None
     rows = []
     for B in (0.0, 0.5 * dev.b, dev.b, -0.5 * dev.b):
