@@ -254,7 +254,9 @@ def _linear_limit(spec: Spec, sc: Scenario) -> tuple[float, float, str] | None:
     controller's ``B_brake`` taken as an ideal physical damper added to b
     (paper sec. 2; its command is in fact a filtered, delayed, held friction
     limit, :mod:`stabkit.analysis.brake_commanded`, so this is the first
-    approximation), in the device's loop: current loop, delays, brake drag.
+    approximation), in the device's loop: current loop, delays, brake drag, and the
+    scenario's operator where it is a linear one (an impedance operator's mass,
+    damping and grip stiffness hold the handle while it presses the wall).
     """
     env = sc.environment
     if spec.motor is None or not isinstance(env, (SpringDamperWall, UnilateralWall)):
@@ -267,7 +269,9 @@ def _linear_limit(spec: Spec, sc: Scenario) -> tuple[float, float, str] | None:
     else:
         return None
     filt = sc.options.get("velocity_filter_hz") if isinstance(env, UnilateralWall) else None
-    plant = LinearPlant.of(spec.device, spec.motor, spec.brake, velocity_filter_hz=filt)
+    plant = LinearPlant.of(spec.device, spec.motor, spec.brake, operator=sc.operator, velocity_filter_hz=filt)
+    if plant.J > spec.device.J:
+        what += " and the operator's mass, damping and grip"
     if extra:
         plant = dataclasses.replace(plant, b=plant.b + extra)
     r = plant_stability_boundary(plant, env.B, closed_form=False)
