@@ -111,3 +111,41 @@ def test_friction_amplitude_over_frequencies():
     assert 5 <= np.count_nonzero(inv_direct) < n
     # (a point whose ratio touches b between the two grids' frequencies may be finite in one only: huge there)
     assert np.allclose(inv, inv_direct, rtol=1e-3, atol=1e-4 * inv_direct.max())
+
+
+@pytest.mark.parametrize("d", [0, 2])
+def test_no_probe_cosine_takes_energy_below_the_friction_amplitude(d):
+    """Below friction_passive_amplitude(..., periods=PERIODS), every probe cosine's work per period is >= 0.
+
+    The work is the closed form that test_closed_form_work_is_the_probes_sum checks against the probe's own
+    sample sums; the phase-averaged limit alone (no periods) was above it for the P = 3 cosine at some points.
+    """
+    from stabkit.analysis.passivity_friction import friction_passive_amplitude
+
+    rng = np.random.default_rng(d)
+    n, T = 4000, 2e-4
+    K, B, b = rng.uniform(0, 60, n), rng.uniform(-3, 5, n), rng.uniform(0.5, 3, n)
+    fc = np.full(n, 0.1)
+    A = friction_passive_amplitude(K, B, b, fc, T, d, periods=P.PERIODS)
+    lim = np.isfinite(A) & (A > 0)
+    assert lim.sum() > 1000
+    for per in P.PERIODS:
+        W, _ = friction_work(K[lim], B[lim], b[lim], fc[lim], A[lim] * (1 - 1e-6), T, d, per)
+        assert np.all(W >= -1e-15), (per, int(np.sum(W < -1e-15)))
+
+
+def test_the_phase_average_alone_misses_the_probes_three_sample_cosine():
+    """K = 22.7, B = -2.81, b = 2.13, d = 2: between the P = 3 cosine's limit and the phase-averaged one,
+    the probe's own sample sum (imposed_motion_work) takes energy out; the limit with periods stops below."""
+    from stabkit.analysis.passivity_friction import friction_passive_amplitude
+
+    K, B, b, fc = (np.array([v]) for v in (22.7, -2.81, 2.13, 0.1))
+    T, d = 2e-4, 2
+    A0 = float(friction_passive_amplitude(K, B, b, fc, T, d)[0])
+    A = float(friction_passive_amplitude(K, B, b, fc, T, d, periods=P.PERIODS)[0])
+    assert A < A0
+    mid = np.array([0.5 * (A + A0)])
+    k = np.arange(-d - 1, 3 + 1)
+    x = mid[:, None] * np.cos(2 * np.pi * (k % 3) / 3)[None, :]
+    W, _ = P.imposed_motion_work(x, K, B, b, np.inf, 0.0, T, d, 0.0, "round", fc, 0.0)
+    assert W[0] < 0  # energy out of the port, at an amplitude the phase average calls passive

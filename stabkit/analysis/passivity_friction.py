@@ -44,10 +44,17 @@ is ``(4/pi) sin(theta/2)``, so
 
 and at the Nyquist frequency, where only the cosine phase exists (P = 2:
 ``Q = 8``, ``S = 4``), ``A*(pi) = f_c T / (2 (r(pi) - b))``.
-:func:`friction_passive_amplitude` is the smallest ``A*`` over the
-frequencies: up to that amplitude no sinusoidal motion takes energy out of the
-port; with ``f_c = 0`` it is 0 beyond Colgate & Schenkel's bound and inf
-within it.
+The phase average holds for a frequency whose samples do not repeat after a
+few samples. A short period P >= 3 keeps ``Q_P`` whatever its phase but not
+``S_P``: the probe's cosine at P = 3 has ``S_P / Q_P`` per sample 0.667 against
+the average's 0.735, so its ``A*_P`` is 9 % smaller than ``A*(2 pi / 3)``.
+:func:`friction_passive_amplitude` is therefore the smallest of ``A*(theta)``
+over the frequencies and of the exact ``A*_P`` of the periods it is given (the
+probe's cosines, :data:`stabkit.sweep.probe.PERIODS`): up to that amplitude
+none of those motions takes energy out of the port (another phase of a short
+period may, at a somewhat smaller amplitude: P = 4 at phase pi/4 has 0.707
+against the cosine's 0.900). With ``f_c = 0`` it is 0 beyond Colgate &
+Schenkel's bound and inf within it.
 
 The worst-case motion of a sample (not linear, with a lagged or fractionally
 delayed torque) takes more (:mod:`stabkit.analysis.passivity_lag`'s ``S``
@@ -170,15 +177,19 @@ def _ratio_terms(theta: np.ndarray, T: float, delay: int, current_lag: float, fr
 
 
 def friction_passive_amplitude(K: np.ndarray, B: np.ndarray, b: np.ndarray, coulomb: np.ndarray, T: float,
-                               delay: int, current_lag: float = 0.0, fractional_delay: float = 0.0) -> np.ndarray:
+                               delay: int, current_lag: float = 0.0, fractional_delay: float = 0.0,
+                               periods: tuple = ()) -> np.ndarray:
     """Largest amplitude [rad] up to which no sinusoidal motion takes energy out of the wall's port.
 
     ``min`` over the frequencies of ``A*(theta)`` (module docstring; motions
     linear between samples): below Nyquist the largest ``(r - b) sin(theta/2)``
-    on a grid, refined by a parabola through its neighbours, and the Nyquist
-    frequency exactly. ``inf`` where the linear wall satisfies Colgate &
-    Schenkel's condition ``b >= r(theta)`` at every frequency (there), 0 beyond
-    it without friction.
+    on a grid, refined by a parabola through its neighbours (only where the
+    largest is inside the grid), and the Nyquist frequency exactly; and the exact
+    ``A*_P`` of the cosine of each of ``periods`` (module docstring: a short
+    period's cosine is not the phase average). ``inf`` where the linear wall
+    satisfies Colgate & Schenkel's condition ``b >= r(theta)`` at every
+    frequency (there), 0 beyond it without friction; nan where an input is not
+    finite.
 
     Parameters
     ----------
@@ -191,6 +202,9 @@ def friction_passive_amplitude(K: np.ndarray, B: np.ndarray, b: np.ndarray, coul
         Samples of delay.
     current_lag, fractional_delay : float
         The torque path (:func:`linear_motion_ratio`).
+    periods : tuple of int
+        Samples per period (>= 2) of the cosines ``A cos(2 pi k / P)`` whose exact
+        limit is also taken (the imposed-motion probe's :data:`~stabkit.sweep.probe.PERIODS`).
 
     Returns
     -------
@@ -203,16 +217,25 @@ def friction_passive_amplitude(K: np.ndarray, B: np.ndarray, b: np.ndarray, coul
     for lo in range(0, K.size, _ROWS):
         sl = slice(lo, lo + _ROWS)
         G = (K[sl, None] * rK + B[sl, None] * rB - b[sl, None]) * half
-        j = np.clip(np.argmax(G, axis=1), 1, _THETA.size - 2)
+        top = np.argmax(G, axis=1)
+        j = np.clip(top, 1, _THETA.size - 2)
         rows = np.arange(G.shape[0])
         y0, y1, y2 = G[rows, j - 1], G[rows, j], G[rows, j + 1]
         curv = y0 - 2.0 * y1 + y2
         with np.errstate(divide="ignore", invalid="ignore"):
-            peak = np.where(curv < 0, y1 - 0.125 * (y2 - y0) ** 2 / curv, y1)
+            # a vertex only between grid neighbours: a maximum at the grid's end is not extrapolated
+            peak = np.where((curv < 0) & (top == j), y1 - 0.125 * (y2 - y0) ** 2 / curv, y1)
         g[sl] = np.maximum(np.max(G, axis=1), peak)
     rK_pi, rB_pi = (v[0] for v in _ratio_terms(np.array([np.pi]), T, delay, current_lag, fractional_delay))
     over_pi = K * rK_pi + B * rB_pi - b
     with np.errstate(divide="ignore", invalid="ignore"):
         below = np.where(g > 0, 2.0 * fc * T / (np.pi * g), np.inf)
         nyquist = np.where(over_pi > 0, fc * T / (2.0 * over_pi), np.inf)
-    return np.minimum(below, nyquist)
+    out = np.minimum(below, nyquist)
+    for P in sorted({int(p) for p in periods}):
+        Q, S = cosine_sums(P)
+        over = linear_motion_ratio(K, B, T, delay, 2.0 * math.pi / P, current_lag, fractional_delay) - b
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = np.minimum(out, np.where(over > 0, fc * S * T / (Q * over), np.inf))
+    finite = np.isfinite(K) & np.isfinite(B) & np.isfinite(b) & np.isfinite(fc)
+    return np.where(finite, out, np.nan)

@@ -254,8 +254,9 @@ def friction_probe_passive(params: Mapping[str, np.ndarray], T: float, delay: in
     True where no sinusoidal motion up to the largest of :func:`probe_amplitudes`
     takes energy out of the port:
     :func:`stabkit.analysis.passivity_friction.friction_passive_amplitude`
-    (every frequency, not only the probe's :data:`PERIODS`; motions linear
-    between samples; the quantizer and the saturation left out).
+    (every frequency, phase-averaged, and the exact limit of the probe's own
+    cosines at :data:`PERIODS`; motions linear between samples; the quantizer
+    and the saturation left out).
 
     Parameters
     ----------
@@ -281,5 +282,6 @@ def friction_probe_passive(params: Mapping[str, np.ndarray], T: float, delay: in
     ok = np.zeros(n, bool)
     for lg in np.unique(lag):  # the torque path is per current loop
         m = lag == lg
-        ok[m] = reach[m] <= friction_passive_amplitude(K[m], B[m], b[m], fc[m], T, delay, float(lg), fractional_delay)
+        ok[m] = reach[m] <= friction_passive_amplitude(K[m], B[m], b[m], fc[m], T, delay, float(lg), fractional_delay,
+                                                       periods=PERIODS)
     return ok
