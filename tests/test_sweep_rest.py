@@ -516,6 +516,31 @@ def test_capture_probability_is_the_survival_at_the_pole_decrement():
     assert P[0] == pytest.approx(best, abs=0.02) and thr <= Ac[0] <= A0
 
 
+def test_capture_decrement_with_friction_is_the_amplitude_equation_over_one_period(monkeypatch):
+    """With Coulomb friction's c > 0 the decrement handed to the basin is A - A(P) of dA/dt = sigma A - c,
+    integrated here by scipy over one period P = 2 pi / w (the frozen c/A of a rate would be 0.5 % off)."""
+    from scipy.integrate import solve_ivp
+
+    from stabkit.sweep import capture
+
+    seen = {}
+    real = capture.basin_survival
+
+    def spy(d, g, m=1):
+        seen["d"] = np.array(d, copy=True)
+        return real(d, g, m)
+
+    monkeypatch.setattr(capture, "basin_survival", spy)
+    q, T, sig, w, c, A0 = 2 * math.pi / 2000, 2e-4, -3.0, 2 * math.pi * 40, 0.004, 0.01
+    thr = 1.5 * q
+    capture.capture_probability(np.array([A0]), np.array([thr]), q, T, np.array([sig]), np.array([w]), np.array([c]))
+    A = thr + np.linspace(0.0, 1.0, capture._N_A) * (min(A0, thr + capture._SPAN * q) - thr)
+    P = 2 * math.pi / w
+    for a, d in zip(A[::16], seen["d"][0][::16]):
+        end = solve_ivp(lambda t, y: sig * y - c, (0.0, P), [a], rtol=1e-12, atol=1e-15).y[0, -1]
+        assert d == pytest.approx(a - end, rel=1e-9)
+
+
 def test_undecided_points_are_flagged_and_warned():
     """Where predicted_at_rest is null (capture and rest about equally likely) the point's flags say
     'undecided', nowhere else, and the sweep's warnings count them."""

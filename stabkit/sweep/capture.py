@@ -12,10 +12,13 @@ in closed form, with no orbit search and no iteration of the sampled map.
 
 The decrement per period
     At amplitude A the averaged linear loop (:mod:`stabkit.sweep.rest`,
-    ``dA/dt = (sigma_lin - c/A) A``) loses
-    ``d(A) = A (1 - exp((sigma_lin - c/A) 2 pi / w_d))`` per period of its
+    ``dA/dt = sigma_lin A - c``) loses, over one period ``P = 2 pi / w_d`` of its
     dominant closed-loop pole (growth rate sigma_lin, frequency w_d, Coulomb
-    friction's ``c = 2 f_c / (pi J w_d)``, Den Hartog 1931).
+    friction's ``c = 2 f_c / (pi J w_d)``, Den Hartog 1931), exactly
+    ``d(A) = -A expm1(sigma_lin P) + c P expm1(sigma_lin P) / (sigma_lin P)``:
+    the solution ``A(t) = (A - c/sigma_lin) e^{sigma_lin t} + c/sigma_lin``,
+    which at sigma_lin = 0 is ``c P = 4 f_c / (J w_d^2)``, Den Hartog's ``4 f_c / K``
+    per period.
 
 The basin width
     A sampled oscillation of amplitude A crosses each quantizer edge
@@ -138,18 +141,23 @@ def capture_probability(A0: np.ndarray, A_thr: np.ndarray, q: float, T: float, s
     top = np.minimum(A0[ok], A_thr[ok] + _SPAN * q)
     u = np.linspace(0.0, 1.0, _N_A)
     edges = (np.arange(1, int(math.floor(float(top.max()) / q + 0.5)) + 1) - 0.5) * q
-    # blocks of points: the (points, amplitudes) and (points, amplitudes, edges) arrays stay small at any grid size
-    for s in range(0, ok.size, 256):
-        k = ok[s:s + 256]
+    # blocks of points: the (points, amplitudes) and (points, amplitudes, edges) arrays stay small at any grid
+    # size and any number of edges (about 4 MB each)
+    rows = max(1, min(256, 500_000 // (_N_A * max(1, edges.size))))
+    for s in range(0, ok.size, rows):
+        k = ok[s:s + rows]
         lo = A_thr[k]
-        A = lo[:, None] + u[None, :] * (top[s:s + 256] - lo)[:, None]  # (points, amplitudes)
+        A = lo[:, None] + u[None, :] * (top[s:s + rows] - lo)[:, None]  # (points, amplitudes)
         w = omega[k, None]
-        rate = (sigma[k, None] - c[k, None] / A) * (2.0 * math.pi / w)
-        d = A * -np.expm1(np.minimum(rate, 700.0))  # the decrement per period
+        x = np.minimum(sigma[k, None] * (2.0 * math.pi / w), 700.0)  # sigma_lin P
+        e = np.expm1(x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(x != 0.0, e / np.where(x != 0.0, x, 1.0), 1.0)  # expm1(x) / x, 1 at x = 0
+        d = -A * e + c[k, None] * (2.0 * math.pi / w) * ratio  # the decrement per period (module docstring)
         span = np.sqrt(np.clip(A[:, :, None] ** 2 - edges ** 2, 0.0, None))
         p = basin_survival(d, w[:, :, None] * T * span, _CROSSINGS)
         j = np.argmax(p, axis=1)
-        rows = np.arange(p.shape[0])
-        P[k] = p[rows, j]
-        Ac[k] = A[rows, j]
+        at = np.arange(p.shape[0])
+        P[k] = p[at, j]
+        Ac[k] = A[at, j]
     return P, Ac
