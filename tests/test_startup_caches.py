@@ -194,7 +194,9 @@ def test_corrupt_jury_cache_is_rederived(tmp_path, monkeypatch, content):
     S._jury_numeric(1)
     (path,) = tmp_path.glob("jury-*.json")
     good = json.loads(path.read_text())
-    for bad in (content, json.dumps({"key": good["key"], "value": {"factors": [[["x", 1]]], "pairs": []}})):
+    for bad in (content, json.dumps({"key": good["key"], "value": {"factors": [[["x", 1]]], "pairs": []}}),
+                json.dumps({"key": good["key"], "value": {"factors": [], "pairs": []}}),  # well-formed, truncated
+                json.dumps({"key": good["key"], "value": {**good["value"], "pairs": good["value"]["pairs"][:-1]}})):
         path.write_text(bad)
         S._jury_numeric.cache_clear()
         lims = S.closed_form_interval(1e-4, 2.5e-3, 2e-4, B=1e-3, delay=1)

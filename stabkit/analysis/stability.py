@@ -586,14 +586,19 @@ def _jury_terms(d: int) -> dict[str, Any]:
     return {"factors": factors, "pairs": pairs}
 
 
-def _valid_terms(doc: Any) -> bool:
-    """Whether ``doc`` has the shape :func:`_jury_terms` writes (a cache file read back)."""
+def _valid_terms(doc: Any, d: int) -> bool:
+    """Whether ``doc`` has the shape :func:`_jury_terms` writes for delay ``d`` (a cache file read back).
+
+    chi has degree n = d + 3: the conditions are chi(1), (-1)^n chi(-1), |a_0| < 1 and the
+    first-last pair of each of the d + 1 reduced rows, d + 4 in all.
+    """
     def poly(p: Any, n: int) -> bool:
         return isinstance(p, list) and all(
             isinstance(t, list) and len(t) == 2 and isinstance(t[1], int) and isinstance(t[0], list)
             and len(t[0]) == n and all(isinstance(e, int) and e >= 0 for e in t[0]) for t in p)
     try:
-        return (all(isinstance(f, list) and all(poly(c, 5) for c in f) for f in doc["factors"])
+        return (len(doc["pairs"]) == d + 4 and len(doc["factors"]) > 0
+                and all(isinstance(f, list) and all(poly(c, 5) for c in f) for f in doc["factors"])
                 and all(len(xy) == 2 and poly(xy[0], 6) and (xy[1] is None or poly(xy[1], 6))
                         for xy in doc["pairs"]))
     except (TypeError, KeyError):
@@ -623,7 +628,7 @@ def _jury_numeric(d: int) -> tuple[list, list]:
     """
     from ..disk_cache import cached_json
 
-    doc = cached_json("jury", [d], [__file__], lambda: _jury_terms(d), validate=_valid_terms)
+    doc = cached_json("jury", [d], [__file__], lambda: _jury_terms(d), validate=lambda v: _valid_terms(v, d))
 
     def factor(coeffs: list[Terms]) -> Any:
         return lambda *p: [_evaluate(c, p) for c in coeffs]

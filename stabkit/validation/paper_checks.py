@@ -401,7 +401,7 @@ def delayed_spring_creation(ps: Any, T: float, delay: int = 0, side: int = 1) ->
     * ``|r(s)| <= |s - c| TV(omega)`` over the samples the pairing spans (the weights' distances from c
       sum to ``d T + t_f``), and pairing ``omega(c) dx_k`` for ``omega(kT)^2 T`` costs ``2 t_obs T
       (|omega| + TV) TV`` more: ``(d T + t_f + 2 t_obs) sum_k k_e (|omega| + TV_k) TV_k T``, TV_k the variation of the
-      sampled true velocity over samples k - d - 2 .. k + 1;
+      sampled true velocity over samples k - d - 3 .. k + 1;
     * a kink of the law inside the pairing's span ``(d + 1) T + t_f`` (contact, saturation) changes the
       slope by ``|dk|`` over a motion of at most ``|omega|`` times that span: ``sum |dk| omega^2 ((d + 1) T
       + t_f)^2``, with the larger omega^2 of the two samples beside the kink;
@@ -437,7 +437,7 @@ def delayed_spring_creation(ps: Any, T: float, delay: int = 0, side: int = 1) ->
     k_e = _counted_slope(ps, side)
     om = np.asarray(ps.series["omega"]).reshape(-1)
     first = t_obs * float(np.sum(k_e * om * om)) * T
-    # total variation of the sampled velocity over samples k - d - 2 .. k + 1 (the pairing's span, and one more)
+    # total variation of the sampled velocity over samples k - d - 3 .. k + 1 (the pairing's span, and a sample more each side)
     cum = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(om, prepend=om[0])))])
     i = np.arange(om.size)
     tv = cum[np.minimum(i + 2, om.size)] - cum[np.clip(i - d - 2, 0, om.size)]
