@@ -141,6 +141,15 @@ KNOWN_DISAGREEMENTS: dict[str, list[tuple[str, str]]] = {
          "observer reaches -1.51 mJ against the floor of -0.27 mJ; with 81920 counts (-0.22 against -0.29) or a "
          "100 Hz velocity filter (-0.19 against -0.29) the floor holds; the operator stays passive"),
     ],
+    "pinch1500_untuned": [
+        (r"^energy bounding keeps the operator passive on the active spring$",
+         "written for the final review and not tuned: a 1.5 kHz linear device, d = 1 + 0.25 ms, 150 us current "
+         "loop. The operator's work dips to -0.49 mJ (net -0.11 mJ at the end) while the energy-bounding observer "
+         "stays within its own floor (-0.78 mJ against 3 samples' cost, -2.4 mJ: that row agrees). Eq. 11 bounds "
+         "what the motor returns by the observer, so an observer allowed below 0 lets the operator gain up to that "
+         "deficit; this row predicts strict passivity (1e-9 of the ledger) and so contradicts the floor row on a "
+         "delayed device. The bound to test is the operator's gain against the observer's deficit, not derived yet"),
+    ],
     "softhand_bench": [
         (r"^energy bounding keeps the operator passive on the active spring$",
          "a real finding: the paper's observer (sec. 4.1) credits the brake at the speed before it engaged (it "
